@@ -1,0 +1,12 @@
+"""Cameras, rigs, and the assembly of rendered views into dome masters, panoramas and stereo pairs."""
+from __future__ import annotations
+
+from .camera import Camera, basis_to_angles, camera_basis, direction_to_angles, fov_to_zoom, zoom_to_fov
+from .errors import ImageIOError, ProjectionError
+from .imageio import Image, image_spec, read_image, write_image
+
+__all__ = [
+    "Camera", "camera_basis", "basis_to_angles", "direction_to_angles", "fov_to_zoom", "zoom_to_fov",
+    "ProjectionError", "ImageIOError",
+    "Image", "read_image", "write_image", "image_spec",
+]
