@@ -1,0 +1,45 @@
+"""Turning the packages' errors into one-line messages and exit codes (no tracebacks)."""
+from __future__ import annotations
+
+import functools
+import sys
+
+import click
+
+# Input problems (bad spec, bad file, bad option) exit 2 like click's usage errors;
+# a job that ran but did not finish everything exits 1.
+EXIT_FAILED = 1
+EXIT_INPUT = 2
+
+
+def _input_error_types() -> tuple[type[BaseException], ...]:
+    from jobs.errors import SpecError
+    from projections.errors import ProjectionError
+    from terrain.errors import TerrainError
+
+    types: list[type[BaseException]] = [SpecError, ProjectionError, TerrainError]
+    try:
+        from tgs.errors import TgsError
+
+        types.append(TgsError)
+    except ImportError:  # tgs may be absent in a partial checkout
+        pass
+    return tuple(types)
+
+
+def handle_errors(fn):
+    """Decorator for click commands: known errors become ``error: …`` on stderr and exit 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except _input_error_types() as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(EXIT_INPUT)
+        except OSError as exc:
+            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            click.echo(f"error: {where}{exc.strerror or exc}", err=True)
+            sys.exit(EXIT_INPUT)
+
+    return wrapper
