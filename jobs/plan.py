@@ -1,0 +1,146 @@
+"""Planning: a Spec becomes a TaskGraph. Pure — no dask, no files written.
+
+Per frame: the frame's terrain task (one for the whole job, or one per frame
+for per-frame sources such as morphs), one render task per view of the rig,
+and, for rigs that assemble (fisheye, equirect, stereo crop), one assembly
+task that depends only on that frame's views — so finished frames appear
+while others are still rendering.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+from projections import Camera
+
+from .graph import Task, TaskGraph
+from .spec import Spec
+
+__all__ = ["plan", "camera_path", "frame_cameras"]
+
+
+def camera_path(spec: Spec) -> list:
+    """One ``tgs.CameraKey`` per frame of the spec (interpolated between keyframes)."""
+    import tgs
+
+    cam = spec.camera
+    if cam.tgs:
+        keys = tgs.load_camera_path(cam.tgs, spacing=_terrain_spacing(spec), tweens=cam.tweens)
+    else:
+        keys = [
+            tgs.CameraKey(
+                frame=k.frame,
+                position=tuple(float(v) for v in k.position),
+                heading=k.heading,
+                pitch=k.pitch,
+                bank=k.bank,
+                fov=k.fov if k.fov is not None else (_zoom_fov(k.zoom) if k.zoom is not None else cam.fov),
+            )
+            for k in cam.keyframes
+        ]
+    return list(tgs.interpolate_path(keys, spec.frames, method=cam.interpolation, constant_speed=cam.constant_speed))
+
+
+def _zoom_fov(zoom: float) -> float:
+    from projections import zoom_to_fov
+
+    return zoom_to_fov(zoom)
+
+
+def _terrain_spacing(spec: Spec) -> float:
+    # Terrain units in a .tgs are grid points; the source knows its spacing (a .ter's SCAL).
+    spacing = getattr(spec.terrain.source, "spacing_hint", None)
+    if callable(spacing):
+        spacing = spacing()
+    return float(spacing or getattr(spec.terrain.source, "cell", None) or 30.0)
+
+
+def frame_cameras(spec: Spec) -> list[tuple[int, Camera, object]]:
+    """(frame, camera, key) for every frame; the camera's size is set by the rig's views."""
+    out = []
+    for frame, key in zip(spec.frames, camera_path(spec)):
+        camera = Camera(position=tuple(key.position), heading=key.heading, pitch=key.pitch,
+                        bank=key.bank, fov=key.fov, width=1, height=1)
+        out.append((frame, camera, key))
+    return out
+
+
+def plan(spec: Spec) -> TaskGraph:
+    """The task graph of a spec; the same spec always gives the same graph.
+
+    Example
+    -------
+    >>> graph = plan(spec)                       # doctest: +SKIP
+    >>> graph.counts()                           # doctest: +SKIP
+    {'terrain': 1, 'render': 48}
+    """
+    name, ext = spec.name, spec.render.extension
+    rig = spec.view.rig
+    assembly = rig.assembly()
+    frames = list(spec.frames)
+    tasks: list[Task] = []
+    prio = spec.execution.priority
+
+    def terrain_task(index: int | None, frame: int | None) -> Task:
+        per_frame = index is not None
+        mu = (index / (len(frames) - 1) if len(frames) > 1 else 0.0) if per_frame else None
+        tid = f"terrain.{frame:04d}" if per_frame else "terrain"
+        out = f"terrain/{name}.{frame:04d}.exr" if per_frame else f"terrain/{name}.exr"
+        return Task(
+            id=tid, kind="terrain", frame=frame,
+            params={"source": spec.terrain.source, "erode": spec.terrain.erode, "mu": mu},
+            inputs=tuple(_source_inputs(spec.terrain.source)), outputs=(out,), intermediate=True, priority=prio,
+        )
+
+    shared = None
+    if not spec.terrain.per_frame:
+        shared = terrain_task(None, None)
+        tasks.append(shared)
+
+    for index, (frame, camera, key) in enumerate(frame_cameras(spec)):
+        terrain = terrain_task(index, frame) if spec.terrain.per_frame else shared
+        if spec.terrain.per_frame:
+            tasks.append(terrain)
+        views = rig.views(camera)
+        render_ids, render_outs = [], []
+        for view in views:
+            if assembly is None:
+                suffix = "" if view.name == "main" else f".{view.name}"
+                out = f"{name}.{frame:04d}{suffix}.{ext}"
+            else:
+                out = f"views/{name}.{frame:04d}.{view.name}.exr"
+            tid = f"render.{frame:04d}.{view.name}"
+            tasks.append(Task(
+                id=tid, kind="render", frame=frame,
+                params={"engine": spec.render.engine, "renderer": spec.render.renderer, "camera": view.camera,
+                        "view": view.name, "sun": getattr(key, "sun", None)},
+                inputs=terrain.outputs, outputs=(out,), deps=(terrain.id,),
+                intermediate=assembly is not None, expect=(view.camera.width, view.camera.height), priority=prio,
+            ))
+            render_ids.append(tid)
+            render_outs.append(out)
+        if assembly is not None:
+            outs = _assembly_outputs(assembly, name, frame, ext)
+            tasks.append(Task(
+                id=f"assemble.{frame:04d}", kind="assemble", frame=frame,
+                params={"assembly": assembly, "views": tuple(v.name for v in views),
+                        "keep_inputs": bool(getattr(rig, "keep_faces", True))},
+                inputs=tuple(render_outs), outputs=outs, deps=tuple(render_ids),
+                expect=_assembly_size(assembly), priority=prio + 1,
+            ))
+    return TaskGraph(tuple(tasks), name=name, meta={"spec": spec.file, "frames": len(frames)})
+
+
+def _source_inputs(source) -> Sequence[str]:
+    inputs = getattr(source, "inputs", None)
+    return tuple(inputs()) if callable(inputs) else ()
+
+
+def _assembly_outputs(assembly, name: str, frame: int, ext: str) -> tuple[str, ...]:
+    if assembly.kind == "stereo_crop":
+        return (f"{name}.{frame:04d}.L.{ext}", f"{name}.{frame:04d}.R.{ext}")
+    return (f"{name}.{frame:04d}.{ext}",)
+
+
+def _assembly_size(assembly) -> tuple[int, int] | None:
+    size = getattr(assembly, "output_size", None)
+    return tuple(size()) if callable(size) else None

@@ -1,0 +1,319 @@
+"""The job spec: frozen dataclasses, loaded from YAML with every problem reported at once.
+
+Sections that belong to other rooms are looked up in their registries:
+``terrain.SOURCES`` and ``terrain.ERODERS``, ``projections.RIGS``, and the
+renderer registry that ``farm`` passes in (jobs does not import farm).
+"""
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping
+
+from .errors import SpecValidationError
+from .frames import parse_frames
+from .errors import FrameRangeError
+from .schema import Builder, _Invalid, suggest
+from .yamlsource import Located, load_located
+
+__all__ = [
+    "Spec", "Keyframe", "CameraSection", "TerrainSection", "ViewSection", "RenderSection",
+    "LocalClusterSection", "JobqueueSection", "ClusterSection", "ExecutionSection", "load_spec", "parse_spec",
+    "TOP_LEVEL_KEYS", "IMAGE_EXTENSIONS",
+]
+
+IMAGE_EXTENSIONS = {"exr": "exr", "png": "png", "tiff": "tif"}
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """One camera keyframe, in CONVENTIONS.md's frame (metres; degrees)."""
+
+    frame: int = field(metadata={"doc": "frame number of this keyframe"})
+    position: tuple[float, float, float] = field(metadata={"doc": "camera position [x, y, z] in metres (z is the absolute altitude)"})
+    heading: float = field(default=0.0, metadata={"doc": "degrees clockwise from north (+y), 90 looks east"})
+    pitch: float = field(default=0.0, metadata={"doc": "degrees, positive looks up, -90 straight down"})
+    bank: float = field(default=0.0, metadata={"doc": "degrees, positive rolls the right side down"})
+    fov: float | None = field(default=None, metadata={"doc": "horizontal field of view in degrees (or give zoom)"})
+    zoom: float | None = field(default=None, metadata={"doc": "Terragen zoom; fov = 2·atan(1/zoom)"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        problems = []
+        if self.fov is not None and self.zoom is not None:
+            problems.append(("zoom", "give fov or zoom, not both"))
+        if self.fov is not None and not 0 < self.fov < 180:
+            problems.append(("fov", f"expected a field of view between 0 and 180 degrees, got {self.fov}"))
+        if self.zoom is not None and self.zoom <= 0:
+            problems.append(("zoom", f"expected a positive zoom, got {self.zoom}"))
+        return problems
+
+
+@dataclass(frozen=True)
+class CameraSection:
+    """The camera path: keyframes inline or from a Terragen script, and how to interpolate them."""
+
+    keyframes: tuple[Keyframe, ...] = field(default=(), metadata={"doc": "inline keyframes (at least one)"})
+    tgs: str | None = field(default=None, metadata={"path": True, "doc": "a Terragen Classic .tgs script whose FRend frames are the keyframes"})
+    tweens: int = field(default=0, metadata={"doc": "with tgs: frames between consecutive script keyframes"})
+    interpolation: Literal["spline", "linear"] = field(default="spline", metadata={"doc": "spline (C1 Catmull-Rom) or linear"})
+    constant_speed: bool = field(default=False, metadata={"doc": "reparameterise the path to constant speed"})
+    fov: float = field(default=60.0, metadata={"doc": "horizontal field of view for keyframes that give neither fov nor zoom"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        if self.tgs and self.keyframes:
+            return [("tgs", "give keyframes or tgs, not both")]
+        if not self.tgs and not self.keyframes:
+            return [("keyframes", "expected at least one keyframe (or tgs: a script)")]
+        frames = [k.frame for k in self.keyframes]
+        if len(set(frames)) != len(frames):
+            return [("keyframes", f"two keyframes share a frame number ({sorted(frames)})")]
+        if self.tweens < 0:
+            return [("tweens", "expected 0 or more tweens")]
+        return []
+
+
+@dataclass(frozen=True)
+class TerrainSection:
+    """Where the heightfield comes from (one of ``terrain.SOURCES``), then optional erosion."""
+
+    kind: str
+    source: Any
+    erode: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def per_frame(self) -> bool:
+        return bool(getattr(self.source, "per_frame", False))
+
+
+@dataclass(frozen=True)
+class ViewSection:
+    """What each frame is rendered as: one of ``projections.RIGS`` (mono, stereo, cube, fisheye, equirect)."""
+
+    kind: str
+    rig: Any
+
+
+@dataclass(frozen=True)
+class RenderSection:
+    """The renderer (``engine``), the image format, and the engine's own settings."""
+
+    engine: str
+    format: str
+    renderer: Any
+
+    @property
+    def extension(self) -> str:
+        return IMAGE_EXTENSIONS[self.format]
+
+
+@dataclass(frozen=True)
+class LocalClusterSection:
+    """A dask LocalCluster on this machine."""
+
+    workers: int | None = field(default=None, metadata={"doc": "worker processes (default: one per core)"})
+    threads: int = field(default=1, metadata={"doc": "threads per worker"})
+    memory_limit: str | None = field(default=None, metadata={"doc": "per-worker memory limit, e.g. '4GiB' (default: dask's)"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        out = []
+        if self.workers is not None and self.workers < 1:
+            out.append(("workers", "expected at least 1 worker"))
+        if self.threads < 1:
+            out.append(("threads", "expected at least 1 thread"))
+        return out
+
+
+@dataclass(frozen=True)
+class JobqueueSection:
+    """An HPC cluster through dask-jobqueue (pip install 'tgs-farm[jobqueue]')."""
+
+    system: Literal["slurm", "pbs", "sge"] = field(metadata={"doc": "the batch system"})
+    jobs: int = field(default=1, metadata={"doc": "batch jobs to start (each runs one dask worker)"})
+    cores: int = field(default=1, metadata={"doc": "cores per job"})
+    memory: str = field(default="4GiB", metadata={"doc": "memory per job"})
+    queue: str | None = field(default=None, metadata={"doc": "queue or partition"})
+    walltime: str | None = field(default=None, metadata={"doc": "walltime per job, e.g. '02:00:00'"})
+    account: str | None = field(default=None, metadata={"doc": "account or project to charge"})
+    options: dict = field(default_factory=dict, metadata={"doc": "further keyword arguments for the dask-jobqueue cluster class"})
+
+
+@dataclass(frozen=True)
+class ClusterSection:
+    """Where tasks run: a local cluster (default), an existing scheduler, or an HPC batch system."""
+
+    local: LocalClusterSection | None = field(default=None, metadata={"doc": "a LocalCluster (the default)"})
+    address: str | None = field(default=None, metadata={"doc": "an existing dask scheduler, tcp://host:8786 or tls://host:8786"})
+    jobqueue: JobqueueSection | None = field(default=None, metadata={"doc": "an HPC cluster through dask-jobqueue"})
+    tls_ca: str | None = field(default=None, metadata={"path": True, "doc": "CA certificate for tls:// addresses"})
+    tls_cert: str | None = field(default=None, metadata={"path": True, "doc": "client certificate for tls://"})
+    tls_key: str | None = field(default=None, metadata={"path": True, "doc": "client key for tls://"})
+    shared_output: bool = field(default=False, metadata={"doc": "the output directory is on storage every worker can reach (required with address or jobqueue)"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        given = [k for k in ("local", "address", "jobqueue") if getattr(self, k) is not None]
+        if len(given) > 1:
+            return [(given[1], f"give one of local, address, jobqueue, not {' and '.join(given)}")]
+        if self.address is not None and not re.match(r"^(tcp|tls|inproc|ucx)://", self.address):
+            return [("address", f"expected a scheduler address such as tcp://host:8786, got {self.address!r}")]
+        return []
+
+
+@dataclass(frozen=True)
+class ExecutionSection:
+    """How the farm treats tasks: retries, timeouts, order."""
+
+    retries: int = field(default=2, metadata={"doc": "times a failed task is tried again"})
+    timeout: float | None = field(default=None, metadata={"doc": "seconds a task may run before it is stopped and counts as failed"})
+    preview_every: int = field(default=0, metadata={"doc": "render every Nth frame first (0: in order)"})
+    priority: int = field(default=0, metadata={"doc": "priority of this job's tasks on a shared scheduler (higher first)"})
+    allow_constant: bool = field(default=False, metadata={"doc": "accept outputs whose pixels are all one value"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        out = []
+        if self.retries < 0:
+            out.append(("retries", "expected 0 or more"))
+        if self.timeout is not None and self.timeout <= 0:
+            out.append(("timeout", "expected a positive number of seconds"))
+        if self.preview_every < 0:
+            out.append(("preview_every", "expected 0 or more"))
+        return out
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A whole job: what to render, from what, with what, where."""
+
+    name: str
+    output: str
+    frames: tuple[int, ...]
+    terrain: TerrainSection
+    camera: CameraSection
+    view: ViewSection
+    render: RenderSection
+    cluster: ClusterSection = ClusterSection()
+    execution: ExecutionSection = ExecutionSection()
+    file: str = ""
+
+
+TOP_LEVEL_KEYS = {
+    "name": "job name; names the output files (letters, digits, '_', '-', '.')",
+    "output": "output directory, relative to the spec file",
+    "frames": "frame range: '0-47', '0-100x4', '1,5,9-12'",
+    "terrain": "the terrain source: one of terrain.SOURCES, then optional erode",
+    "camera": "the camera path",
+    "view": "what each frame is rendered as: one of projections.RIGS",
+    "render": "renderer engine, image format and engine settings",
+    "cluster": "where the tasks run",
+    "execution": "retries, timeouts and order",
+}
+
+
+def load_spec(path: str | os.PathLike, renderers: Mapping[str, type]) -> Spec:
+    """Read and validate a YAML job spec; raise SpecValidationError listing every problem."""
+    path = os.path.abspath(os.fspath(path))
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        from .errors import Problem
+
+        raise SpecValidationError([Problem("", f"cannot read the spec: {exc.strerror}", path)]) from None
+    return parse_spec(text, path, renderers)
+
+
+def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
+    """Validate YAML text as the spec file ``path`` (relative paths resolve from its directory)."""
+    import projections
+    import terrain
+
+    located = load_located(text, path)
+    b = Builder(located, os.path.dirname(os.path.abspath(path)))
+    doc = located.data
+    if not isinstance(doc, dict):
+        b.fail("", "expected a mapping of sections (name, output, frames, terrain, camera, view, render)")
+        raise SpecValidationError(b.problems)
+    for key in doc:
+        if key not in TOP_LEVEL_KEYS:
+            b.fail(str(key), "unknown section" + (suggest(key, TOP_LEVEL_KEYS) or f" (expected one of: {', '.join(TOP_LEVEL_KEYS)})"))
+    parts: dict[str, Any] = {}
+
+    def section(key: str, make, required: bool = True) -> None:
+        if key not in doc:
+            if required:
+                b.fail(key, "missing required section")
+            return
+        try:
+            parts[key] = make(doc[key])
+        except _Invalid:
+            pass
+
+    def make_name(v):
+        v = b.convert(v, str, "name")
+        if not _NAME.match(v):
+            b.fail("name", f"expected letters, digits, '_', '-' or '.', starting with a letter or digit, got {v!r}")
+            raise _Invalid
+        return v
+
+    def make_frames(v):
+        try:
+            frames = parse_frames(v if isinstance(v, (int, str)) and not isinstance(v, bool) else str(v))
+        except FrameRangeError as exc:
+            b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': {exc.message}")
+            raise _Invalid from None
+        return frames
+
+    def make_terrain(v):
+        kind, source = b.build_choice(terrain.SOURCES, v, "terrain", "terrain source", extra=("erode",))
+        erode = []
+        if isinstance(v, dict) and v.get("erode") is not None:
+            steps = v["erode"]
+            steps = steps if isinstance(steps, list) else [steps]
+            for i, step in enumerate(steps):
+                p = f"terrain.erode[{i}]" if isinstance(v["erode"], list) else "terrain.erode"
+                erode.append(b.build_choice(terrain.ERODERS, step, p, "erosion model"))
+        return TerrainSection(kind, source, tuple(erode))
+
+    def make_view(v):
+        kind, rig = b.build_choice(projections.RIGS, v, "view", "view")
+        return ViewSection(kind, rig)
+
+    def make_render(v):
+        if not isinstance(v, dict):
+            b.fail("render", "expected a mapping (engine, format, settings)")
+            raise _Invalid
+        engine = v.get("engine", "builtin")
+        if engine not in renderers:
+            b.fail("render.engine", f"unknown renderer {engine!r}{suggest(engine, renderers)} (known: {', '.join(renderers)})")
+            raise _Invalid
+        fmt = v.get("format", "exr")
+        if fmt not in IMAGE_EXTENSIONS:
+            b.fail("render.format", f"expected one of {', '.join(map(repr, IMAGE_EXTENSIONS))}, got {fmt!r}{suggest(fmt, IMAGE_EXTENSIONS)}")
+            raise _Invalid
+        settings = b.build(renderers[engine], {k: x for k, x in v.items() if k not in ("engine", "format")}, "render")
+        return RenderSection(engine, fmt, settings)
+
+    section("name", make_name)
+    output_default = None
+    if "output" not in doc and "name" in parts:
+        output_default = os.path.join("renders", parts["name"])
+    section("output", lambda v: b.convert(v, str, "output", is_path=True), required=output_default is None)
+    if "output" not in parts and output_default is not None:
+        parts["output"] = b._resolve(output_default)
+    section("frames", make_frames)
+    section("terrain", make_terrain)
+    section("camera", lambda v: b.build(CameraSection, v, "camera"))
+    section("view", make_view)
+    section("render", make_render, required=False)
+    if "render" not in doc and "builtin" in renderers:
+        parts["render"] = RenderSection("builtin", "exr", renderers["builtin"]())
+    section("cluster", lambda v: b.build(ClusterSection, v, "cluster"), required=False)
+    section("execution", lambda v: b.build(ExecutionSection, v, "execution"), required=False)
+
+    cam = parts.get("camera")
+    if cam is not None and cam.tgs and not os.path.exists(cam.tgs):
+        b.fail("camera.tgs", f"no such file: {cam.tgs}")
+    if b.problems:
+        raise SpecValidationError(b.problems)
+    return Spec(file=os.path.abspath(path), **parts)
