@@ -123,7 +123,7 @@ def plan(spec: Spec) -> TaskGraph:
             tasks.append(Task(
                 id=f"assemble.{frame:04d}", kind="assemble", frame=frame,
                 params={"assembly": assembly, "views": tuple(v.name for v in views),
-                        "keep_inputs": bool(getattr(rig, "keep_faces", True))},
+                        "keep_inputs": bool(assembly.get("keep_faces", True))},
                 inputs=tuple(render_outs), outputs=outs, deps=tuple(render_ids),
                 expect=_assembly_size(assembly), priority=prio + 1,
             ))
@@ -142,5 +142,9 @@ def _assembly_outputs(assembly, name: str, frame: int, ext: str) -> tuple[str, .
 
 
 def _assembly_size(assembly) -> tuple[int, int] | None:
-    size = getattr(assembly, "output_size", None)
-    return tuple(size()) if callable(size) else None
+    if assembly.kind == "fisheye":
+        return (assembly["size"], assembly["size"])
+    if assembly.kind == "equirect":
+        return (assembly["width"], assembly["width"] // 2)
+    width, height = assembly.get("width"), assembly.get("height")
+    return (width, height) if width and height else None

@@ -1,0 +1,53 @@
+"""``farm run``: plan a spec and run what is missing on the cluster."""
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .errors import EXIT_FAILED, handle_errors
+
+
+@click.command("run")
+@click.argument("spec", type=click.Path(dir_okay=False))
+@click.option("--scheduler", metavar="ADDRESS", help="an existing dask scheduler (tcp://host:8786), instead of the spec's cluster")
+@click.option("--workers", type=click.IntRange(min=1), help="local worker processes (overrides the spec)")
+@click.option("--threads", type=click.IntRange(min=1), help="threads per local worker (overrides the spec)")
+@click.option("--retries", type=click.IntRange(min=0), help="times a failed task is tried again (overrides the spec)")
+@click.option("--preview-every", type=click.IntRange(min=0), help="render every Nth frame first")
+@click.option("--no-progress", is_flag=True, help="no progress bar")
+@handle_errors
+def command(spec, scheduler, workers, threads, retries, preview_every, no_progress):
+    """Render SPEC: only the frames that are missing or broken in its output directory."""
+    from jobs import plan
+
+    from .. import execute, load_spec
+
+    job = load_spec(spec)
+    graph = plan(job)
+    ex = job.execution
+    result = execute(graph, job.output, job.cluster, scheduler=scheduler, workers=workers, threads=threads,
+                     retries=ex.retries if retries is None else retries, allow_constant=ex.allow_constant,
+                     preview_every=ex.preview_every if preview_every is None else preview_every,
+                     progress=not no_progress and sys.stderr.isatty())
+    click.echo(_summary(result, job.output))
+    for tid, message in sorted(result.errors.items()):
+        click.echo(f"failed: {tid}: {message}", err=True)
+    if result.interrupted:
+        click.echo("interrupted: run the same command again to resume", err=True)
+        sys.exit(130)
+    if not result.ok:
+        sys.exit(EXIT_FAILED)
+
+
+def _summary(result, output: str) -> str:
+    if result.skipped == result.total:
+        return f"nothing to do: all {result.total} tasks are done in {output}"
+    parts = [f"{len(result.done)} done"]
+    if result.skipped:
+        parts.append(f"{result.skipped} already done")
+    if result.failed:
+        parts.append(f"{len(result.failed)} failed")
+    if result.blocked:
+        parts.append(f"{len(result.blocked)} blocked")
+    return f"{', '.join(parts)} of {result.total} tasks in {result.seconds:.1f} s → {output}"

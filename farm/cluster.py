@@ -1,0 +1,106 @@
+"""Getting a dask client: a LocalCluster (default), an existing scheduler, or dask-jobqueue."""
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import os
+from typing import Iterator
+
+from jobs.spec import ClusterSection, LocalClusterSection
+
+from .errors import ClusterError
+
+__all__ = ["open_client", "local_worker_count"]
+
+
+def local_worker_count(section: LocalClusterSection | None) -> int:
+    if section is not None and section.workers:
+        return section.workers
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+@contextlib.contextmanager
+def open_client(cluster: ClusterSection | None = None, *, scheduler: str | None = None,
+                workers: int | None = None, threads: int | None = None, quiet: bool = True) -> Iterator:
+    """A connected ``distributed.Client``; a cluster it started is closed on exit."""
+    from distributed import Client
+
+    cluster = cluster or ClusterSection()
+    address = scheduler or cluster.address
+    if address:
+        security = None
+        if cluster.tls_ca or address.startswith("tls://"):
+            from distributed.security import Security
+
+            security = Security(tls_ca_file=cluster.tls_ca, tls_client_cert=cluster.tls_cert,
+                                tls_client_key=cluster.tls_key, require_encryption=True)
+        try:
+            client = Client(address, security=security, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ClusterError(f"cannot reach the dask scheduler at {address}: {exc}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    if cluster.jobqueue is not None:
+        with _jobqueue_client(cluster, workers) as client:
+            yield client
+        return
+    yield from _local(cluster.local, workers, threads, quiet)
+
+
+def _local(section: LocalClusterSection | None, workers: int | None, threads: int | None, quiet: bool):
+    from distributed import Client, LocalCluster
+
+    n = workers or local_worker_count(section)
+    t = threads or (section.threads if section else 1)
+    cores = os.cpu_count() or 1
+    # Each worker runs numba-parallel kernels; share the cores instead of oversubscribing them.
+    per_worker = str(max(1, cores // max(1, n * t)))
+    env = {"NUMBA_NUM_THREADS": per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
+    dashboard = ":0" if importlib.util.find_spec("bokeh") else None
+    kwargs = dict(n_workers=n, threads_per_worker=t, processes=True, dashboard_address=dashboard,
+                  env=env, silence_logs=40 if quiet else 30)
+    if section is not None and section.memory_limit:
+        kwargs["memory_limit"] = section.memory_limit
+    try:
+        lc = LocalCluster(**kwargs)
+    except Exception as exc:  # dask raises many kinds here; the user needs the message
+        raise ClusterError(f"cannot start a local dask cluster: {exc}") from None
+    client = Client(lc)
+    try:
+        yield client
+    finally:
+        client.close()
+        lc.close()
+
+
+@contextlib.contextmanager
+def _jobqueue_client(cluster: ClusterSection, workers: int | None):
+    from distributed import Client
+
+    spec = cluster.jobqueue
+    try:
+        import dask_jobqueue
+    except ImportError:
+        raise ClusterError("cluster.jobqueue needs dask-jobqueue: pip install 'tgs-farm[jobqueue]'") from None
+    cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster, "sge": dask_jobqueue.SGECluster}[spec.system]
+    kwargs = dict(cores=spec.cores, memory=spec.memory, processes=1, **spec.options)
+    if spec.queue:
+        kwargs["queue"] = spec.queue
+    if spec.walltime:
+        kwargs["walltime"] = spec.walltime
+    if spec.account:
+        kwargs["account"] = spec.account
+    try:
+        hpc = cls(**kwargs)
+    except Exception as exc:
+        raise ClusterError(f"cannot start the {spec.system} cluster: {exc}") from None
+    hpc.scale(jobs=workers or spec.jobs)
+    client = Client(hpc)
+    try:
+        yield client
+    finally:
+        client.close()
+        hpc.close()

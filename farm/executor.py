@@ -1,0 +1,220 @@
+"""Running a task graph on dask: the only place that submits work and writes the journal.
+
+Results travel as paths and small records. A task is submitted only when its
+dependencies are done and journaled, and its future is released as soon as it
+finishes, so dask never holds (or recomputes) finished results: the files on
+disk and the journal are the truth. A second run of the same graph does only
+what is missing or broken.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import time
+import uuid
+from dataclasses import dataclass, field
+
+from jobs.frames import preview_order
+from jobs.graph import Task, TaskGraph
+from jobs.spec import ClusterSection
+
+from .cluster import open_client
+from .journal import Journal, TaskRecord
+from .schedule import Schedule
+from .tasks.paths import output_path
+
+__all__ = ["execute", "RunResult", "resume_state", "task_fingerprint"]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How a run ended. ``ok`` is True when every task of the graph is done."""
+
+    total: int
+    skipped: int
+    done: tuple[str, ...] = ()
+    failed: tuple[str, ...] = ()
+    blocked: tuple[str, ...] = ()
+    interrupted: bool = False
+    seconds: float = 0.0
+    errors: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not (self.failed or self.blocked or self.interrupted)
+
+
+def task_fingerprint(task: Task) -> str:
+    """Changes when what the task would produce changes (its kind, parameters, inputs, outputs)."""
+    text = repr((task.kind, sorted(task.params.items()), task.inputs, task.outputs, task.expect))
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str) -> set[str]:
+    """Ids of tasks that need not run: journaled done, same fingerprint, outputs present and intact.
+
+    An intermediate output (a cube face) may be gone once everything that
+    needs it is done; it is redone only when something downstream is not.
+    """
+    dependents = graph.dependents()
+    done: set[str] = set()
+    for task in reversed(graph.tasks):
+        r = records.get(task.id)
+        if r is None or r.state != "done" or r.meta.get("fingerprint") != task_fingerprint(task):
+            continue
+        sizes = {o.path: o.size for o in r.outputs}
+        intact = all(os.path.exists(p := output_path(root, rel)) and os.path.getsize(p) == sizes.get(rel) for rel in task.outputs)
+        if intact or (task.intermediate and dependents[task.id] and all(d in done for d in dependents[task.id])):
+            done.add(task.id)
+    return done
+
+
+class _Stop(Exception):
+    pass
+
+
+def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, *, scheduler: str | None = None,
+            workers: int | None = None, threads: int | None = None, retries: int = 2, allow_constant: bool = False,
+            preview_every: int = 0, progress: bool = True, client=None) -> RunResult:
+    """Run every task of ``graph`` that is not already done in ``root``; see the module docstring.
+
+    Example
+    -------
+    >>> result = execute(plan(spec), spec.output)      # doctest: +SKIP
+    >>> result.ok                                      # doctest: +SKIP
+    True
+    """
+    t0 = time.time()
+    root = os.path.abspath(root)
+    os.makedirs(root, exist_ok=True)
+    journal = Journal(root)
+    already = resume_state(graph, journal.replay(), root)
+    order = _order(graph, preview_every)
+    sched = Schedule(graph, done=set(already), retries=retries, order=order)
+    if sched.is_finished():
+        return RunResult(len(graph), len(already), seconds=time.time() - t0)
+
+    journal.append("run", graph=graph.name, tasks=len(graph), todo=sched.todo, pid=os.getpid())
+    done, errors = [], {}
+    interrupted = False
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_term(signum, frame):
+        raise _Stop()
+
+    try:
+        signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread
+        previous = None
+    bar = _Progress(len(graph) - len(already), enabled=progress)
+    try:
+        if client is not None:
+            interrupted = _drive(client, graph, root, sched, journal, allow_constant, done, errors, bar)
+        else:
+            with open_client(cluster, scheduler=scheduler, workers=workers, threads=threads) as c:
+                bar.dashboard(c)
+                interrupted = _drive(c, graph, root, sched, journal, allow_constant, done, errors, bar)
+    except (KeyboardInterrupt, _Stop):
+        interrupted = True
+    finally:
+        bar.close()
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        journal.append("end", interrupted=interrupted, done=len(done), failed=len(sched.failed))
+        journal.close()
+    return RunResult(len(graph), len(already), tuple(done), tuple(sorted(sched.failed)), tuple(sorted(sched.blocked)),
+                     interrupted, time.time() - t0, errors)
+
+
+def _order(graph: TaskGraph, every: int) -> dict[str, int]:
+    frames = sorted({t.frame for t in graph if t.frame is not None})
+    rank = {f: i for i, f in enumerate(preview_order(frames, every))}
+    return {t.id: (rank.get(t.frame, -1) + 1) * len(graph) + i for i, t in enumerate(graph)}
+
+
+def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constant, done, errors, bar) -> bool:
+    from distributed import as_completed
+    from distributed.client import FutureCancelledError
+
+    from .worker import run_task
+
+    token = uuid.uuid4().hex[:8]
+    keys: dict[str, str] = {}
+    pending = as_completed()
+
+    def submit_ready() -> None:
+        for task in sched.pop_ready():
+            attempt = sched.attempts[task.id]
+            journal.append("submit", task=task.id, attempt=attempt)
+            fut = client.submit(run_task, task, root, allow_constant, key=f"{task.id}#{attempt}-{token}",
+                                pure=False, priority=task.priority)
+            keys[fut.key] = task.id
+            pending.add(fut)
+        bar.update(len(done), len(sched.failed), len(sched.running))
+
+    try:
+        submit_ready()
+        for fut in pending:
+            tid = keys.pop(fut.key)
+            task = sched.tasks[tid]
+            if fut.status == "finished":
+                rec = fut.result()
+                rec["meta"] = {**rec.get("meta", {}), "fingerprint": task_fingerprint(task)}
+                journal.append("done", task=tid, attempt=sched.attempts[tid], **rec)
+                sched.finished(tid)
+                done.append(tid)
+            else:
+                try:
+                    exc = fut.exception()
+                except FutureCancelledError as cancelled:
+                    exc = cancelled
+                retryable = bool(getattr(exc, "retryable", True))
+                message = str(exc) or type(exc).__name__
+                outcome = sched.failed_attempt(tid, retryable)
+                journal.append("failed", task=tid, attempt=sched.attempts[tid], error=message,
+                               log=getattr(exc, "log", None), final=outcome.action == "failed")
+                if outcome.action == "failed":
+                    errors[tid] = message
+                    for b in outcome.blocked:
+                        journal.append("blocked", task=b, by=tid)
+            fut.release()
+            submit_ready()
+        return False
+    except (KeyboardInterrupt, _Stop):
+        try:
+            client.cancel(list(pending.futures), force=True)
+        except Exception:
+            pass
+        return True
+
+
+class _Progress:
+    """A rich progress bar with done / failed / running counts and an ETA (quiet when disabled)."""
+
+    def __init__(self, total: int, enabled: bool = True):
+        self.enabled = enabled
+        self.total = total
+        self._p = None
+        if enabled:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self._p = Progress(TextColumn("[bold]farm"), BarColumn(), MofNCompleteColumn(),
+                               TextColumn("{task.fields[status]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                               TimeRemainingColumn(), transient=False)
+            self._p.start()
+            self._id = self._p.add_task("run", total=total, status="")
+
+    def dashboard(self, client) -> None:
+        link = getattr(client, "dashboard_link", None)
+        if self._p is not None and link and "None" not in str(link):
+            self._p.console.print(f"dask dashboard: {link}")
+
+    def update(self, done: int, failed: int, running: int) -> None:
+        if self._p is not None:
+            self._p.update(self._id, completed=done + failed,
+                           status=f"done {done}  failed {failed}  running {running}")
+
+    def close(self) -> None:
+        if self._p is not None:
+            self._p.stop()

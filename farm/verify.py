@@ -1,0 +1,56 @@
+"""Checking outputs: they exist, decode, have the expected size, and are not all one value."""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from projections.errors import ImageIOError
+from projections.imageio import read_image
+
+__all__ = ["FileRecord", "file_record", "check_output", "IMAGE_SUFFIXES"]
+
+IMAGE_SUFFIXES = (".exr", ".png", ".tif", ".tiff", ".bmp", ".tga", ".jpg")
+
+
+@dataclass(frozen=True)
+class FileRecord:
+    """What the journal remembers of an output file."""
+
+    path: str
+    size: int
+    sha256: str
+
+
+def file_record(root: str, rel: str) -> FileRecord:
+    full = os.path.join(root, rel)
+    h = hashlib.sha256()
+    with open(full, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return FileRecord(rel, os.path.getsize(full), h.hexdigest())
+
+
+def check_output(full: str, expect: tuple[int, int] | None = None, allow_constant: bool = False) -> str | None:
+    """None when the file at ``full`` is a good output, else the reason it is not."""
+    if not os.path.exists(full):
+        return "missing"
+    if os.path.getsize(full) == 0:
+        return "empty file"
+    if not full.lower().endswith(IMAGE_SUFFIXES):
+        return None
+    try:
+        image = read_image(full)
+    except ImageIOError as exc:
+        return f"does not decode ({exc.message})"
+    h, w = image.pixels.shape[:2]
+    if expect is not None and (w, h) != tuple(expect):
+        return f"is {w}x{h}, expected {expect[0]}x{expect[1]}"
+    colour = [i for i, c in enumerate(image.channels) if c in ("R", "G", "B", "Y")] or list(range(len(image.channels)))
+    pixels = image.pixels[..., colour]
+    finite = pixels[np.isfinite(pixels)]
+    if not allow_constant and (finite.size == 0 or float(finite.max()) == float(finite.min())):
+        return "every pixel has the same value"
+    return None
