@@ -1,1 +1,23 @@
-"""tgs."""
+"""Terragen Classic scripts (.tgs): the script model, camera keyframes and their interpolation, tgs_interp.
+
+Example
+-------
+>>> from tgs import CameraKey, interpolate_path
+>>> keys = [CameraKey(1, (0.0, 0.0, 0.0)), CameraKey(3, (2.0, 0.0, 0.0))]
+>>> interpolate_path(keys, [2])[0].position
+(1.0, 0.0, 0.0)
+"""
+from __future__ import annotations
+
+from .errors import ScriptWarning, TgsError, TgsParseError, TgsWarning, TgsWriteError
+from .keyframes import (CameraKey, interpolate_path, key_to_state, keys_from_states, load_camera_path,
+                        tween_frames)
+from .script import Blank, Command, Comment, Script, format_number, parse_script, read_script
+from .state import FrameState, run_script, script_from_states, state_warnings
+
+__all__ = [
+    "TgsError", "TgsParseError", "TgsWriteError", "TgsWarning", "ScriptWarning",
+    "CameraKey", "interpolate_path", "load_camera_path", "keys_from_states", "key_to_state", "tween_frames",
+    "Script", "Command", "Comment", "Blank", "parse_script", "read_script", "format_number",
+    "FrameState", "run_script", "script_from_states", "state_warnings",
+]

@@ -1,0 +1,69 @@
+"""The tgs package's error tree and warning type.
+
+Every error carries the script file and line it is about (when known) and
+prints as ``file:line: what was expected``, the form compilers use, so that
+editors can jump to it. Errors pickle cleanly (dask workers send them back).
+
+Example
+-------
+>>> str(TgsParseError("CamPos expects 3 numbers, got 2", file="a.tgs", line=7))
+'a.tgs:7: CamPos expects 3 numbers, got 2'
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["TgsError", "TgsParseError", "TgsWriteError", "TgsWarning", "ScriptWarning"]
+
+
+def _where(file: str | None, line: int | None) -> str:
+    if file is None:
+        return f"line {line}: " if line else ""
+    return f"{file}:{line}: " if line else f"{file}: "
+
+
+class TgsError(Exception):
+    """Root of every error raised by ``tgs``.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong / what was expected.
+    file : str, optional
+        The script (or output path) concerned.
+    line : int, optional
+        1-based line number in ``file``.
+    """
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None):
+        self.message = message
+        self.file = None if file is None else str(file)
+        self.line = line
+        super().__init__(f"{_where(self.file, line)}{message}")
+
+    def __reduce__(self):
+        return (type(self), (self.message, self.file, self.line))
+
+
+class TgsParseError(TgsError):
+    """A script line could not be understood."""
+
+
+class TgsWriteError(TgsError):
+    """An output script or sidecar could not be written."""
+
+
+class TgsWarning(UserWarning):
+    """Issued (through :mod:`warnings`) for things a script does that tgs passes over."""
+
+
+@dataclass(frozen=True)
+class ScriptWarning:
+    """One warning about a script line, kept in :attr:`tgs.script.Script.warnings`."""
+
+    message: str
+    file: str | None = None
+    line: int | None = None
+
+    def __str__(self) -> str:
+        return f"{_where(self.file, self.line)}{self.message}"
