@@ -1,5 +1,11 @@
-"""The terrain package's error tree."""
+"""The terrain package's error tree.
+
+Every error carries the fields a user needs and pickles cleanly (``__reduce__``),
+so it survives the trip back from a dask worker.
+"""
 from __future__ import annotations
+
+__all__ = ["TerrainError", "TerrainFormatError", "TerrainParameterError"]
 
 
 class TerrainError(Exception):
@@ -16,3 +22,15 @@ class TerrainFormatError(TerrainError):
 
     def __reduce__(self):
         return (type(self), (self.path, self.message))
+
+
+class TerrainParameterError(TerrainError, ValueError):
+    """A parameter of a terrain operation is out of range; ``name`` names it."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"{name}: {message}")
+        self.name = str(name)
+        self.message = message
+
+    def __reduce__(self):
+        return (type(self), (self.name, self.message))

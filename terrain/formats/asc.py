@@ -1,0 +1,110 @@
+"""ESRI ASCII grid (.asc): a six-line header, then rows from the north edge.
+
+Header keys (case-insensitive): ``ncols``, ``nrows``, ``xllcorner``|``xllcenter``,
+``yllcorner``|``yllcenter``, ``cellsize``, optional ``NODATA_value``. A corner
+reference is half a cell outside the first grid point, so ``origin =
+xllcorner + cellsize/2``. The writer uses corners (what most tools expect) and
+9 significant digits, which round-trips float32 exactly.
+
+Example
+-------
+>>> import numpy as np, tempfile, os
+>>> from terrain.heightfield import Heightfield
+>>> p = os.path.join(tempfile.mkdtemp(), "g.asc")
+>>> write_asc(p, Heightfield(np.array([[1, 2], [3, 4]], np.float32), spacing=5.0))
+>>> read_asc(p).heights.tolist()
+[[1.0, 2.0], [3.0, 4.0]]
+"""
+from __future__ import annotations
+
+import io
+import os
+
+import numpy as np
+
+from ..errors import TerrainFormatError
+from ..heightfield import Heightfield
+from ._atomic import atomic_write_text
+
+__all__ = ["read_asc", "write_asc"]
+
+NODATA = -9999.0
+_KEYS = ("ncols", "nrows", "xllcorner", "xllcenter", "yllcorner", "yllcenter", "cellsize", "nodata_value")
+
+
+def read_asc(path: str | os.PathLike) -> Heightfield:
+    """Read an ESRI ASCII grid; ``NODATA_value`` points become the no-data mask (NaN heights)."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="ascii", errors="strict") as fh:
+            text = fh.read()
+    except UnicodeDecodeError:
+        raise TerrainFormatError(path, "not an ESRI ASCII grid (binary data)") from None
+    lines = text.splitlines()
+    header: dict[str, float] = {}
+    n = 0
+    while n < len(lines):
+        parts = lines[n].split()
+        if not parts:
+            n += 1
+            continue
+        key = parts[0].lower()
+        if key not in _KEYS:
+            break
+        if len(parts) != 2:
+            raise TerrainFormatError(path, f"line {n + 1}: expected '{parts[0]} <number>', got {lines[n]!r}")
+        try:
+            header[key] = float(parts[1])
+        except ValueError:
+            raise TerrainFormatError(path, f"line {n + 1}: {parts[0]} expects a number, got {parts[1]!r}") from None
+        n += 1
+    for key in ("ncols", "nrows", "cellsize"):
+        if key not in header:
+            raise TerrainFormatError(path, f"not an ESRI ASCII grid: header has no '{key}' (line {n + 1})")
+    nx, ny, cell = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
+    if nx < 2 or ny < 2 or not cell > 0:
+        raise TerrainFormatError(path, f"bad header: ncols {nx}, nrows {ny}, cellsize {cell:g}")
+    half = 0.5 * cell
+    x0 = header["xllcenter"] if "xllcenter" in header else header.get("xllcorner", -half) + half
+    y0 = header["yllcenter"] if "yllcenter" in header else header.get("yllcorner", -half) + half
+    # values may wrap over lines in any way; read them as one stream of numbers
+    try:
+        values = np.array(" ".join(lines[n:]).split(), dtype=np.float64)
+    except ValueError:
+        for k in range(n, len(lines)):
+            for tok in lines[k].split():
+                try:
+                    float(tok)
+                except ValueError:
+                    raise TerrainFormatError(path, f"line {k + 1}: expected a number, got {tok!r}") from None
+        raise
+    if values.size != nx * ny:
+        raise TerrainFormatError(path, f"expected {nx}×{ny} = {nx * ny} values, found {values.size} (truncated?)")
+    z = values.reshape(ny, nx)[::-1]
+    mask = None
+    if "nodata_value" in header:
+        mask = z == header["nodata_value"]
+        z = np.where(mask, np.nan, z)
+        mask = mask if mask.any() else None
+    return Heightfield(z.astype(np.float32), float(cell), (float(x0), float(y0)), mask, {"format": "asc"})
+
+
+def write_asc(path: str | os.PathLike, hf: Heightfield) -> None:
+    """Write ``hf`` as an ESRI ASCII grid (atomically), no-data as -9999."""
+    path = os.fspath(path)
+    ny, nx = hf.shape
+    z = hf.heights.astype(np.float64)
+    nodata = NODATA
+    if hf.nodata is not None and hf.nodata.any():
+        valid = z[~hf.nodata]
+        while np.any(valid == nodata):
+            nodata *= 10
+        z = np.where(hf.nodata, nodata, z)
+    if not np.all(np.isfinite(z)):
+        raise TerrainFormatError(path, "heights contain NaN or infinity (mark such points as no-data)")
+    half = 0.5 * hf.spacing
+    buf = io.StringIO()
+    buf.write(f"ncols {nx}\nnrows {ny}\nxllcorner {hf.origin[0] - half!r}\nyllcorner {hf.origin[1] - half!r}\n")
+    buf.write(f"cellsize {float(hf.spacing)!r}\nNODATA_value {nodata:g}\n")
+    np.savetxt(buf, z[::-1], fmt="%.9g")
+    atomic_write_text(path, buf.getvalue())

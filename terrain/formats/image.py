@@ -1,0 +1,179 @@
+"""Heightfields as images: float EXR, 16-bit PNG and TIFF (through ``projections.imageio``).
+
+Images store the north edge first, so rows are flipped on the way in and out
+(CONVENTIONS.md); a round trip returns the same array.
+
+- **EXR**: one float32 channel ``Y`` in metres, exact; no-data is NaN; spacing
+  and origin in the header attributes ``tgsfarm:spacing``, ``tgsfarm:origin_x``,
+  ``tgsfarm:origin_y``.
+- **PNG / TIFF**: one 16-bit channel; the height range, spacing and origin are a
+  JSON object in the ImageDescription (PNG ``Description`` text chunk, TIFF tag
+  270). Value v stands for ``lo + v/65535·(hi − lo)``, so heights come back within
+  (hi − lo)/131070 m. With a no-data mask, v = 0 is no-data and 1..65535 span the
+  range. A float TIFF (32 bits per sample) is read as metres.
+- A sidecar ``<file>.json`` with the same keys (``height_min``, ``height_max``,
+  ``spacing``, ``origin``) describes an image some other tool wrote; without
+  either, integer images are read over 0..1000 m (``height_range_assumed``).
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from projections.errors import ProjectionError
+from projections.imageio import read_image, write_image
+
+from ..errors import TerrainFormatError
+from ..heightfield import Heightfield
+
+__all__ = ["read_exr", "write_exr", "read_png16", "write_png16", "read_sidecar", "DEFAULT_IMAGE_RANGE"]
+
+DEFAULT_IMAGE_RANGE = (0.0, 1000.0)
+_KEY = "tgsfarm"
+
+
+def _read(path: str, what: str):
+    if not os.path.exists(path):
+        raise TerrainFormatError(path, "no such file")
+    try:
+        return read_image(path)
+    except ProjectionError as exc:
+        raise TerrainFormatError(path, f"not a readable {what} image ({getattr(exc, 'message', exc)})") from None
+
+
+def _write(path: str, *args, **kwargs) -> None:
+    try:
+        write_image(path, *args, **kwargs)
+    except ProjectionError as exc:
+        raise TerrainFormatError(path, getattr(exc, "message", str(exc))) from None
+
+
+def read_sidecar(path: str) -> dict:
+    """The JSON sidecar ``<path>.json`` as a dict, or {} if there is none."""
+    side = path + ".json"
+    if not os.path.exists(side):
+        return {}
+    try:
+        with open(side, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise TerrainFormatError(side, f"sidecar is not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise TerrainFormatError(side, "sidecar must hold a JSON object")
+    return data
+
+
+def _first_channel(path: str, pixels: np.ndarray) -> np.ndarray:
+    if pixels.ndim != 3 or pixels.shape[2] < 1:
+        raise TerrainFormatError(path, f"unexpected pixel layout {pixels.shape}")
+    return pixels[..., 0]
+
+
+def _geometry(meta: dict, path: str) -> tuple[float, tuple[float, float]]:
+    try:
+        spacing = float(meta.get("spacing", 30.0))
+        origin = tuple(float(v) for v in meta.get("origin", (0.0, 0.0)))
+    except (TypeError, ValueError):
+        raise TerrainFormatError(path, f"bad spacing/origin in metadata: {meta!r}") from None
+    if not spacing > 0 or len(origin) != 2:
+        raise TerrainFormatError(path, f"bad spacing/origin in metadata: {meta!r}")
+    return spacing, origin  # type: ignore[return-value]
+
+
+def read_exr(path: str | os.PathLike) -> Heightfield:
+    """Read a one-channel float EXR heightfield (first channel if several).
+
+    Example
+    -------
+    >>> hf = read_exr("dem.exr")  # doctest: +SKIP
+    """
+    path = os.fspath(path)
+    img = _read(path, "EXR")
+    z = _first_channel(path, img.pixels)[::-1].astype(np.float32)
+    m = img.metadata
+    meta = {"spacing": m.get(f"{_KEY}:spacing", 30.0), "origin": (m.get(f"{_KEY}:origin_x", 0.0), m.get(f"{_KEY}:origin_y", 0.0))}
+    meta.update(read_sidecar(path))
+    sp, origin = _geometry(meta, path)
+    nan = np.isnan(z)
+    return Heightfield(z, sp, origin, nan if nan.any() else None, {"format": "exr"})
+
+
+def write_exr(path: str | os.PathLike, hf: Heightfield) -> None:
+    """Write ``hf`` as a float32 EXR (exact); no-data becomes NaN."""
+    path = os.fspath(path)
+    z = hf.heights.astype(np.float32)
+    if hf.nodata is not None:
+        z = np.where(hf.nodata, np.float32(np.nan), z)
+    meta = {f"{_KEY}:spacing": float(hf.spacing), f"{_KEY}:origin_x": float(hf.origin[0]), f"{_KEY}:origin_y": float(hf.origin[1])}
+    _write(path, np.ascontiguousarray(z[::-1]), channels=("Y",), metadata=meta)
+
+
+def read_png16(
+    path: str | os.PathLike,
+    *,
+    height_range: tuple[float, float] | None = None,
+) -> Heightfield:
+    """Read a 16-bit (or 8-bit) greyscale PNG/TIFF heightfield; a float TIFF is read as metres.
+
+    The height range comes from ``height_range``, else the file's description,
+    else a sidecar, else :data:`DEFAULT_IMAGE_RANGE`.
+    """
+    path = os.fspath(path)
+    img = _read(path, "PNG/TIFF")
+    raw = _first_channel(path, img.pixels)[::-1]
+    meta: dict = {}
+    desc = img.metadata.get("ImageDescription", "")
+    if isinstance(desc, str) and desc.startswith("{"):
+        try:
+            parsed = json.loads(desc)
+            if isinstance(parsed, dict) and parsed.get(_KEY):
+                meta.update(parsed)
+        except ValueError:
+            pass
+    meta.update(read_sidecar(path))
+    sp, origin = _geometry(meta, path)
+    out_meta: dict = {"format": os.path.splitext(path)[1].lower().lstrip(".")}
+    if img.metadata.get("oiio:BitsPerSample") == 32:  # float TIFF: metres as stored
+        z = raw.astype(np.float32)
+        nan = np.isnan(z)
+        return Heightfield(z, sp, origin, nan if nan.any() else None, out_meta)
+    if height_range is not None:
+        lo, hi = map(float, height_range)
+    elif "height_min" in meta and "height_max" in meta:
+        lo, hi = float(meta["height_min"]), float(meta["height_max"])
+    else:
+        lo, hi = DEFAULT_IMAGE_RANGE
+        out_meta["height_range_assumed"] = True
+    v = np.rint(raw.astype(np.float64) * 65535.0)
+    nodata = None
+    if meta.get("nodata") == 0:
+        nodata = v == 0
+        z = np.where(nodata, np.nan, lo + (v - 1.0) / 65534.0 * (hi - lo))
+    else:
+        z = lo + v / 65535.0 * (hi - lo)
+    return Heightfield(z.astype(np.float32), sp, origin, nodata if nodata is not None and nodata.any() else None, out_meta)
+
+
+def write_png16(path: str | os.PathLike, hf: Heightfield) -> None:
+    """Write ``hf`` as a 16-bit greyscale PNG or TIFF (by extension) with its range in the description."""
+    path = os.fspath(path)
+    z = hf.heights.astype(np.float64)
+    mask = hf.nodata if hf.nodata is not None and hf.nodata.any() else None
+    valid = z[~mask] if mask is not None else z.ravel()
+    if valid.size == 0:
+        raise TerrainFormatError(path, "every point is no-data; nothing to write")
+    if not np.all(np.isfinite(valid)):
+        raise TerrainFormatError(path, "heights contain NaN or infinity (mark such points as no-data)")
+    lo, hi = float(valid.min()), float(valid.max())
+    span = hi - lo if hi > lo else 1.0
+    meta = {_KEY: 1, "height_min": lo, "height_max": hi, "spacing": float(hf.spacing), "origin": [float(o) for o in hf.origin]}
+    if mask is not None:
+        v = 1.0 + np.rint((z - lo) / span * 65534.0)
+        v[mask] = 0
+        meta["nodata"] = 0
+    else:
+        v = np.rint((z - lo) / span * 65535.0)
+    v = np.clip(v, 0, 65535).astype(np.uint16)
+    _write(path, np.ascontiguousarray(v[::-1]), channels=("Y",), metadata={"ImageDescription": json.dumps(meta)}, bits=16)

@@ -1,0 +1,116 @@
+"""XYZ text point files: one ``x y z`` per line in metres (spaces, tabs or commas).
+
+``#`` starts a comment; one header line of names (``x,y,z``) is skipped. Spot
+heights read with :func:`read_points` as an (N, 3) array. :func:`read_xyz_grid`
+reads a file whose points lie on a regular grid (as DEM exports do) as a
+heightfield, missing grid points becoming no-data; scattered points need
+gridding first (``terrain.gridding``). Values are written with 17 significant
+digits, so round trips are exact.
+
+Example
+-------
+>>> import numpy as np, tempfile, os
+>>> p = os.path.join(tempfile.mkdtemp(), "p.xyz")
+>>> write_points(p, np.array([[0.0, 0.0, 1.5], [10.0, 0.0, 2.5]]))
+>>> read_points(p).tolist()
+[[0.0, 0.0, 1.5], [10.0, 0.0, 2.5]]
+"""
+from __future__ import annotations
+
+import io
+import os
+
+import numpy as np
+
+from ..errors import TerrainFormatError
+from ..heightfield import Heightfield
+from ._atomic import atomic_write_text
+
+__all__ = ["read_points", "write_points", "read_xyz_grid", "write_xyz", "points_to_grid"]
+
+
+def read_points(path: str | os.PathLike) -> np.ndarray:
+    """Read x y z points as a float64 (N, 3) array."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except UnicodeDecodeError:
+        raise TerrainFormatError(path, "not an XYZ text file (binary data)") from None
+    text = text.replace(",", " ").replace(";", " ")
+    lines = text.splitlines()
+    skip = 0
+    for i, line in enumerate(lines):
+        s = line.split("#", 1)[0].strip()
+        if not s:
+            continue
+        try:
+            [float(t) for t in s.split()]
+        except ValueError:
+            skip = i + 1  # a header line of column names
+        break
+    try:
+        pts = np.loadtxt(io.StringIO("\n".join(lines[skip:])), comments="#", dtype=np.float64, ndmin=2)
+    except ValueError as exc:
+        raise TerrainFormatError(path, f"expected three numbers per line (x y z): {exc}") from None
+    if pts.size == 0:
+        raise TerrainFormatError(path, "no points in the file")
+    if pts.shape[1] < 3:
+        raise TerrainFormatError(path, f"expected three numbers per line (x y z), found {pts.shape[1]}")
+    return np.ascontiguousarray(pts[:, :3])
+
+
+def write_points(path: str | os.PathLike, points: np.ndarray) -> None:
+    """Write an (N, 3) array as ``x y z`` lines (atomically)."""
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise TerrainFormatError(os.fspath(path), f"points must be (N, 3), got {pts.shape}")
+    buf = io.StringIO()
+    np.savetxt(buf, pts, fmt="%.17g")
+    atomic_write_text(path, buf.getvalue())
+
+
+def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
+    """Arrange points that lie on a regular square grid as a :class:`Heightfield` (missing = no-data)."""
+    pts = np.asarray(points, dtype=np.float64)
+    x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
+    steps, index = [], []
+    for c in (x, y):
+        u = np.unique(c)
+        if u.size < 2:
+            raise TerrainFormatError(path, "points do not span a 2-D grid (one row or column only)")
+        step = float(np.min(np.diff(u)))
+        f = (c - u[0]) / step
+        k = np.rint(f).astype(np.int64)
+        if np.max(np.abs(f - k)) > 1e-6:
+            raise TerrainFormatError(path, "points are scattered, not on a regular grid; grid them first (terrain.gridding)")
+        steps.append(step)
+        index.append(k)
+    dx = steps[0]
+    if not np.isclose(steps[0], steps[1], rtol=1e-6):
+        raise TerrainFormatError(path, f"grid steps differ in x ({steps[0]:g}) and y ({steps[1]:g}); only square cells are supported")
+    x0, y0 = float(x.min()), float(y.min())
+    i, j = index
+    nx, ny = int(i.max()) + 1, int(j.max()) + 1
+    heights = np.full((ny, nx), np.nan, np.float64)
+    heights[j, i] = z
+    mask = np.isnan(heights)
+    if np.count_nonzero(~mask) != len(z):
+        raise TerrainFormatError(path, "two points share one grid position")
+    return Heightfield(heights.astype(np.float32), dx, (x0, y0), mask if mask.any() else None, {"format": "xyz"})
+
+
+def read_xyz_grid(path: str | os.PathLike) -> Heightfield:
+    """Read an XYZ file whose points lie on a regular grid as a heightfield."""
+    path = os.fspath(path)
+    return points_to_grid(read_points(path), path)
+
+
+def write_xyz(path: str | os.PathLike, hf: Heightfield) -> None:
+    """Write every grid point that has data as ``x y z`` (row by row from the south)."""
+    ny, nx = hf.shape
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    pts = np.column_stack([hf.origin[0] + ii.ravel() * hf.spacing, hf.origin[1] + jj.ravel() * hf.spacing, hf.heights.ravel().astype(np.float64)])
+    if hf.nodata is not None:
+        pts = pts[~hf.nodata.ravel()]
+    write_points(path, pts)
