@@ -1,0 +1,89 @@
+"""Generate the spec reference (docs/spec.md) from the spec's dataclasses: ``python -m jobs.docs``.
+
+The reference is never written by hand: every key, type, default and
+description comes from the dataclasses and registries the loader uses.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import typing
+
+from .schema import describe_type, field_doc, yaml_key
+from .spec import TOP_LEVEL_KEYS, CameraSection, ClusterSection, ExecutionSection, Keyframe, IMAGE_EXTENSIONS
+
+__all__ = ["spec_reference"]
+
+
+def _default(f: dataclasses.Field) -> str:
+    if f.default is not dataclasses.MISSING:
+        return "null" if f.default is None else repr(f.default).replace("'", "")
+    if f.default_factory is not dataclasses.MISSING:
+        return repr(f.default_factory())
+    return "**required**"
+
+
+def _table(cls: type) -> list[str]:
+    hints = typing.get_type_hints(cls)
+    rows = ["| key | type | default | meaning |", "|---|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        doc = field_doc(f) + (" (a path, relative to the spec file)" if f.metadata.get("path") else "")
+        rows.append(f"| `{yaml_key(f)}` | {describe_type(hints[f.name])} | `{_default(f)}` | {doc} |")
+    return rows
+
+
+def _first_line(cls: type) -> str:
+    return (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+
+
+def spec_reference(renderers: typing.Mapping[str, type]) -> str:
+    import projections
+    import terrain
+
+    out = ["# Job spec reference", "",
+           "Generated from the code by `python -m jobs.docs` — do not edit by hand.", "",
+           "## Sections", "", "| section | meaning |", "|---|---|"]
+    out += [f"| `{k}` | {v} |" for k, v in TOP_LEVEL_KEYS.items()]
+
+    def registry(title: str, intro: str, table: typing.Mapping[str, type]) -> None:
+        out.extend(["", f"## {title}", "", intro])
+        for name, cls in table.items():
+            out.extend(["", f"### `{name}`", "", _first_line(cls), ""] + _table(cls))
+
+    out.extend(["", "## `frames`", "", "A frame range: `N`, `A-B` (inclusive), `A-BxS` (every S-th), `A-ByS` (the others), "
+                "comma-separated: `0-47`, `0-100x4`, `1,5,9-12`."])
+    registry("`terrain`", "One source, as `terrain: {NAME: {...}}`, optionally followed by `erode:` (one model or a list).",
+             terrain.SOURCES)
+    if terrain.ERODERS:
+        registry("`terrain.erode`", "Erosion models, as `erode: {NAME: {...}}` or a list of them.", terrain.ERODERS)
+    out.extend(["", "## `camera`", "", _first_line(CameraSection), ""] + _table(CameraSection))
+    out.extend(["", "### `camera.keyframes[]`", "", _first_line(Keyframe), ""] + _table(Keyframe))
+    registry("`view`", "One rig, as `view: {NAME: {...}}`.", projections.RIGS)
+    out.extend(["", "## `render`", "", "`engine` picks the renderer (default `builtin`); `format` is one of "
+                + ", ".join(f"`{k}`" for k in IMAGE_EXTENSIONS) + " (default `exr`); the other keys are the engine's settings."])
+    for name, cls in renderers.items():
+        out.extend(["", f"### `engine: {name}`", "", _first_line(cls), ""] + _table(cls))
+    out.extend(["", "## `cluster`", "", _first_line(ClusterSection), ""] + _table(ClusterSection))
+    for sub in (ClusterSection.__dataclass_fields__["local"], ClusterSection.__dataclass_fields__["jobqueue"]):
+        cls = [a for a in typing.get_args(typing.get_type_hints(ClusterSection)[sub.name]) if a is not type(None)][0]
+        out.extend(["", f"### `cluster.{sub.name}`", "", _first_line(cls), ""] + _table(cls))
+    out.extend(["", "## `execution`", "", _first_line(ExecutionSection), ""] + _table(ExecutionSection))
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    from farm.renderers import RENDERERS  # the docs tool may look up; the library does not
+
+    text = spec_reference(RENDERERS)
+    argv = sys.argv[1:] if argv is None else argv
+    if argv:
+        with open(argv[0], "w", encoding="utf-8") as fh:
+            fh.write(text)
+    else:
+        sys.stdout.write(text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,103 @@
+"""Spec validation: bad specs and the exact messages they get (path, message, line)."""
+import textwrap
+
+import pytest
+
+from jobs import SpecValidationError, parse_spec
+from farm.renderers import RENDERERS
+
+GOOD = """\
+name: demo
+output: out
+frames: 0-3
+terrain:
+  fbm: {seed: 1, size: 65, cell: 30, height: 500}
+camera:
+  keyframes:
+    - {frame: 0, position: [100, 100, 900], heading: 45, pitch: -20}
+    - {frame: 3, position: [900, 900, 800], heading: 50, pitch: -20}
+view:
+  mono: {width: 64, height: 36}
+render:
+  engine: builtin
+  format: png
+"""
+
+
+def problems(text, tmp_path):
+    with pytest.raises(SpecValidationError) as info:
+        parse_spec(textwrap.dedent(text), str(tmp_path / "job.yaml"), RENDERERS)
+    return [str(p) for p in info.value.problems]
+
+
+def test_good_spec_loads(tmp_path):
+    spec = parse_spec(GOOD, str(tmp_path / "job.yaml"), RENDERERS)
+    assert spec.name == "demo"
+    assert spec.output == str(tmp_path / "out")
+    assert spec.frames == (0, 1, 2, 3)
+    assert spec.terrain.kind == "fbm" and spec.terrain.source.size == 65
+    assert spec.view.kind == "mono" and spec.view.rig.width == 64
+    assert spec.render.engine == "builtin" and spec.render.extension == "png"
+    assert spec.camera.keyframes[1].position == (900.0, 900.0, 800.0)
+
+
+def test_every_problem_at_once_with_lines(tmp_path):
+    bad = GOOD.replace("heading: 45", "heading: north").replace("frames: 0-3", "frames: 5-1") \
+              .replace("mono: {width: 64", "mono: {widht: 64").replace("format: png", "format: jpg")
+    got = problems(bad, tmp_path)
+    f = str(tmp_path / "job.yaml")
+    assert f"frames: expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': '5-1' ends before it starts ({f}:3)" in got
+    assert f"camera.keyframes[0].heading: expected a number, got 'north' ({f}:8)" in got
+    assert f"view.mono.widht: unknown key; did you mean 'width'? ({f}:11)" in got
+    assert f"render.format: expected one of 'exr', 'png', 'tiff', got 'jpg' ({f}:14)" in got
+    assert len(got) == 4
+
+
+def test_misspelt_section_and_missing_section(tmp_path):
+    bad = GOOD.replace("camera:", "camara:")
+    got = problems(bad, tmp_path)
+    f = str(tmp_path / "job.yaml")
+    assert f"camara: unknown section; did you mean 'camera'? ({f}:6)" in got
+    assert "camera: missing required section" in got[1] or any(g.startswith("camera: missing required section") for g in got)
+
+
+def test_unknown_terrain_source_lists_known(tmp_path):
+    got = problems(GOOD.replace("fbm:", "fmb:"), tmp_path)
+    assert any(g.startswith("terrain.fmb: unknown terrain source; did you mean 'fbm'?") and "(known: " in g for g in got)
+
+
+def test_position_needs_three_numbers(tmp_path):
+    got = problems(GOOD.replace("[100, 100, 900]", "[100, 100]"), tmp_path)
+    assert got[0].startswith("camera.keyframes[0].position: expected a list of 3 numbers, got 2 items")
+
+
+def test_unknown_renderer(tmp_path):
+    got = problems(GOOD.replace("engine: builtin", "engine: bultin"), tmp_path)
+    assert got[0].startswith("render.engine: unknown renderer 'bultin'; did you mean 'builtin'?")
+
+
+def test_yaml_syntax_error_has_line(tmp_path):
+    got = problems("name: x\nframes: [1, 2\n", tmp_path)
+    assert "not valid YAML" in got[0] and "job.yaml:" in got[0]
+
+
+def test_object_tags_are_refused(tmp_path):
+    got = problems("name: !!python/object/apply:os.system ['echo hi']\n", tmp_path)
+    assert "not valid YAML" in got[0]
+
+
+def test_bad_name_cannot_escape_output(tmp_path):
+    got = problems(GOOD.replace("name: demo", "name: ../../etc"), tmp_path)
+    assert got[0].startswith("name: expected letters, digits")
+
+
+def test_missing_tgs_file(tmp_path):
+    text = GOOD.replace("  keyframes:\n", "  tgs: nowhere.tgs\n  old:\n")
+    text = "\n".join(l for l in text.splitlines() if "frame:" not in l and "old:" not in l) + "\n"
+    got = problems(text, tmp_path)
+    assert any(g.startswith("camera.tgs: no such file: ") for g in got)
+
+
+def test_duplicate_key(tmp_path):
+    got = problems(GOOD + "frames: 1-2\n", tmp_path)
+    assert got[0].startswith("frames: this key appears twice")
