@@ -1,0 +1,331 @@
+"""The per-pixel render kernel: primary rays, water, materials, sun and shadows, sky, aerial perspective.
+
+Everything is linear light; ``render_pixels`` fills float32 passes that the
+caller writes to EXR as they are or to PNG/TIFF through the sRGB transfer.
+Pixels are independent (numba ``prange`` over rows), so the result does not
+depend on the number of threads.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .accel import trace
+from .sky import sky_radiance
+
+# Indices into the packed scalar parameters (``P``).
+SUN_X, SUN_Y, SUN_Z = 0, 1, 2
+SUN_R, SUN_G, SUN_B = 3, 4, 5
+SHADOWS = 6
+WATER_LEVEL = 7
+HAS_WATER = 8
+HAZE_DENSITY = 9
+HAZE_HEIGHT = 10
+HAZE_REF = 11
+SNOW_LINE = 12
+ROCK_COS = 13
+BEACH = 14
+EXPOSURE = 15
+AMB_R, AMB_G, AMB_B = 16, 17, 18
+HMIN, HMAX = 19, 20
+SUN_COS = 21
+SUN_DISC = 22
+HAS_CMAP = 23
+CMAP_SX, CMAP_SY = 24, 25
+NPARAMS = 26
+
+
+@nb.njit(cache=True, inline="always")
+def _smooth(e0, e1, x):
+    if e1 == e0:
+        return 1.0 if x >= e0 else 0.0
+    t = min(max((x - e0) / (e1 - e0), 0.0), 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+@nb.njit(cache=True, inline="always")
+def _hash(ix, iy, seed):
+    h = (ix * 374761393 + iy * 668265263 + seed * 2147483647) & 0xFFFFFFFF
+    h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
+    h = h ^ (h >> 16)
+    return (h & 0xFFFFFF) / 16777216.0
+
+
+@nb.njit(cache=True)
+def _noise(x, y, seed):
+    """Bilinear value noise in [0, 1) with unit lattice spacing (deterministic)."""
+    ix = int(math.floor(x))
+    iy = int(math.floor(y))
+    fx = x - ix
+    fy = y - iy
+    fx = fx * fx * (3.0 - 2.0 * fx)
+    fy = fy * fy * (3.0 - 2.0 * fy)
+    a = _hash(ix, iy, seed)
+    b = _hash(ix + 1, iy, seed)
+    c = _hash(ix, iy + 1, seed)
+    d = _hash(ix + 1, iy + 1, seed)
+    return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
+
+
+@nb.njit(cache=True)
+def _bilinear3(A, gx, gy):
+    ny, nx = A.shape[0], A.shape[1]
+    gx = min(max(gx, 0.0), nx - 1.0)
+    gy = min(max(gy, 0.0), ny - 1.0)
+    ix = min(int(gx), nx - 2)
+    iy = min(int(gy), ny - 2)
+    fx = gx - ix
+    fy = gy - iy
+    w00 = (1 - fx) * (1 - fy)
+    w10 = fx * (1 - fy)
+    w01 = (1 - fx) * fy
+    w11 = fx * fy
+    r0 = A[iy, ix, 0] * w00 + A[iy, ix + 1, 0] * w10 + A[iy + 1, ix, 0] * w01 + A[iy + 1, ix + 1, 0] * w11
+    r1 = A[iy, ix, 1] * w00 + A[iy, ix + 1, 1] * w10 + A[iy + 1, ix, 1] * w01 + A[iy + 1, ix + 1, 1] * w11
+    r2 = A[iy, ix, 2] * w00 + A[iy, ix + 1, 2] * w10 + A[iy + 1, ix, 2] * w01 + A[iy + 1, ix + 1, 2] * w11
+    return r0, r1, r2
+
+
+@nb.njit(cache=True)
+def _height(H, gx, gy):
+    ny, nx = H.shape
+    ix = min(max(int(gx), 0), nx - 2)
+    iy = min(max(int(gy), 0), ny - 2)
+    fx = gx - ix
+    fy = gy - iy
+    return ((H[iy, ix] * (1 - fx) + H[iy, ix + 1] * fx) * (1 - fy)
+            + (H[iy + 1, ix] * (1 - fx) + H[iy + 1, ix + 1] * fx) * fy)
+
+
+@nb.njit(cache=True)
+def _albedo(P, CMAP, gx, gy, z, nz):
+    """Linear albedo of the ground at grid point (gx, gy), height z, normal's z ``nz``."""
+    if P[HAS_CMAP] > 0.5:
+        return _bilinear3(CMAP, gx * P[CMAP_SX], gy * P[CMAP_SY])
+    hmin = P[HMIN]
+    rng = max(P[HMAX] - hmin, 1.0)
+    n1 = _noise(gx * 0.5, gy * 0.5, 1)
+    n2 = _noise(gx * 0.0625, gy * 0.0625, 2)
+    n3 = _noise(gx * 2.0, gy * 2.0, 3)
+    f = (z - hmin) / rng + 0.08 * (n2 - 0.5)
+    # grass → dry grass and earth with height
+    wd = _smooth(0.25, 0.65, f + 0.15 * (n1 - 0.5))
+    r = 0.055 * (1 - wd) + 0.15 * wd
+    g = 0.090 * (1 - wd) + 0.12 * wd
+    b = 0.030 * (1 - wd) + 0.07 * wd
+    v = 0.8 + 0.4 * n3
+    r *= v
+    g *= v
+    b *= v
+    # rock on steep slopes
+    rc = P[ROCK_COS]
+    wr = _smooth(rc + 0.07, rc - 0.07, nz + 0.06 * (n1 - 0.5))
+    rv = 0.85 + 0.3 * n1
+    r = r * (1 - wr) + 0.20 * rv * wr
+    g = g * (1 - wr) + 0.185 * rv * wr
+    b = b * (1 - wr) + 0.165 * rv * wr
+    # snow above the snow line where it can lie
+    sl = (P[SNOW_LINE] - hmin) / rng
+    ws = _smooth(sl - 0.03, sl + 0.03, f + 0.05 * (n1 - 0.5)) * _smooth(0.55, 0.72, nz)
+    r = r * (1 - ws) + 0.78 * ws
+    g = g * (1 - ws) + 0.80 * ws
+    b = b * (1 - ws) + 0.85 * ws
+    # sand along the shore
+    if P[HAS_WATER] > 0.5:
+        wb = 1.0 - _smooth(P[WATER_LEVEL] + 0.3 * P[BEACH], P[WATER_LEVEL] + P[BEACH], z + P[BEACH] * 0.5 * (n1 - 0.5))
+        wb *= _smooth(0.6, 0.8, nz)
+        r = r * (1 - wb) + 0.38 * wb
+        g = g * (1 - wb) + 0.33 * wb
+        b = b * (1 - wb) + 0.23 * wb
+    return r, g, b
+
+
+@nb.njit(cache=True)
+def _sky(P, SKY, dx, dy, dz, with_sun):
+    """Sky radiance toward d, the sun disc included when ``with_sun``; below the horizon it darkens."""
+    r, g, b = sky_radiance(SKY, dx, dy, dz)
+    if dz < 0.0:
+        k = 0.55 + 0.45 * math.exp(12.0 * dz)
+        r *= k
+        g *= k
+        b *= k
+    if with_sun:
+        c = dx * P[SUN_X] + dy * P[SUN_Y] + dz * P[SUN_Z]
+        if c > P[SUN_COS] and P[SUN_Z] > -0.01:
+            # limb-darkened disc, edge softened over a tenth of its radius
+            cs = P[SUN_COS]
+            e = min((c - cs) / (max(1.0 - cs, 1e-12) * 0.2), 1.0)
+            s = P[SUN_DISC] * e
+            r += s * P[SUN_R]
+            g += s * P[SUN_G]
+            b += s * P[SUN_B]
+    return r, g, b
+
+
+@nb.njit(cache=True)
+def _aerial(P, SKY, r, g, b, oz, dx, dy, dz, t):
+    """Attenuate a surface colour seen at distance t and add the haze's in-scattered light."""
+    dens = P[HAZE_DENSITY]
+    if dens <= 0.0:
+        return r, g, b
+    hs = P[HAZE_HEIGHT]
+    base = dens * math.exp(-(oz - P[HAZE_REF]) / hs)
+    k = dz * t / hs
+    if abs(k) < 1e-6:
+        tau = base * t
+    else:
+        tau = base * t * (1.0 - math.exp(-k)) / k
+    hr, hg, hb = sky_radiance(SKY, dx, dy, max(dz, 0.03))
+    tr = math.exp(-tau * 0.75)
+    tg = math.exp(-tau * 0.88)
+    tb = math.exp(-tau)
+    return r * tr + hr * (1 - tr), g * tg + hg * (1 - tg), b * tb + hb * (1 - tb)
+
+
+@nb.njit(cache=True)
+def _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, gx, gy):
+    """Radiance leaving the ground at (px, py, pz) toward the viewer; also its normal.
+
+    The terrain is a solid: a hit below the surface's edge is on a side wall.
+    """
+    if pz < _height(H, gx, gy) - 1e-3 * sp:
+        ny, nx = H.shape
+        nx_ = -1.0 if gx < 1e-4 else (1.0 if gx > nx - 1 - 1e-4 else 0.0)
+        ny_ = 0.0 if nx_ != 0.0 else (-1.0 if gy < 1e-4 else 1.0)
+        nz_ = 0.0
+        n1 = _noise(gx + gy, pz / sp, 5)
+        ar = 0.16 * (0.8 + 0.4 * n1)
+        ag = 0.13 * (0.8 + 0.4 * n1)
+        ab = 0.10 * (0.8 + 0.4 * n1)
+    else:
+        nx_, ny_, nz_ = _bilinear3(NRM, gx, gy)
+        ln = math.sqrt(nx_ * nx_ + ny_ * ny_ + nz_ * nz_)
+        nx_ /= ln
+        ny_ /= ln
+        nz_ /= ln
+        ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
+    sx = P[SUN_X]
+    sy = P[SUN_Y]
+    sz = P[SUN_Z]
+    cos_i = nx_ * sx + ny_ * sy + nz_ * sz
+    lit = 0.0
+    if cos_i > 0.0 and sz > -0.02:
+        lit = cos_i
+        if P[SHADOWS] > 0.5:
+            off = 0.02 * sp
+            th = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp,
+                       px + nx_ * off, py + ny_ * off, pz + nz_ * off, sx, sy, sz, 1e30, True)[0]
+            if th < np.inf:
+                lit = 0.0
+    sky_w = 0.5 + 0.5 * nz_
+    bounce = (1.0 - sky_w) * 0.25
+    r = ar * (P[SUN_R] * lit + P[AMB_R] * sky_w + bounce * (P[SUN_R] * max(sz, 0.0) * 0.15 + P[AMB_R]) * 0.2)
+    g = ag * (P[SUN_G] * lit + P[AMB_G] * sky_w + bounce * (P[SUN_G] * max(sz, 0.0) * 0.15 + P[AMB_G]) * 0.2)
+    b = ab * (P[SUN_B] * lit + P[AMB_B] * sky_w + bounce * (P[SUN_B] * max(sz, 0.0) * 0.15 + P[AMB_B]) * 0.2)
+    return r, g, b, nx_, ny_, nz_
+
+
+@nb.njit(cache=True)
+def _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, ox, oy, oz, dx, dy, dz):
+    """(r, g, b, alpha, distance, nx, ny, nz) for one ray."""
+    inv = 1.0 / sp
+    t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
+    wl = P[WATER_LEVEL]
+    if P[HAS_WATER] > 0.5 and dz < 0.0 and oz > wl:
+        tw = (wl - oz) / dz
+        if tw < t:
+            wx = ox + tw * dx
+            wy = oy + tw * dy
+            wgx = (wx - x0) * inv
+            wgy = (wy - y0) * inv
+            if 0.0 <= wgx <= H.shape[1] - 1 and 0.0 <= wgy <= H.shape[0] - 1:
+                # Fresnel (Schlick, n = 1.33) between the reflection and the water body
+                c = -dz
+                F = 0.02 + 0.98 * (1.0 - c) ** 5
+                rdz = -dz
+                tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, wx, wy, wl + 1e-3, dx, dy, rdz, 1e30, False)
+                if tr_ < np.inf:
+                    rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                                                     wx + tr_ * dx, wy + tr_ * dy, wl + tr_ * rdz, rgx, rgy)
+                    rr, rg, rb = _aerial(P, SKY, rr, rg, rb, wl, dx, dy, rdz, tr_)
+                else:
+                    rr, rg, rb = _sky(P, SKY, dx, dy, rdz, True)
+                # the water body: the bed seen through absorbing water, tending to deep water's colour
+                depth_t = (t - tw) if t < np.inf else 1e9
+                att = math.exp(-depth_t / 6.0)
+                br = 0.004
+                bg = 0.012
+                bb = 0.016
+                if att > 1e-4:
+                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                                                     ox + t * dx, oy + t * dy, oz + t * dz, gx, gy)
+                    br = gr * att + br * (1 - att)
+                    bg = gg * att * 1.05 + bg * (1 - att)
+                    bb = gb * att * 1.1 + bb * (1 - att)
+                r = F * rr + (1 - F) * br
+                g = F * rg + (1 - F) * bg
+                b = F * rb + (1 - F) * bb
+                r, g, b = _aerial(P, SKY, r, g, b, oz, dx, dy, dz, tw)
+                return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
+    if t == np.inf:
+        r, g, b = _sky(P, SKY, dx, dy, dz, True)
+        return r, g, b, 0.0, np.inf, 0.0, 0.0, 0.0
+    px = ox + t * dx
+    py = oy + t * dy
+    pz = oz + t * dz
+    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, gx, gy)
+    r, g, b = _aerial(P, SKY, r, g, b, oz, dx, dy, dz, t)
+    return r, g, b, 1.0, t, nx_, ny_, nz_
+
+
+@nb.njit(cache=True, parallel=True)
+def render_pixels(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                  pos, R, tan_half, shift_x, shift_y, offsets, rgb, alpha, depth, normal):
+    """Fill the passes for an (h, w) image; ``offsets`` (S, 2) sub-pixel sample positions, the first (0, 0).
+
+    Colour and alpha average all samples (a box filter); depth and normal are
+    the centre ray's, so a depth value belongs to the pixel centre exactly.
+    """
+    h = rgb.shape[0]
+    w = rgb.shape[1]
+    ns = offsets.shape[0]
+    ox = pos[0]
+    oy = pos[1]
+    oz = pos[2]
+    aspect = h / w
+    exposure = P[EXPOSURE]
+    for i in nb.prange(h):
+        for j in range(w):
+            sr = 0.0
+            sg = 0.0
+            sb = 0.0
+            sa = 0.0
+            for k in range(ns):
+                a = 2.0 * (j + 0.5 + offsets[k, 0]) / w - 1.0
+                bb = 1.0 - 2.0 * (i + 0.5 + offsets[k, 1]) / h
+                lx = tan_half * (a + shift_x)
+                ly = tan_half * (bb * aspect + shift_y)
+                dx = R[0, 0] * lx + R[0, 1] * ly + R[0, 2]
+                dy = R[1, 0] * lx + R[1, 1] * ly + R[1, 2]
+                dz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2]
+                n = math.sqrt(dx * dx + dy * dy + dz * dz)
+                dx /= n
+                dy /= n
+                dz /= n
+                r, g, b, al, t, nx_, ny_, nz_ = _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                                                        ox, oy, oz, dx, dy, dz)
+                sr += r
+                sg += g
+                sb += b
+                sa += al
+                if k == 0:
+                    depth[i, j] = t
+                    normal[i, j, 0] = nx_
+                    normal[i, j, 1] = ny_
+                    normal[i, j, 2] = nz_
+            rgb[i, j, 0] = sr / ns * exposure
+            rgb[i, j, 1] = sg / ns * exposure
+            rgb[i, j, 2] = sb / ns * exposure
+            alpha[i, j] = sa / ns

@@ -1,0 +1,224 @@
+"""The built-in renderer: settings (the job spec's ``render:`` options) and the render entry points."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from projections.camera import Camera
+from terrain.heightfield import Heightfield
+
+from ..errors import RenderError
+from ..request import RenderRequest
+from . import kernel as K
+from .scene import Prepared, cached_terrain, prepare
+from .sky import sky_params, sky_radiance, sun_colour, sun_direction
+
+__all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets"]
+
+
+@dataclass(frozen=True)
+class BuiltinRenderer:
+    """Ray-cast heightfield renderer: sun with cast shadows, analytic sky, haze, materials by height and slope.
+
+    Example
+    -------
+    >>> r = BuiltinRenderer(samples=4, sun_elevation=15.0)
+    >>> r.validate()
+    []
+    """
+
+    samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
+    sun_heading: float = field(default=150.0, metadata={"doc": "direction the sunlight comes from, degrees clockwise from north"})
+    sun_elevation: float = field(default=30.0, metadata={"doc": "sun's height above the horizon in degrees (a script's SunDir overrides both)"})
+    sun_intensity: float = field(default=2.2, metadata={"doc": "brightness of a white surface facing the sun (linear units)"})
+    sun_size: float = field(default=0.53, metadata={"doc": "apparent diameter of the sun disc in degrees"})
+    turbidity: float = field(default=3.0, metadata={"doc": "haziness of the sky model (Preetham), 2 clear to 10 hazy"})
+    haze_distance: float | None = field(default=30000.0, metadata={"doc": "metres after which haze hides 95% of the ground at the terrain's lowest altitude; null for no haze"})
+    haze_height: float = field(default=2000.0, metadata={"doc": "scale height of the haze in metres (it thins by e per this much altitude)"})
+    shadows: bool = field(default=True, metadata={"doc": "cast shadows from the sun"})
+    water_level: float | None = field(default=None, metadata={"doc": "altitude in metres of a water plane that reflects the sky and terrain; null for none"})
+    snow_line: float | None = field(default=None, metadata={"doc": "altitude in metres above which flat ground is snow; null: 85% up the terrain's height range"})
+    rock_slope: float = field(default=38.0, metadata={"doc": "slope in degrees above which ground is bare rock"})
+    beach: float = field(default=6.0, metadata={"doc": "height in metres of the sandy shore above the water level"})
+    colormap: str | None = field(default=None, metadata={"doc": "image draped over the whole terrain (north at the top) instead of the materials", "path": True})
+    exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
+    half: bool = field(default=False, metadata={"doc": "write EXR colour as half floats"})
+    alpha: bool = field(default=False, metadata={"doc": "add an alpha channel (0 for sky) to PNG and TIFF output (EXR always has one)"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        problems = []
+        if not 1 <= self.samples <= 256:
+            problems.append(("samples", f"expected 1 to 256 samples per pixel, got {self.samples}"))
+        if not -90.0 <= self.sun_elevation <= 90.0:
+            problems.append(("sun_elevation", f"expected -90 to 90 degrees, got {self.sun_elevation}"))
+        for name in ("sun_intensity", "exposure"):
+            if getattr(self, name) < 0:
+                problems.append((name, f"expected a non-negative number, got {getattr(self, name)}"))
+        if not 0.0 < self.sun_size < 20.0:
+            problems.append(("sun_size", f"expected 0 to 20 degrees, got {self.sun_size}"))
+        if not 1.7 <= self.turbidity <= 10.0:
+            problems.append(("turbidity", f"expected 1.7 to 10, got {self.turbidity}"))
+        if self.haze_distance is not None and self.haze_distance <= 0:
+            problems.append(("haze_distance", f"expected a positive distance in metres or null, got {self.haze_distance}"))
+        if self.haze_height <= 0:
+            problems.append(("haze_height", f"expected a positive height in metres, got {self.haze_height}"))
+        if not 0.0 < self.rock_slope < 90.0:
+            problems.append(("rock_slope", f"expected 0 to 90 degrees, got {self.rock_slope}"))
+        if self.colormap is not None and not os.path.exists(self.colormap):
+            problems.append(("colormap", f"no such file: {self.colormap}"))
+        return problems
+
+    def render(self, request: RenderRequest) -> None:
+        """Render ``request`` and write ``request.output`` atomically (EXR passes or sRGB PNG/TIFF)."""
+        prepared = cached_terrain(request.terrain)
+        passes = render_heightfield(prepared, request.camera, self, sun=request.sun)
+        write_passes(request.output, passes, self, request)
+
+    def __call__(self, request: RenderRequest) -> None:
+        self.render(request)
+
+
+def sample_offsets(n: int) -> np.ndarray:
+    """(n, 2) sub-pixel offsets in pixels, the first the centre; the rest an R2 low-discrepancy set."""
+    k = np.arange(n, dtype=np.float64)
+    g = 1.32471795724474602596  # plastic number: Roberts' R2 sequence
+    out = np.stack([(0.5 + k / g) % 1.0, (0.5 + k / g**2) % 1.0], axis=1) - 0.5
+    out[0] = 0.0
+    return out
+
+
+def _ambient(sky: np.ndarray) -> np.ndarray:
+    """Cosine-weighted mean sky radiance over the upper hemisphere (the sky light on level ground)."""
+    n = 256
+    k = np.arange(n) + 0.5
+    r = np.sqrt(k / n)  # cosine-weighted disc → hemisphere
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    acc = np.zeros(3)
+    for ri, ph in zip(r, phi):
+        acc += sky_radiance(sky, ri * math.cos(ph), ri * math.sin(ph), math.sqrt(max(1.0 - ri * ri, 0.0)))
+    return acc / n
+
+
+_CMAPS: dict[tuple[str, int], np.ndarray] = {}
+
+
+def _colormap(path: str) -> np.ndarray:
+    from projections.imageio import read_image, srgb_to_linear
+
+    key = (path, os.stat(path).st_mtime_ns)
+    got = _CMAPS.get(key)
+    if got is None:
+        img = read_image(path)
+        px = img.pixels[..., :3] if img.pixels.shape[2] >= 3 else np.repeat(img.pixels[..., :1], 3, axis=2)
+        if os.path.splitext(path)[1].lower() not in (".exr", ".hdr"):
+            px = srgb_to_linear(px)
+        got = np.ascontiguousarray(px[::-1], dtype=np.float32)
+        _CMAPS.clear()
+        _CMAPS[key] = got
+    return got
+
+
+def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    heading, elevation = sun if sun is not None else (settings.sun_heading, settings.sun_elevation)
+    sdir = sun_direction(heading, elevation)
+    sky = sky_params(sdir, settings.turbidity)
+    P = np.zeros(K.NPARAMS, np.float64)
+    P[K.SUN_X : K.SUN_Z + 1] = sdir
+    P[K.SUN_R : K.SUN_B + 1] = sun_colour(elevation, settings.turbidity) * settings.sun_intensity
+    P[K.SHADOWS] = float(settings.shadows)
+    hmin, hmax = hf.height_range()
+    P[K.HMIN], P[K.HMAX] = hmin, hmax
+    P[K.HAS_WATER] = float(settings.water_level is not None)
+    P[K.WATER_LEVEL] = settings.water_level if settings.water_level is not None else -1e30
+    P[K.HAZE_DENSITY] = 3.0 / settings.haze_distance if settings.haze_distance else 0.0
+    P[K.HAZE_HEIGHT] = settings.haze_height
+    P[K.HAZE_REF] = hmin
+    if settings.snow_line is not None:
+        P[K.SNOW_LINE] = settings.snow_line
+    else:  # a flat terrain has no snow line
+        P[K.SNOW_LINE] = hmin + 0.85 * (hmax - hmin) if hmax - hmin > 1e-3 else 1e30
+    P[K.ROCK_COS] = math.cos(math.radians(settings.rock_slope))
+    P[K.BEACH] = settings.beach
+    P[K.EXPOSURE] = settings.exposure
+    P[K.AMB_R : K.AMB_B + 1] = _ambient(sky)
+    P[K.SUN_COS] = math.cos(math.radians(settings.sun_size / 2.0))
+    # A disc of the sun's true radiance would be ~1e5 units; this keeps it white on screen without
+    # letting one sample dominate an antialiased pixel or a resampled dome.
+    P[K.SUN_DISC] = 20.0
+    cmap = np.zeros((2, 2, 3), np.float32)
+    if settings.colormap:
+        cmap = _colormap(settings.colormap)
+        ny, nx = hf.shape
+        P[K.HAS_CMAP] = 1.0
+        P[K.CMAP_SX] = (cmap.shape[1] - 1) / (nx - 1)
+        P[K.CMAP_SY] = (cmap.shape[0] - 1) / (ny - 1)
+    return P, sky, cmap
+
+
+def render_heightfield(
+    hf: Heightfield | Prepared,
+    camera: Camera,
+    settings: BuiltinRenderer | None = None,
+    sun: tuple[float, float] | None = None,
+) -> dict[str, np.ndarray]:
+    """Render one view; pure (no files). Returns linear float32 passes.
+
+    ``rgb`` (H, W, 3), ``alpha`` (H, W) coverage (0 for sky), ``depth`` (H, W)
+    distance along the centre ray in metres (inf for sky), ``normal`` (H, W, 3)
+    world-space unit normal of the surface (0 for sky).
+
+    Example
+    -------
+    >>> hf = Heightfield(np.zeros((17, 17), np.float32), spacing=10.0)
+    >>> cam = Camera((80.0, 80.0, 50.0), pitch=-90.0, fov=60.0, width=8, height=8)
+    >>> p = render_heightfield(hf, cam)
+    >>> round(float(p["depth"][4, 4]), 3)
+    50.0
+    """
+    settings = settings or BuiltinRenderer()
+    prep = hf if isinstance(hf, Prepared) else prepare(hf)
+    P, sky, cmap = _params(settings, prep.hf, sun)
+    acc = prep.accel
+    w, h = camera.width, camera.height
+    rgb = np.empty((h, w, 3), np.float32)
+    alpha = np.empty((h, w), np.float32)
+    depth = np.empty((h, w), np.float32)
+    normal = np.empty((h, w, 3), np.float32)
+    K.render_pixels(
+        acc.heights, prep.normals, cmap, acc.mip, acc.offsets, acc.widths, acc.top,
+        float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky,
+        np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
+        math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
+        sample_offsets(settings.samples), rgb, alpha, depth, normal,
+    )
+    return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
+
+
+def write_passes(path: str, passes: dict[str, np.ndarray], settings: BuiltinRenderer, request: RenderRequest | None = None) -> None:
+    """Write rendered passes: EXR gets R G B A Z N.X N.Y N.Z (linear); PNG/TIFF get sRGB RGB or RGBA."""
+    from projections.imageio import write_image
+
+    meta = {"software": "tgs-farm builtin renderer"}
+    if request is not None:
+        cam = request.camera
+        meta.update(frame=int(request.frame), view=str(request.view), fov=float(cam.fov),
+                    camera=f"{cam.position} h={cam.heading} p={cam.pitch} b={cam.bank} shift={cam.shift}")
+    ext = os.path.splitext(path)[1].lower()
+    try:
+        if ext == ".exr":
+            px = np.concatenate([passes["rgb"], passes["alpha"][..., None], passes["depth"][..., None], passes["normal"]], axis=-1)
+            write_image(path, px, ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z"), meta, half=settings.half)
+        else:
+            if settings.alpha:
+                px = np.concatenate([passes["rgb"], passes["alpha"][..., None]], axis=-1)
+                names = ("R", "G", "B", "A")
+            else:
+                px, names = passes["rgb"], ("R", "G", "B")
+            write_image(path, px, names, meta, encode_srgb=True)
+    except RenderError:
+        raise
+    except Exception as exc:
+        raise RenderError(f"cannot write the image: {exc}", path=path) from exc

@@ -1,0 +1,36 @@
+"""What one render task asks of a renderer."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from projections.camera import Camera
+
+__all__ = ["RenderRequest"]
+
+
+@dataclass(frozen=True)
+class RenderRequest:
+    """One view of one frame.
+
+    ``terrain`` is the absolute path of the heightfield file, ``output`` the
+    absolute path of the image to write (its extension picks the format:
+    .exr, .png, .tif), ``log`` where the renderer's own output goes,
+    ``timeout`` a limit in seconds, and ``sun`` an optional (heading,
+    elevation) in degrees that overrides the renderer's settings (a script's
+    SunDir).
+
+    Example
+    -------
+    >>> r = RenderRequest("/t.exr", Camera(width=4, height=2), 0, "main", "/o.png")
+    >>> r.view
+    'main'
+    """
+
+    terrain: str
+    camera: Camera
+    frame: int
+    view: str
+    output: str
+    log: str | None = None
+    timeout: float | None = None
+    sun: tuple[float, float] | None = None
