@@ -194,6 +194,23 @@ class FileSource:
             out.append(("height_range", f"expected [lowest, highest], got {list(self.height_range)}"))
         return out
 
+    def inputs(self) -> tuple[str, ...]:
+        """The files the build reads (the planner makes them task inputs)."""
+        side = self.path + ".json"
+        return (self.path, side) if os.path.exists(side) else (self.path,)
+
+    def spacing_hint(self) -> float | None:
+        """The grid spacing in metres (from ``spacing`` or the file's header), or None if unreadable."""
+        if self.spacing is not None:
+            return float(self.spacing)
+        from .errors import TerrainError
+        from .formats import read_info
+
+        try:
+            return read_info(self.path).spacing
+        except (TerrainError, OSError):
+            return None
+
     def build(self, mu: float | None = None) -> Heightfield:
         import inspect
 
