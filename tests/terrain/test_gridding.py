@@ -1,0 +1,131 @@
+"""Gridding of spot heights, measured on analytic surfaces and on real terrain."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from terrain import read_heightfield
+from terrain.errors import TerrainError
+from terrain.gridding import GRIDDING_METHODS, grid_geometry, grid_spot_heights
+from terrain.heightfield import Heightfield
+from terrain.points import SpotHeights
+
+SUNSET = "/work/shared/samples/ter/sunset.ter"
+
+
+def grid_xy(hf: Heightfield):
+    ny, nx = hf.shape
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
+    return hf.origin[0] + i * hf.spacing, hf.origin[1] + j * hf.spacing
+
+
+def wave(x, y):
+    return 20 * np.sin(x / 60) * np.cos(y / 45)
+
+
+@pytest.mark.parametrize("method", sorted(GRIDDING_METHODS))
+def test_plane_is_exact_and_rows_run_north(method):
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 1, (3000, 2)) * [800, 500] + [350_000, 6_100_000]  # survey-sized coordinates
+    plane = lambda x, y: 120.0 + 0.3 * (x - 350_000) - 0.7 * (y - 6_100_000)
+    pts = SpotHeights.from_arrays(xy[:, 0], xy[:, 1], plane(xy[:, 0], xy[:, 1]))
+    hf = grid_spot_heights(pts, 10.0, method=method, origin=(350_000.0, 6_100_000.0))
+    X, Y = grid_xy(hf)
+    ok = ~hf.nodata
+    # float32 storage of heights up to ~500 m: 5e-5 m; the interpolation itself is exact.
+    np.testing.assert_allclose(hf.heights[ok], plane(X, Y)[ok], atol=1e-4)
+    assert hf.heights[5, 3] == pytest.approx(plane(350_030.0, 6_100_050.0), abs=1e-4)  # heights[j, i]
+
+
+def test_smooth_surface_accuracy():
+    """20,000 random samples of a 20 m wave over 650 m (mean spacing ~4.6 m), gridded at 5 m.
+
+    Measured on interior grid points (25 m from the edge): linear max 0.26 m, rms 0.035 m;
+    Clough–Tocher max 0.037 m, rms 0.0037 m. The bounds below leave room for other seeds.
+    """
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 650, (20_000, 2))
+    pts = SpotHeights.from_arrays(xy[:, 0], xy[:, 1], wave(xy[:, 0], xy[:, 1]))
+    err = {}
+    for method in ("linear", "cubic"):
+        hf = grid_spot_heights(pts, 5.0, method=method, origin=(0.0, 0.0))
+        X, Y = grid_xy(hf)
+        inner = (X >= 25) & (X <= 625) & (Y >= 25) & (Y <= 625)
+        e = np.abs(hf.heights - wave(X, Y))[inner]
+        err[method] = (e.max(), np.sqrt((e ** 2).mean()))
+    assert err["linear"][0] < 0.5 and err["linear"][1] < 0.06
+    assert err["cubic"][0] < 0.08 and err["cubic"][1] < 0.008
+    assert err["cubic"][1] < err["linear"][1] / 5  # the smooth method is the better one here
+
+
+@pytest.mark.parametrize("method", sorted(GRIDDING_METHODS))
+def test_nodata_exactly_outside_the_convex_hull(method):
+    rng = np.random.default_rng(4)
+    ang = rng.uniform(0, 2 * np.pi, 400)
+    rad = 100 * np.sqrt(rng.uniform(0, 1, 400))
+    x, y = 100 + rad * np.cos(ang), 100 + rad * np.sin(ang)
+    pts = SpotHeights.from_arrays(x, y, wave(x, y))
+    hf = grid_spot_heights(pts, 2.0, method=method, origin=(0.0, 0.0), shape=(101, 101))
+    X, Y = grid_xy(hf)
+    hull = ConvexHull(pts.xy)
+    dist = (hull.equations[:, :2] @ np.stack([X.ravel(), Y.ravel()]) + hull.equations[:, 2:]).max(axis=0)
+    dist = dist.reshape(X.shape)  # > 0 outside, < 0 inside, in metres from the nearest hull line
+    clear = np.abs(dist) > 1e-6
+    np.testing.assert_array_equal(hf.nodata[clear], (dist > 0)[clear])
+    assert np.isnan(hf.heights[hf.nodata]).all() and np.isfinite(hf.heights[~hf.nodata]).all()
+    assert hf.metadata["gridding"] == method
+
+
+@pytest.mark.parametrize("method", sorted(GRIDDING_METHODS))
+def test_spot_heights_on_grid_points_are_reproduced(method):
+    rng = np.random.default_rng(5)
+    ij = rng.integers(0, 60, (900, 2))
+    ij = np.unique(np.vstack([ij, [[0, 0], [59, 0], [0, 59], [59, 59]]]), axis=0)
+    z = rng.normal(0, 50, len(ij))
+    pts = SpotHeights.from_arrays(ij[:, 0] * 3.0, ij[:, 1] * 3.0, z)
+    hf = grid_spot_heights(pts, 3.0, method=method)
+    assert hf.shape == (60, 60) and hf.nodata is None
+    np.testing.assert_allclose(hf.heights[ij[:, 1], ij[:, 0]], z, atol=1e-4)
+
+
+def test_real_terrain_sunset():
+    """30,000 spot heights sampled off sunset.ter (257² at 30 m, −897..965 m), gridded back at 30 m.
+
+    Measured: linear rms 8.2 m, cubic rms 6.5 m over the hull; 1,028 grid points outside it.
+    """
+    hf = read_heightfield(SUNSET)
+    pts = SpotHeights.sample(hf, 30_000, seed=1)
+    rms = {}
+    for method in ("linear", "cubic"):
+        g = grid_spot_heights(pts, hf.spacing, method=method, origin=hf.origin, shape=hf.shape)
+        ok = ~g.nodata
+        assert ok.mean() > 0.97
+        rms[method] = float(np.sqrt(((g.heights - hf.heights)[ok] ** 2).mean()))
+    assert rms["linear"] < 10.0 and rms["cubic"] < 8.0 and rms["cubic"] < rms["linear"]
+
+
+def test_grid_geometry():
+    # Bourke's gridding example: 650 m square at 65 m, and a 20-point grid of the same area.
+    assert grid_geometry((0.0, 0.0, 650.0, 650.0), spacing=65.0) == (65.0, (0.0, 0.0), (11, 11))
+    s, o, shape = grid_geometry((0.0, 0.0, 650.0, 650.0), shape=(21, 21))
+    assert (s, shape) == (32.5, (21, 21))
+    s, o, shape = grid_geometry((10.0, 20.0, 110.0, 70.0), shape=(11, 11))  # wider than tall
+    assert (s, o) == (10.0, (10.0, 20.0))
+    assert grid_geometry((0.0, 0.0, 99.0, 50.0), spacing=10.0)[2] == (6, 10)
+
+
+def test_errors():
+    tri = SpotHeights.from_arrays([0, 10, 0], [0, 0, 10], [0, 0, 0])
+    with pytest.raises(TerrainError, match="unknown gridding method 'kriging'; known: cubic, linear"):
+        grid_spot_heights(tri, 1.0, method="kriging")
+    with pytest.raises(TerrainError, match="at least 3"):
+        grid_spot_heights(SpotHeights.from_arrays([0, 1], [0, 1], [0, 0]), 1.0)
+    with pytest.raises(TerrainError, match="one line"):
+        grid_spot_heights(SpotHeights.from_arrays([0, 1, 2], [0, 1, 2], [0, 0, 0]), 0.5)
+    with pytest.raises(TerrainError, match="spacing"):
+        grid_spot_heights(tri, -1.0)
+    with pytest.raises(TerrainError, match="spacing or its shape"):
+        grid_spot_heights(tri)
+    with pytest.raises(TerrainError, match="fewer than 2×2"):
+        grid_spot_heights(tri, 100.0)
