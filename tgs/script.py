@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +54,7 @@ _CANONICAL = {name.lower(): name for name in COMMANDS}
 _KIND_WORD = {"s": "a quoted string", "i": "an integer", "f": "a number"}
 
 DEFAULT_START_FRAME = 1
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?", re.ASCII)
 
 
 def format_number(x: float) -> str:
@@ -138,7 +140,7 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
     i, n = 0, len(text)
     while i < n:
         c = text[i]
-        if c in " \t,":
+        if c == "," or c.isspace():
             i += 1
         elif c == '"':
             j = text.find('"', i + 1)
@@ -150,7 +152,7 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
             return tokens, text[i + 1:]
         else:
             j = i
-            while j < n and text[j] not in ' \t,;"':
+            while j < n and not (text[j] in ',;"' or text[j].isspace()):
                 j += 1
             tokens.append((text[i:j], False))
             i = j
@@ -158,31 +160,30 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
 
 
 def _number(tok: str, quoted: bool, what: str, file, lineno) -> float:
-    try:
-        if quoted:
-            raise ValueError
-        v = float(tok)
-    except ValueError:
-        raise TgsParseError(f"{what}: expected a number, got {tok!r}", file, lineno) from None
+    if quoted or not _NUMBER.fullmatch(tok):
+        raise TgsParseError(f"{what}: expected a number, got {tok!r}", file, lineno)
+    v = float(tok)
     if not math.isfinite(v):
         raise TgsParseError(f"{what}: expected a finite number, got {tok!r}", file, lineno)
     return v
 
 
 def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptWarning]) -> Line:
-    stripped = text.strip()
-    if not stripped:
+    stripped = text.lstrip()
+    if not stripped.strip():
         return Blank(line=lineno)
     if stripped.startswith(";"):
-        return Comment(stripped[1:], line=lineno)
+        return Comment(stripped[1:], line=lineno)  # trailing spaces of a comment are kept
     tokens, comment = _tokenise(stripped, file, lineno)
+    if not tokens:
+        raise TgsParseError(f"expected a command name, got {stripped!r}", file, lineno)
     word, quoted = tokens[0]
     if quoted:
         raise TgsParseError(f"expected a command name, got the string \"{word}\"", file, lineno)
     name = _CANONICAL.get(word.lower())
     if name is None:
         warnings.append(ScriptWarning(f"unknown command {word!r} kept verbatim", file, lineno))
-        return Command(word, (), None, line=lineno, raw=stripped)
+        return Command(word, (), None, line=lineno, raw=stripped.rstrip())
     kinds, required = COMMANDS[name]
     given = tokens[1:]
     if not (required <= len(given) <= len(kinds)):
@@ -201,7 +202,7 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
             args.append(int(v))
         else:
             args.append(_number(tok, q, what, file, lineno))
-    return Command(name, tuple(args), comment, line=lineno, raw=stripped)
+    return Command(name, tuple(args), comment, line=lineno, raw=stripped.rstrip())
 
 
 def parse_script(text: str, file: str | None = None) -> "Script":
