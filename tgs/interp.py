@@ -137,11 +137,16 @@ def script_stem(file: str | None) -> str:
     return name[:-4] if name.lower().endswith(".tgs") else name
 
 
+def _zoom(fov: float) -> float:
+    # 12 significant digits: zoom 1 stays 1 after the fov round trip (1.0000000000000002 otherwise)
+    return float(f"{fov_to_zoom(fov):.12g}")
+
+
 def _views(key, opts: InterpOptions, no_position: bool):
     """[(view, state-like dict, crop, render_width, zero_parallax)] for one interpolated key (terrain units)."""
     pos = None if no_position else (key.position[0], key.position[1], key.position[2] + opts.height)
     base = dict(exposure=key.exposure, sun=key.sun, cloud_pos=key.cloud_pos, cloud_vel=key.cloud_vel)
-    zoom = fov_to_zoom(key.fov)
+    zoom = _zoom(key.fov)
     rig = rig_basis(key.heading, key.pitch, key.bank, opts.pitch_offset)
     if opts.cube is not None:
         out = []
@@ -159,7 +164,7 @@ def _views(key, opts: InterpOptions, no_position: bool):
     crop_l = crop_r = width = zp = None
     if opts.width is not None:
         width, wide, d = stereo_widen(opts.width, key.fov, opts.eye_separation, opts.zero_parallax)
-        zoom = fov_to_zoom(wide)
+        zoom = _zoom(wide)
         crop_l, crop_r = (d, 0), (0, d)
         zp = exact_zero_parallax(opts.width, key.fov, d, opts.eye_separation)
     return [("L", dict(base, position=left, heading=h, pitch=p, bank=b, zoom=zoom), crop_l, width, zp),
