@@ -27,7 +27,7 @@ from typing import Sequence
 from projections.camera import camera_basis, direction_to_angles
 
 from .errors import ScriptWarning
-from .script import DEFAULT_START_FRAME, Blank, Command, Comment, Line, Script
+from .script import DEFAULT_START_FRAME, Command, Comment, Line, Script
 
 __all__ = ["FrameState", "run_script", "state_warnings", "script_from_states"]
 
