@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["Accel", "build_accel", "trace"]
+__all__ = ["Accel", "build_accel", "trace", "trace_depth"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,8 +108,15 @@ def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, t
     """First hit of the ray o + t·d (metres, d unit) with the surface, t ≤ tmax.
 
     Returns (t, gx, gy, steps): t = inf on a miss; (gx, gy) the hit in grid
-    units; steps the number of nodes visited (for benchmarks). ``any_hit``
-    is accepted for symmetry with shadow rays (the first hit is found either way).
+    units; steps the number of nodes visited (for benchmarks). The terrain is a
+    solid: a ray entering its box below the surface hits the side wall.
+    ``any_hit`` marks a shadow ray: it starts on the ground, so the walk
+    starts at the finest level and climbs.
+
+    The walk keeps the current cell (cx, cy) and the distance t where the ray
+    entered it; leaving a node moves to the neighbouring cell by integer steps
+    (no floating-point re-location, so no gaps and no loops at node corners)
+    and climbs to the lowest node that contains both cells.
     """
     ny, nx = H.shape
     ncx = nx - 1
@@ -149,50 +156,97 @@ def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, t
     if t0 > t1:
         return inf, 0.0, 0.0, 0
     big = 1e300
-    ia = 1.0 / a if a != 0.0 else (big if a >= 0.0 else -big)
-    ib = 1.0 / b if b != 0.0 else (big if b >= 0.0 else -big)
+    ia = 1.0 / a if a != 0.0 else big
+    ib = 1.0 / b if b != 0.0 else big
+    pos_a = a > 0.0
+    pos_b = b > 0.0
+    # the cell holding the ray just after t0 (nudged so that a start on a cell edge picks the cell ahead)
     m = max(abs(a), abs(b))
-    eps = 1e-7 / m if m > 0.0 else 0.0
+    nudge = 1e-9 / m if m > 0.0 else 0.0
+    cx = min(max(int(math.floor(gx0 + (t0 + nudge) * a)), 0), ncx - 1)
+    cy = min(max(int(math.floor(gy0 + (t0 + nudge) * b)), 0), ncy - 1)
     t = t0
-    level = top
+    level = 0 if any_hit else top
     steps = 0
-    while t <= t1:
+    while True:
         steps += 1
-        px = gx0 + t * a
-        py = gy0 + t * b
-        cx = int(math.floor(px))
-        cy = int(math.floor(py))
-        cx = min(max(cx, 0), ncx - 1)
-        cy = min(max(cy, 0), ncy - 1)
         nxi = cx >> level
         nyi = cy >> level
+        top_h = mip[offsets[level] + nyi * widths[level] + nxi]
+        za = oz + t * dz
+        if za <= top_h and level > 0:
+            # the ray is at or below the node's top where it enters: it may hit inside, look closer
+            level -= 1
+            continue
         size = 1 << level
         bx0 = nxi * size
         by0 = nyi * size
         bx1 = min(bx0 + size, ncx)
         by1 = min(by0 + size, ncy)
-        txa = (bx0 - gx0) * ia
-        txb = (bx1 - gx0) * ia
-        tya = (by0 - gy0) * ib
-        tyb = (by1 - gy0) * ib
-        tin = max(min(txa, txb), min(tya, tyb), t0)
-        tout = min(max(txa, txb), max(tya, tyb), t1)
+        if a != 0.0:
+            tx = ((bx1 if pos_a else bx0) - gx0) * ia
+        else:
+            tx = inf
+        if b != 0.0:
+            ty = ((by1 if pos_b else by0) - gy0) * ib
+        else:
+            ty = inf
+        tout = min(tx, ty, t1)
         if tout < t:
             tout = t
-        za = oz + tin * dz
         zb = oz + tout * dz
-        if min(za, zb) > mip[offsets[level] + nyi * widths[level] + nxi]:
-            t = tout + eps
-            if level < top:
-                level += 1
-        elif level > 0:
-            level -= 1
-        else:
-            s = _cell_hit(H, cx, cy, gx0 + tin * a, gy0 + tin * b, a, b, za, dz, tout - tin)
+        if min(za, zb) <= top_h:
+            if level > 0:
+                level -= 1
+                continue
+            s = _cell_hit(H, cx, cy, gx0 + t * a, gy0 + t * b, a, b, za, dz, tout - t)
             if s >= 0.0:
-                th = tin + s
+                th = t + s
                 return th, gx0 + th * a, gy0 + th * b, steps
-            t = tout + eps
-            if level < top:
-                level += 1
-    return inf, 0.0, 0.0, steps
+        # leave this node through its exit face
+        if tout >= t1:
+            return inf, 0.0, 0.0, steps
+        if tx <= ty:
+            ncx_ = bx1 if pos_a else bx0 - 1
+            ncy_ = min(max(int(math.floor(gy0 + tout * b)), by0), by1 - 1)
+        else:
+            ncy_ = by1 if pos_b else by0 - 1
+            ncx_ = min(max(int(math.floor(gx0 + tout * a)), bx0), bx1 - 1)
+        if ncx_ < 0 or ncx_ >= ncx or ncy_ < 0 or ncy_ >= ncy:
+            return inf, 0.0, 0.0, steps
+        diff = (cx ^ ncx_) | (cy ^ ncy_)
+        common = 0
+        while diff:
+            diff >>= 1
+            common += 1
+        # climb to the lowest node holding both cells; a descending ray cannot pass above it
+        # where it did not before, so it starts one below (the new sibling)
+        level = min(common - 1 if dz < 0.0 else common, top)
+        cx = ncx_
+        cy = ncy_
+        t = tout
+
+
+@nb.njit(cache=True, parallel=True)
+def trace_depth(H, mip, offsets, widths, top, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth, lit):
+    """Depth and sun visibility for (h, w, 3) unit ray directions (the benchmark's bare ray-casting cost)."""
+    h = dirs.shape[0]
+    w = dirs.shape[1]
+    inv = 1.0 / sp
+    for i in nb.prange(h):
+        for j in range(w):
+            t = trace(H, mip, offsets, widths, top, x0, y0, inv, pos[0], pos[1], pos[2],
+                      dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30, False)[0]
+            depth[i, j] = t
+            lit[i, j] = False
+            if shadows and t < np.inf:
+                px = pos[0] + t * dirs[i, j, 0]
+                py = pos[1] + t * dirs[i, j, 1]
+                pz = pos[2] + t * dirs[i, j, 2]
+                ix = min(max(int((px - x0) * inv + 0.5), 0), H.shape[1] - 1)
+                iy = min(max(int((py - y0) * inv + 0.5), 0), H.shape[0] - 1)
+                off = 0.02 * sp
+                ts = trace(H, mip, offsets, widths, top, x0, y0, inv,
+                           px + normals_grid[iy, ix, 0] * off, py + normals_grid[iy, ix, 1] * off,
+                           pz + normals_grid[iy, ix, 2] * off, sun[0], sun[1], sun[2], 1e30, True)[0]
+                lit[i, j] = ts == np.inf

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +18,11 @@ from .scene import Prepared, cached_terrain, prepare
 from .sky import sky_params, sky_radiance, sun_colour, sun_direction
 
 __all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets"]
+
+# One parallel kernel at a time per process: numba's workqueue threading layer (used where
+# neither OpenMP nor TBB is present) aborts on concurrent launches, and each launch already
+# uses every numba thread, so dask threads queueing here lose nothing.
+_KERNEL_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -187,13 +193,14 @@ def render_heightfield(
     alpha = np.empty((h, w), np.float32)
     depth = np.empty((h, w), np.float32)
     normal = np.empty((h, w, 3), np.float32)
-    K.render_pixels(
-        acc.heights, prep.normals, cmap, acc.mip, acc.offsets, acc.widths, acc.top,
-        float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky,
-        np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
-        math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
-        sample_offsets(settings.samples), rgb, alpha, depth, normal,
-    )
+    with _KERNEL_LOCK:
+        K.render_pixels(
+            acc.heights, prep.normals, cmap, acc.mip, acc.offsets, acc.widths, acc.top,
+            float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky,
+            np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
+            math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
+            sample_offsets(settings.samples), rgb, alpha, depth, normal,
+        )
     return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
 
 

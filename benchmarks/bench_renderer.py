@@ -1,0 +1,152 @@
+"""Benchmark the built-in renderer: primary rays per second with shadows, against a plain ray march.
+
+    python benchmarks/bench_renderer.py            # 1024² views of a rough 1025² terrain, and a dome master
+    python benchmarks/bench_renderer.py --quick    # 256² views of a 257² terrain (well under a minute)
+
+Two views: 2000 m above the ground pitched down 60°, and 20 m above the ground
+looking horizontally across it; the sun 12° high so that shadows are long.
+For each: the accelerated caster (maximum mip-map + closed-form bilinear hit)
+with shadow rays, alone and inside the full renderer (shading, sky, haze), and
+the reference (half-cell steps, then bisection, with shadow rays marched the
+same way), with the share of pixels whose hit distance differs by more than 1%.
+Then a complete antialiased dome master: five 90° faces and the stitch.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from farm.renderers.builtin import BuiltinRenderer, prepare, render_heightfield  # noqa: E402
+from farm.renderers.builtin.accel import trace_depth  # noqa: E402
+from farm.renderers.builtin.reference import reference_depth  # noqa: E402
+from farm.renderers.builtin.sky import sun_direction  # noqa: E402
+from projections.camera import Camera  # noqa: E402
+from terrain.heightfield import Heightfield  # noqa: E402
+
+SUN = (135.0, 12.0)
+
+
+def rough_terrain(n: int, spacing: float = 30.0, max_slope: float = 40.0, seed: int = 7) -> Heightfield:
+    """Spectral fBm (β = 2) scaled so that its steepest cell slope is ``max_slope`` degrees."""
+    rng = np.random.default_rng(seed)
+    kx = np.fft.fftfreq(n)[None, :]
+    ky = np.fft.fftfreq(n)[:, None]
+    k = np.hypot(kx, ky)
+    k[0, 0] = 1.0
+    spec = (rng.normal(size=(n, n)) + 1j * rng.normal(size=(n, n))) / k**2.0
+    spec[0, 0] = 0.0
+    h = np.fft.ifft2(spec).real
+    gy, gx = np.gradient(h, spacing)
+    h *= math.tan(math.radians(max_slope)) / np.hypot(gx, gy).max()
+    h -= h.min()
+    return Heightfield(h.astype(np.float32), spacing)
+
+
+def views(hf: Heightfield, size: int) -> dict[str, Camera]:
+    x1, y1 = hf.extent[2], hf.extent[3]
+    cx, cy = x1 / 2, y1 * 0.1
+    ground = float(hf.heights[int(cy / hf.spacing), int(cx / hf.spacing)])
+    mean = float(hf.heights.mean())
+    return {
+        "high (2000 m, pitch -60)": Camera((cx, cy, mean + 2000.0), heading=0.0, pitch=-60.0, fov=60.0, width=size, height=size),
+        "low (20 m, level)": Camera((cx, cy, ground + 20.0), heading=10.0, pitch=0.0, fov=60.0, width=size, height=size),
+    }
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="256² views of a 257² terrain")
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    n, size = (257, 256) if args.quick else (1025, 1024)
+    hf = rough_terrain(n)
+    prep = prepare(hf)
+    acc = prep.accel
+    sun = sun_direction(*SUN)
+    settings = BuiltinRenderer(sun_heading=SUN[0], sun_elevation=SUN[1], shadows=True)
+    print(f"terrain {n}x{n} at {hf.spacing:g} m, heights {acc.hmin:.0f}..{acc.hmax:.0f} m; images {size}x{size}; sun {SUN}")
+    import numba
+
+    print(f"numba threads: {numba.get_num_threads()}")
+    rays = size * size
+    for name, cam in views(hf, size).items():
+        dirs = cam.ray_directions()
+        pos = np.asarray(cam.position, np.float64)
+        d_acc = np.empty(dirs.shape[:2], np.float64)
+        l_acc = np.empty(dirs.shape[:2], np.bool_)
+        d_ref = np.empty_like(d_acc)
+        l_ref = np.empty_like(l_acc)
+        args_acc = (acc.heights, acc.mip, acc.offsets, acc.widths, acc.top, 0.0, 0.0, hf.spacing, dirs, pos, sun,
+                    prep.normals, True, d_acc, l_acc)
+        trace_depth(*args_acc)  # compile / warm
+        t_acc = best_of(lambda: trace_depth(*args_acc), args.repeat)
+        render_heightfield(prep, cam.replace(width=8, height=8), settings)
+        t_full = best_of(lambda: render_heightfield(prep, cam, settings), args.repeat)
+        args_ref = (acc.heights, 0.0, 0.0, hf.spacing, dirs, pos, sun, prep.normals, True, d_ref, l_ref)
+        reference_depth(*args_ref)
+        t_ref = best_of(lambda: reference_depth(*args_ref), 1)
+        both = np.isfinite(d_acc) & np.isfinite(d_ref)
+        differ = (np.isfinite(d_acc) != np.isfinite(d_ref))
+        differ[both] = np.abs(d_acc[both] - d_ref[both]) > 0.01 * d_ref[both]
+        print(f"\n{name}: {np.isfinite(d_acc).mean() * 100:.1f}% ground, {l_acc[np.isfinite(d_acc)].mean() * 100:.1f}% of it sunlit")
+        print(f"  max-mipmap caster + shadow rays : {t_acc * 1000:8.1f} ms  {rays / t_acc / 1e6:7.2f} M primary rays/s")
+        print(f"  full renderer (shading, sky)    : {t_full * 1000:8.1f} ms  {rays / t_full / 1e6:7.2f} M primary rays/s")
+        print(f"  reference march + bisection    : {t_ref * 1000:8.1f} ms  {rays / t_ref / 1e6:7.2f} M primary rays/s"
+              f"  (caster {t_ref / t_acc:.1f}x faster)")
+        print(f"  hit distance differs > 1%: {differ.sum()} pixels ({differ.mean() * 100:.3f}%); "
+              f"shadow differs: {(l_acc != l_ref)[both].sum()} pixels")
+    dome(hf, prep, settings, 256 if args.quick else 1024, args.repeat)
+    return 0
+
+
+def dome(hf, prep, settings, size: int, repeat: int) -> None:
+    """Five 90° faces, antialiased, and the stitch into an angular fisheye (dome master)."""
+    from dataclasses import replace
+
+    try:
+        from projections import cube_to_fisheye  # type: ignore[attr-defined]
+    except ImportError:
+        cube_to_fisheye = None
+    s = replace(settings, samples=4)
+    x1, y1 = hf.extent[2], hf.extent[3]
+    ground = float(hf.heights[int(y1 / 2 / hf.spacing), int(x1 / 2 / hf.spacing)])
+    face_size = int(math.ceil(size / 2 * 1.0))  # 90° faces at the dome's resolution at the rim
+    rig = {"f": (0.0, 0.0), "r": (90.0, 0.0), "l": (-90.0, 0.0), "b": (180.0, 0.0), "t": (0.0, 90.0)}
+    cams = {f: Camera((x1 / 2, y1 / 2, ground + 50.0), heading=h, pitch=p, fov=90.0, width=face_size, height=face_size)
+            for f, (h, p) in rig.items()}
+    render_heightfield(prep, cams["f"].replace(width=8, height=8), s)
+    cpu0 = time.process_time()
+    t0 = time.perf_counter()
+    faces = {f: render_heightfield(prep, c, s) for f, c in cams.items()}
+    t_faces = time.perf_counter() - t0
+    stitched = "not stitched (projections.cube_to_fisheye not available)"
+    if cube_to_fisheye is not None:
+        t1 = time.perf_counter()
+        try:
+            cube_to_fisheye({f: p["rgb"] for f, p in faces.items()}, size)
+            stitched = f"stitch {(time.perf_counter() - t1) * 1000:.0f} ms"
+        except TypeError as exc:
+            stitched = f"stitch not run ({exc})"
+    cpu = time.process_time() - cpu0
+    print(f"\ndome master {size}x{size} from five {face_size}² faces at 4 samples/pixel: faces {t_faces * 1000:.0f} ms wall, "
+          f"{stitched}; {cpu:.2f} CPU-seconds in all")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
