@@ -8,6 +8,9 @@ from .rigs import (
     FACES, RIGS, Assembly, CubeRig, EquirectRig, FisheyeRig, MonoRig, StereoRig, View,
     face_basis, face_camera, fisheye_faces,
 )
+from .remap import MissingFaceError, Remap, equirect_remap, fisheye_remap
+from .sample import apply_remap
+from .stitch import cube_to_equirect, cube_to_fisheye, has_alpha
 from .stereo import StereoWiden, exact_zero_parallax, stereo_crop, stereo_widen
 
 __all__ = [
@@ -16,5 +19,7 @@ __all__ = [
     "Image", "read_image", "write_image", "image_spec",
     "View", "Assembly", "RIGS", "MonoRig", "StereoRig", "CubeRig", "FisheyeRig", "EquirectRig",
     "FACES", "face_basis", "face_camera", "fisheye_faces",
+    "cube_to_fisheye", "cube_to_equirect", "has_alpha", "Remap", "fisheye_remap", "equirect_remap",
+    "apply_remap", "MissingFaceError",
     "StereoWiden", "stereo_widen", "stereo_crop", "exact_zero_parallax",
 ]

@@ -1,0 +1,165 @@
+"""Apply a :class:`~projections.remap.Remap` to one frame's faces (numba, parallel over rows).
+
+Data stays in its own type: float32 in, float32 out (float64 likewise), never
+clamped; integer data is blended in float32 and rounded back to its type.
+
+Example
+-------
+>>> import numpy as np
+>>> from projections.remap import equirect_remap
+>>> m = equirect_remap(16, 4)
+>>> faces = [np.ones((4, 4, 3), np.float32)] * 6
+>>> float(apply_remap(m, faces).max())
+1.0
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numba
+import numpy as np
+
+from .errors import ProjectionError
+from .remap import OFFSET_MASK, SLOT_SHIFT, Remap
+
+__all__ = ["apply_remap"]
+
+_INV_Q = np.float32(1.0 / 65536.0)
+_FM = {"nnan", "ninf"}
+
+
+@numba.njit(cache=True, inline="always")
+def _lerp2(face, p, n, c, tx, ty):
+    a0 = face[p, c]
+    a1 = face[p + 1, c]
+    b0 = face[p + n, c]
+    b1 = face[p + n + 1, c]
+    top = a0 + tx * (a1 - a0)
+    bot = b0 + tx * (b1 - b0)
+    return top + ty * (bot - top)
+
+
+@numba.njit(cache=True, inline="always")
+def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
+    for t in range(t0, t1):
+        g = ex_idx[t]
+        face = faces[g >> SLOT_SHIFT]
+        o = g & OFFSET_MASK
+        wt = ex_w[t]
+        for c in range(nc):
+            out[i, j, c] += wt * face[o, c]
+
+
+@numba.njit(parallel=True, cache=True, fastmath=_FM)
+def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch):
+    # One sample per pixel: written straight through, no accumulation.
+    nc = faces[0].shape[1]
+    for i in numba.prange(out_h):
+        for j in range(out_w):
+            k = i * out_w + j
+            b = base[k]
+            if b >= 0:
+                face = faces[b >> SLOT_SHIFT]
+                p = b & OFFSET_MASK
+                tx = np.float32(fx[k]) * _INV_Q
+                ty = np.float32(fy[k]) * _INV_Q
+                for c in range(nc):
+                    out[i, j, c] = _lerp2(face, p, n, c, tx, ty)
+                if cov_ch >= 0:
+                    out[i, j, cov_ch] = 1.0
+            else:
+                for c in range(out.shape[2]):
+                    out[i, j, c] = 0.0
+                if b <= -2:
+                    e = -2 - b
+                    _taps(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
+                    if cov_ch >= 0 and ex_ptr[e + 1] > ex_ptr[e]:
+                        out[i, j, cov_ch] = 1.0
+
+
+@numba.njit(parallel=True, cache=True, fastmath=_FM)
+def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch):
+    nc = faces[0].shape[1]
+    inv = 1.0 / spp
+    for i in numba.prange(out_h):
+        for j in range(out_w):
+            for c in range(out.shape[2]):
+                out[i, j, c] = 0.0
+            hits = 0
+            for q in range((i * out_w + j) * spp, (i * out_w + j + 1) * spp):
+                b = base[q]
+                if b >= 0:
+                    face = faces[b >> SLOT_SHIFT]
+                    p = b & OFFSET_MASK
+                    tx = np.float32(fx[q]) * _INV_Q
+                    ty = np.float32(fy[q]) * _INV_Q
+                    for c in range(nc):
+                        out[i, j, c] += _lerp2(face, p, n, c, tx, ty)
+                    hits += 1
+                elif b <= -2:
+                    e = -2 - b
+                    _taps(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
+                    if ex_ptr[e + 1] > ex_ptr[e]:
+                        hits += 1
+            for c in range(nc):
+                out[i, j, c] *= inv
+            if cov_ch >= 0:
+                out[i, j, cov_ch] = hits * inv
+
+
+def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = False,
+                out: np.ndarray | None = None) -> np.ndarray:
+    """Sample one frame: ``faces`` are (N, N, C) arrays in ``remap.faces`` order.
+
+    Returns (H, W, C) of the faces' dtype, or (H, W, C + 1) with the fraction of
+    each pixel's samples that hit a face appended when ``coverage`` is true.
+    ``out`` (float faces only) reuses a buffer of that shape and dtype across frames.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from projections.remap import fisheye_remap
+    >>> m = fisheye_remap(8, 4, faces=("f", "r", "b", "l", "t"))
+    >>> apply_remap(m, [np.ones((4, 4, 1), np.float32)] * 5, coverage=True).shape
+    (8, 8, 2)
+    """
+    n = remap.face_size
+    if len(faces) != len(remap.faces):
+        raise ProjectionError(f"expected {len(remap.faces)} faces ({' '.join(remap.faces)}), got {len(faces)}")
+    first = np.asarray(faces[0])
+    dtype = first.dtype
+    if dtype.kind not in "fui":
+        raise ProjectionError(f"face pixels must be numbers, got dtype {dtype}")
+    work = dtype if dtype in (np.float32, np.float64) else np.dtype(np.float32)
+    flat = []
+    for letter, f in zip(remap.faces, faces):
+        f = np.asarray(f)
+        if f.ndim == 2:
+            f = f[..., None]
+        if f.shape[:2] != (n, n) or f.shape[2] != (first.shape[2] if first.ndim == 3 else 1):
+            raise ProjectionError(f"face '{letter}' is {f.shape}, expected ({n}, {n}, C) like the others")
+        if f.dtype != dtype:
+            raise ProjectionError(f"face '{letter}' is {f.dtype}, the others {dtype}")
+        flat.append(np.ascontiguousarray(f, dtype=work).reshape(n * n, f.shape[2]))
+    nc = flat[0].shape[1]
+    h, w = remap.shape
+    shape = (h, w, nc + (1 if coverage else 0))
+    if out is None or work != dtype:
+        out = np.empty(shape, work)
+    elif out.shape != shape or out.dtype != work or not out.flags.c_contiguous:
+        raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
+    cov_ch = nc if coverage else -1
+    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch)
+    if remap.samples_per_pixel == 1:
+        _sample1(tuple(flat), n, h, w, *args)
+    else:
+        _sample_ss(tuple(flat), n, h, w, remap.samples_per_pixel, *args)
+    if work != dtype:
+        info = np.iinfo(dtype) if dtype.kind in "ui" else None
+        if info is not None:
+            if coverage:
+                out[..., cov_ch] *= info.max  # full coverage is the type's opaque value
+            np.rint(out, out=out)
+            np.clip(out, info.min, info.max, out=out)  # only the appended coverage can exceed the data's range
+        out = out.astype(dtype)
+    return out
