@@ -19,7 +19,7 @@ import numpy as np
 from .errors import TerrainError
 from .heightfield import Heightfield
 
-__all__ = ["SpotHeights"]
+__all__ = ["SpotHeights", "read_spot_heights", "write_spot_heights"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,3 +151,36 @@ class SpotHeights:
     def take(self, index) -> "SpotHeights":
         """The points at ``index`` (integer indices or a boolean mask), same metadata."""
         return SpotHeights(self.xyz[np.asarray(index)], dict(self.metadata))
+
+
+def read_spot_heights(path) -> SpotHeights:
+    """Spot heights from an XYZ text file (``x y z`` per line; see :mod:`terrain.formats.xyz`).
+
+    Example
+    -------
+    >>> import tempfile, os
+    >>> p = os.path.join(tempfile.mkdtemp(), "s.xyz")
+    >>> write_spot_heights(p, SpotHeights.from_arrays([0, 5], [0, 0], [1, 2]))
+    >>> read_spot_heights(p).z.tolist()
+    [1.0, 2.0]
+    """
+    import os
+
+    from .errors import TerrainFormatError
+    from .formats.xyz import read_points
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise TerrainFormatError(path, "no such file" if not os.path.exists(path) else "not a file")
+    xyz = read_points(path)
+    bad = ~np.isfinite(xyz).all(axis=1)
+    if bad.any():
+        raise TerrainFormatError(path, f"point {int(np.flatnonzero(bad)[0]) + 1} is not finite")
+    return SpotHeights(xyz, {"path": path})
+
+
+def write_spot_heights(path, points: SpotHeights) -> None:
+    """Write spot heights as an XYZ text file, atomically (17 significant digits: exact)."""
+    from .formats.xyz import write_points
+
+    write_points(path, points.xyz)

@@ -163,3 +163,23 @@ def test_contour_map_png(tmp_path):
     assert img.pixels.shape[1] == 800 and img.pixels.shape[2] == 3
     assert img.pixels.std() > 0.05  # a picture, not a blank
     assert [n for n in os.listdir(tmp_path)] == ["map.png"]  # no temporary left behind
+
+
+def test_cli_contours(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_contours import command
+
+    runner = CliRunner()
+    outs = [str(tmp_path / n) for n in ("c.svg", "c.geojson", "c.png")]
+    res = runner.invoke(command, [SUNSET, *outs, "-i", "100", "--width", "600"])
+    assert res.exit_code == 0, res.output
+    n_levels = len(contours(read_heightfield(SUNSET), 100.0).levels)
+    assert res.output.count(f"{n_levels} levels") == 3
+    assert read_image(outs[2]).pixels.shape[1] == 600
+    assert len(json.load(open(outs[1]))["features"]) == n_levels
+    res = runner.invoke(command, [SUNSET, str(tmp_path / "x.svg")])
+    assert res.exit_code == 2 and "--interval or --levels" in res.output
+    res = runner.invoke(command, [SUNSET, str(tmp_path / "x.svg"), str(tmp_path / "x.dxf"), "--levels", "0,100"])
+    assert res.exit_code == 2 and "'.dxf'" in res.output
+    assert not (tmp_path / "x.svg").exists()  # nothing written when any output is refused

@@ -129,3 +129,31 @@ def test_errors():
         grid_spot_heights(tri)
     with pytest.raises(TerrainError, match="fewer than 2×2"):
         grid_spot_heights(tri, 100.0)
+
+
+def test_cli_grid(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_grid import command
+    from terrain.points import write_spot_heights
+
+    rng = np.random.default_rng(11)
+    xy = rng.uniform(0, 200, (2000, 2))
+    src = tmp_path / "pts.xyz"
+    write_spot_heights(src, SpotHeights.from_arrays(xy[:, 0], xy[:, 1], wave(xy[:, 0], xy[:, 1])))
+    runner = CliRunner()
+    out = tmp_path / "g.asc"
+    res = runner.invoke(command, [str(src), str(out), "--size", "41x81", "-s", "5",
+                                    "--origin", "0,0", "-m", "cubic"])
+    assert res.exit_code == 0, res.output
+    hf = read_heightfield(out)
+    assert hf.shape == (81, 41) and hf.spacing == 5.0
+    X, Y = grid_xy(hf)
+    ok = ~hf.nodata
+    assert np.abs(hf.heights - wave(X, Y))[ok].max() < 0.5
+    assert np.all(hf.nodata[Y > 200.0]) and ok[Y < 150.0].mean() > 0.9  # the north half is beyond the points
+    res = runner.invoke(command, [str(src), str(tmp_path / "h.asc"), "--size", "41by21"])
+    assert res.exit_code == 2 and "COLSxROWS" in res.output
+    res = runner.invoke(command, [str(src), str(tmp_path / "h.asc")])
+    assert res.exit_code == 2 and "--spacing or --size" in res.output
+    assert not (tmp_path / "h.asc").exists()

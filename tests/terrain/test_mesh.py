@@ -191,3 +191,26 @@ def test_pyramid_smooth_and_odd_sizes():
     assert pyramid(noisy, 2, smooth=True)[1].heights.std() < 0.7 * pyramid(noisy, 2)[1].heights.std()
     with pytest.raises(TerrainError, match="halves only"):
         pyramid(Heightfield(np.zeros((5, 5), np.float32)), 5)
+
+
+# -- command line -----------------------------------------------------------------------------
+def test_cli_mesh_lod_and_errors(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_mesh import command
+
+    runner = CliRunner()
+    out = tmp_path / "s.stl"
+    res = runner.invoke(command, [SUNSET, str(out), "-z", "2", "--lod", "3", "--split", "4"])
+    assert res.exit_code == 0, res.output
+    for k, cells in enumerate((256, 128, 64)):
+        path = tmp_path / f"s_lod{k}.stl"
+        assert os.path.getsize(path) == 84 + 50 * 4 * cells * cells
+        assert f"{4 * cells * cells} triangles" in res.output
+    trunc = tmp_path / "cut.ter"
+    trunc.write_bytes(open(SUNSET, "rb").read()[:500])
+    res = runner.invoke(command, [str(trunc), str(tmp_path / "t.obj")])
+    assert res.exit_code == 2 and "cut.ter" in res.output and "Traceback" not in res.output
+    res = runner.invoke(command, [SUNSET, str(tmp_path / "t.dae")])
+    assert res.exit_code == 2 and "unknown mesh format '.dae'" in res.output
+    assert not (tmp_path / "t.obj").exists() and not (tmp_path / "t.dae").exists()

@@ -172,3 +172,29 @@ def test_600k_points_in_seconds():
     r = thin(pts, 1000.0)
     assert time.perf_counter() - t < 5.0
     assert_bourke_properties(pts, r, 1000.0)
+
+
+def test_cli_thin(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_thin import command
+    from terrain.points import read_spot_heights, write_spot_heights
+
+    pts = clustered(3000, seed=10)
+    src = tmp_path / "pts.xyz"
+    write_spot_heights(src, pts)
+    runner = CliRunner()
+    res = runner.invoke(command, [str(src), str(tmp_path / "kept.xyz"), "-d", "30"])
+    assert res.exit_code == 0, res.output
+    kept = read_spot_heights(tmp_path / "kept.xyz")
+    r = thin(pts, 30.0)
+    np.testing.assert_array_equal(kept.xyz, r.points.xyz)
+    assert f"{r.n_triangles} triangles" in res.output
+    res = runner.invoke(command, [str(src), str(tmp_path / "tin.obj"), "-d", "30", "--height-tolerance", "2"])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "tin.obj").read_text().count("\nf ") == thin_adaptive(pts, 30.0, 2.0).n_triangles
+    res = runner.invoke(command, [str(tmp_path / "missing.xyz"), str(tmp_path / "o.xyz"), "-d", "1"])
+    assert res.exit_code == 2 and "missing.xyz" in res.output and "Traceback" not in res.output
+    res = runner.invoke(command, [str(src), str(tmp_path / "o.xyz"), "-d", "-1"])
+    assert res.exit_code == 2 and "distance" in res.output
+    assert not (tmp_path / "o.xyz").exists()

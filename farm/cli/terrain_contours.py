@@ -1,0 +1,59 @@
+"""``farm terrain contours``: iso-lines of a heightfield as SVG, GeoJSON and a contour-map picture."""
+from __future__ import annotations
+
+import os
+
+import click
+
+from .errors import handle_errors
+
+_KINDS = {".svg": "svg", ".geojson": "geojson", ".json": "geojson", ".png": "map", ".jpg": "map",
+          ".tif": "map", ".tiff": "map"}
+
+
+def _levels(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        return [float(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated heights in metres, got {value!r}") from None
+
+
+@click.command("contours")
+@click.argument("terrain_in", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("outs", metavar="OUT...", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("-i", "--interval", type=float, default=None, help="A contour every this many metres.")
+@click.option("--levels", callback=_levels, default=None, help="Or these heights, e.g. 100,250,400.")
+@click.option("--base", type=float, default=0.0, show_default=True, help="Levels are base + k·interval.")
+@click.option("--width", type=click.IntRange(min=16), default=1200, show_default=True,
+              help="Width in pixels of SVG and picture outputs.")
+@handle_errors
+def command(terrain_in, outs, interval, levels, base, width):
+    """Contour the heightfield IN; each OUT's extension picks what is written.
+
+    .svg: the lines, north up; .geojson/.json: a FeatureCollection, one
+    MultiLineString per level; .png (or .jpg/.tif): a height-tinted contour map.
+    """
+    from terrain import read_heightfield
+    from terrain.contours import contours, write_contour_map, write_contours_geojson, write_contours_svg
+
+    if (interval is None) == (levels is None):
+        raise click.UsageError("give --interval or --levels (one of them)")
+    kinds = []
+    for out in outs:
+        ext = os.path.splitext(out)[1].lower()
+        if ext not in _KINDS:
+            raise click.BadParameter(f"{out}: unknown output extension {ext or '(none)'!r}; known: "
+                                     f"{', '.join(sorted(_KINDS))}", param_hint="OUT")
+        kinds.append(_KINDS[ext])
+    hf = read_heightfield(terrain_in)
+    cs = contours(hf, interval, levels, base=base)
+    for out, kind in zip(outs, kinds):
+        if kind == "svg":
+            write_contours_svg(out, cs, width=width)
+        elif kind == "geojson":
+            write_contours_geojson(out, cs)
+        else:
+            write_contour_map(out, hf, cs, width=width)
+        click.echo(f"{out}: {len(cs.levels)} levels, {cs.n_lines} lines")
