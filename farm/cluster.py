@@ -4,6 +4,8 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import os
+
+import dask
 from typing import Iterator
 
 from jobs.spec import ClusterSection, LocalClusterSection
@@ -65,7 +67,10 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     if section is not None and section.memory_limit:
         kwargs["memory_limit"] = section.memory_limit
     try:
-        lc = LocalCluster(**kwargs)
+        # A task whose worker dies comes back to the driver as a failed attempt at once, so the
+        # journal counts every attempt and the farm's retry limit is the only one.
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+            lc = LocalCluster(**kwargs)
     except Exception as exc:  # dask raises many kinds here; the user needs the message
         raise ClusterError(f"cannot start a local dask cluster: {exc}") from None
     client = Client(lc)

@@ -20,7 +20,9 @@ from jobs.graph import Task, TaskGraph
 from jobs.spec import ClusterSection
 
 from .cluster import open_client
-from .journal import Journal, TaskRecord
+from .errors import ClusterError
+from .journal import STATE_DIR, Journal, TaskRecord
+from .verify import check_output
 from .schedule import Schedule
 from .tasks.paths import output_path
 
@@ -51,11 +53,14 @@ def task_fingerprint(task: Task) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:16]
 
 
-def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str) -> set[str]:
-    """Ids of tasks that need not run: journaled done, same fingerprint, outputs present and intact.
+def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str, *, allow_constant: bool = False,
+                 journal: Journal | None = None) -> set[str]:
+    """Ids of tasks that need not run: journaled done, same fingerprint, outputs present and verified.
 
-    An intermediate output (a cube face) may be gone once everything that
-    needs it is done; it is redone only when something downstream is not.
+    Each output must have the journaled size and still pass the checks it
+    passed when written (decodes, expected size, not constant). An
+    intermediate output (a cube face) may be gone once everything that needs
+    it is done; it is redone only when something downstream is not.
     """
     dependents = graph.dependents()
     done: set[str] = set()
@@ -63,11 +68,54 @@ def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str) ->
         r = records.get(task.id)
         if r is None or r.state != "done" or r.meta.get("fingerprint") != task_fingerprint(task):
             continue
-        sizes = {o.path: o.size for o in r.outputs}
-        intact = all(os.path.exists(p := output_path(root, rel)) and os.path.getsize(p) == sizes.get(rel) for rel in task.outputs)
-        if intact or (task.intermediate and dependents[task.id] and all(d in done for d in dependents[task.id])):
+        reason = _output_problem(task, r, root, allow_constant)
+        if reason is None or (task.intermediate and dependents[task.id] and all(d in done for d in dependents[task.id])):
             done.add(task.id)
+        elif journal is not None and reason != "missing intermediate":
+            journal.append("invalid", task=task.id, reason=reason)
     return done
+
+
+def _output_problem(task: Task, record: TaskRecord, root: str, allow_constant: bool) -> str | None:
+    sizes = {o.path: o.size for o in record.outputs}
+    for rel in task.outputs:
+        full = output_path(root, rel)
+        if not os.path.exists(full):
+            return "missing intermediate" if task.intermediate else f"{rel}: missing"
+        if os.path.getsize(full) != sizes.get(rel):
+            return f"{rel}: size {os.path.getsize(full)} differs from the journal's {sizes.get(rel)}"
+        if not task.intermediate:
+            reason = check_output(full, task.expect, allow_constant=allow_constant or task.kind == "terrain")
+            if reason:
+                return f"{rel}: {reason}"
+    return None
+
+
+def _write_graph(graph: TaskGraph, root: str) -> None:
+    path = os.path.join(root, STATE_DIR, "graph.json")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + f".tmp{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(graph.to_json(indent=None))
+    os.replace(tmp, path)
+
+
+def _check_shared_output(client, root: str, cluster: ClusterSection | None, scheduler: str | None) -> None:
+    """With workers on other machines, every worker must see the output directory (checked, not assumed)."""
+    remote = scheduler or (cluster is not None and (cluster.address or cluster.jobqueue))
+    if not remote:
+        return
+    probe = os.path.join(root, STATE_DIR, f"probe-{uuid.uuid4().hex[:8]}")
+    with open(probe, "w") as fh:
+        fh.write("tgs-farm")
+    try:
+        seen = client.run(os.path.exists, probe)
+    finally:
+        os.unlink(probe)
+    blind = sorted(w for w, ok in seen.items() if not ok)
+    if blind:
+        raise ClusterError(f"the output directory {root} is not visible on worker(s) {', '.join(blind)}: "
+                           "put it on storage every worker mounts at the same path")
 
 
 class _Stop(Exception):
@@ -76,7 +124,7 @@ class _Stop(Exception):
 
 def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, *, scheduler: str | None = None,
             workers: int | None = None, threads: int | None = None, retries: int = 2, allow_constant: bool = False,
-            preview_every: int = 0, progress: bool = True, client=None) -> RunResult:
+            preview_every: int = 0, timeout: float | None = None, progress: bool = True, client=None) -> RunResult:
     """Run every task of ``graph`` that is not already done in ``root``; see the module docstring.
 
     Example
@@ -89,7 +137,8 @@ def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, 
     root = os.path.abspath(root)
     os.makedirs(root, exist_ok=True)
     journal = Journal(root)
-    already = resume_state(graph, journal.replay(), root)
+    already = resume_state(graph, journal.replay(), root, allow_constant=allow_constant, journal=journal)
+    _write_graph(graph, root)
     order = _order(graph, preview_every)
     sched = Schedule(graph, done=set(already), retries=retries, order=order)
     if sched.is_finished():
@@ -110,11 +159,12 @@ def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, 
     bar = _Progress(len(graph) - len(already), enabled=progress)
     try:
         if client is not None:
-            interrupted = _drive(client, graph, root, sched, journal, allow_constant, done, errors, bar)
+            interrupted = _drive(client, graph, root, sched, journal, allow_constant, timeout, done, errors, bar)
         else:
             with open_client(cluster, scheduler=scheduler, workers=workers, threads=threads) as c:
                 bar.dashboard(c)
-                interrupted = _drive(c, graph, root, sched, journal, allow_constant, done, errors, bar)
+                _check_shared_output(c, root, cluster, scheduler)
+                interrupted = _drive(c, graph, root, sched, journal, allow_constant, timeout, done, errors, bar)
     except (KeyboardInterrupt, _Stop):
         interrupted = True
     finally:
@@ -133,60 +183,99 @@ def _order(graph: TaskGraph, every: int) -> dict[str, int]:
     return {t.id: (rank.get(t.frame, -1) + 1) * len(graph) + i for i, t in enumerate(graph)}
 
 
-def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constant, done, errors, bar) -> bool:
-    from distributed import as_completed
+def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constant, timeout, done, errors, bar) -> bool:
+    from distributed import wait
     from distributed.client import FutureCancelledError
 
     from .worker import run_task
 
     token = uuid.uuid4().hex[:8]
-    keys: dict[str, str] = {}
-    pending = as_completed()
+    live: dict = {}  # future → task id
+    failures_by_worker: dict[str, set[str]] = {}
+    avoid: set[str] = set()
 
     def submit_ready() -> None:
         for task in sched.pop_ready():
             attempt = sched.attempts[task.id]
             journal.append("submit", task=task.id, attempt=attempt)
-            fut = client.submit(run_task, task, root, allow_constant, key=f"{task.id}#{attempt}-{token}",
-                                pure=False, priority=task.priority)
-            keys[fut.key] = task.id
-            pending.add(fut)
+            allowed = _allowed_workers(client, avoid)
+            where = {"workers": allowed, "allow_other_workers": False} if allowed else {}
+            fut = client.submit(run_task, task, root, allow_constant, timeout, key=f"{task.id}#{attempt}-{token}",
+                                pure=False, priority=task.priority, **where)
+            live[fut] = task.id
         bar.update(len(done), len(sched.failed), len(sched.running))
 
     try:
         submit_ready()
-        for fut in pending:
-            tid = keys.pop(fut.key)
-            task = sched.tasks[tid]
-            if fut.status == "finished":
-                rec = fut.result()
-                rec["meta"] = {**rec.get("meta", {}), "fingerprint": task_fingerprint(task)}
-                journal.append("done", task=tid, attempt=sched.attempts[tid], **rec)
-                sched.finished(tid)
-                done.append(tid)
-            else:
-                try:
-                    exc = fut.exception()
-                except FutureCancelledError as cancelled:
-                    exc = cancelled
-                retryable = bool(getattr(exc, "retryable", True))
-                message = str(exc) or type(exc).__name__
-                outcome = sched.failed_attempt(tid, retryable)
-                journal.append("failed", task=tid, attempt=sched.attempts[tid], error=message,
-                               log=getattr(exc, "log", None), final=outcome.action == "failed")
-                if outcome.action == "failed":
-                    errors[tid] = message
-                    for b in outcome.blocked:
-                        journal.append("blocked", task=b, by=tid)
-            fut.release()
+        while live:
+            try:
+                finished, _ = wait(list(live), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished in this slice; look again
+                continue
+            for fut in finished:
+                tid = live.pop(fut)
+                task = sched.tasks[tid]
+                if fut.status == "finished":
+                    rec = fut.result()
+                    rec["meta"] = {**rec.get("meta", {}), "fingerprint": task_fingerprint(task)}
+                    journal.append("done", task=tid, attempt=sched.attempts[tid], **rec)
+                    sched.finished(tid)
+                    done.append(tid)
+                else:
+                    try:
+                        exc = fut.exception()
+                    except FutureCancelledError as cancelled:
+                        exc = cancelled
+                    message = _failure_message(exc, root, tid)
+                    worker = getattr(exc, "worker", None)
+                    if worker:
+                        failures_by_worker.setdefault(worker, set()).add(tid)
+                        if len(failures_by_worker[worker]) >= BAD_WORKER_FAILURES:
+                            avoid.add(worker)
+                    outcome = sched.failed_attempt(tid, bool(getattr(exc, "retryable", True)))
+                    journal.append("failed", task=tid, attempt=sched.attempts[tid], error=message, worker=worker,
+                                   log=getattr(exc, "log", None) or _log_if_exists(root, tid),
+                                   final=outcome.action == "failed")
+                    if outcome.action == "failed":
+                        errors[tid] = message
+                        for b in outcome.blocked:
+                            journal.append("blocked", task=b, by=tid)
+                fut.release()
             submit_ready()
         return False
     except (KeyboardInterrupt, _Stop):
         try:
-            client.cancel(list(pending.futures), force=True)
-        except Exception:
+            client.cancel(list(live), force=True)
+        except Exception:  # the cluster may already be going away; nothing more to cancel then
             pass
         return True
+
+
+#: A worker on which this many different tasks failed gets no more tasks of this job.
+BAD_WORKER_FAILURES = 3
+
+
+def _allowed_workers(client, avoid: set[str]) -> list[str] | None:
+    if not avoid:
+        return None
+    alive = [w for w in client.scheduler_info(n_workers=-1)["workers"] if w not in avoid]
+    return alive or None
+
+
+def _log_if_exists(root: str, tid: str) -> str | None:
+    path = os.path.join(root, "logs", f"{tid}.log")
+    return path if os.path.exists(path) else None
+
+
+def _failure_message(exc: BaseException, root: str, tid: str) -> str:
+    from distributed.scheduler import KilledWorker
+
+    if isinstance(exc, KilledWorker):
+        log = _log_if_exists(root, tid)
+        if log and "timed out after" in open(log, encoding="utf-8").read():
+            return "timed out (the worker running it was stopped)"
+        return "the worker running it died"
+    return str(exc) or type(exc).__name__
 
 
 class _Progress:

@@ -54,3 +54,53 @@ def check_output(full: str, expect: tuple[int, int] | None = None, allow_constan
     if not allow_constant and (finite.size == 0 or float(finite.max()) == float(finite.min())):
         return "every pixel has the same value"
     return None
+
+
+@dataclass(frozen=True)
+class Finding:
+    """An output that is not as it should be: which task, which file, what is wrong."""
+
+    task: str
+    frame: int | None
+    path: str
+    problem: str
+
+
+def verify_job(root: str, *, checksums: bool = True, allow_constant: bool = False) -> tuple[int, list[Finding]]:
+    """(outputs checked, findings) for the job in ``root``, from its planned graph and journal.
+
+    Every final output of the last planned graph must exist, decode, have the
+    expected size, not be constant, and match the size and checksum the
+    journal recorded when it was written.
+    """
+    import json
+
+    from .journal import STATE_DIR, Journal
+
+    graph_path = os.path.join(root, STATE_DIR, "graph.json")
+    if not os.path.exists(graph_path):
+        raise FileNotFoundError(2, "no tgs-farm job here (no .farm/graph.json)", graph_path)
+    with open(graph_path, encoding="utf-8") as fh:
+        tasks = json.load(fh)["tasks"]
+    records = Journal(root).replay()
+    findings: list[Finding] = []
+    checked = 0
+    for t in tasks:
+        if t["intermediate"]:
+            continue
+        r = records.get(t["id"])
+        journaled = {o.path: o for o in r.outputs} if r is not None and r.state == "done" else {}
+        for rel in t["outputs"]:
+            checked += 1
+            full = os.path.join(root, rel)
+            expect = tuple(t["expect"]) if t.get("expect") else None
+            problem = check_output(full, expect, allow_constant=allow_constant or t["kind"] == "terrain")
+            if problem is None and rel not in journaled:
+                problem = "not recorded as finished in the journal"
+            elif problem is None and checksums:
+                now = file_record(root, rel)
+                if (now.size, now.sha256) != (journaled[rel].size, journaled[rel].sha256):
+                    problem = "differs from what was written (size or checksum changed)"
+            if problem:
+                findings.append(Finding(t["id"], t.get("frame"), rel, problem))
+    return checked, findings

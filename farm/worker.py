@@ -3,12 +3,13 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 import time
 import traceback
 from dataclasses import asdict
 
 from .errors import FarmError, OutputCheckError
-from .tasks import TASK_KINDS
+from . import tasks as task_kinds
 from .tasks.paths import output_path
 from .verify import check_output, file_record
 
@@ -24,12 +25,18 @@ def worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run_task(task, root: str, allow_constant: bool = False) -> dict:
-    """Run ``task`` and verify its outputs; returns the journal's record of it (small)."""
+def run_task(task, root: str, allow_constant: bool = False, timeout: float | None = None) -> dict:
+    """Run ``task`` and verify its outputs; returns the journal's record of it (small).
+
+    With a ``timeout`` a watchdog ends this worker process when the task runs
+    too long: a kernel stuck in compiled code cannot be interrupted any other
+    way. The nanny starts a fresh worker and the driver counts a failed attempt.
+    """
     start = time.time()
     log = os.path.join(root, "logs", f"{task.id}.log")
+    watchdog = _watchdog(task.id, log, timeout) if timeout else None
     try:
-        meta = TASK_KINDS[task.kind](task, root) or {}
+        meta = task_kinds.run(task, root) or {}
         for rel in task.outputs:
             reason = check_output(output_path(root, rel), task.expect,
                                   allow_constant=allow_constant or task.kind == "terrain")
@@ -43,16 +50,37 @@ def run_task(task, root: str, allow_constant: bool = False) -> dict:
             fh.write("".join(traceback.format_exception(exc)))
         if isinstance(exc, (FarmError, KeyboardInterrupt, SystemExit)):
             raise
-        raise TaskFailed(task.id, f"{type(exc).__name__}: {exc}", log, bool(getattr(exc, "retryable", True))) from None
+        raise TaskFailed(task.id, f"{type(exc).__name__}: {exc}", log, bool(getattr(exc, "retryable", True)),
+                         worker_name()) from None
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
     return {"worker": worker_name(), "start": start, "end": time.time(), "outputs": records, "meta": meta}
 
 
-class TaskFailed(FarmError):
-    """A task raised; the message and the log path travel back to the driver."""
+def _watchdog(task_id: str, log: str, seconds: float) -> threading.Timer:
+    def expire() -> None:
+        os.makedirs(os.path.dirname(log), exist_ok=True)
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(f"--- {task_id} timed out after {seconds:g} s on {worker_name()} at {time.ctime()}\n")
+        os._exit(TIMEOUT_EXIT)
 
-    def __init__(self, task_id: str, message: str, log: str, retryable: bool = True):
+    timer = threading.Timer(seconds, expire)
+    timer.daemon = True
+    timer.start()
+    return timer
+
+
+#: Exit status of a worker process ended by a task's watchdog.
+TIMEOUT_EXIT = 124
+
+
+class TaskFailed(FarmError):
+    """A task raised; the message, the log path and the worker travel back to the driver."""
+
+    def __init__(self, task_id: str, message: str, log: str, retryable: bool = True, worker: str | None = None):
         super().__init__(f"{task_id}: {message}")
-        self.task_id, self.message, self.log, self.retryable = task_id, message, log, retryable
+        self.task_id, self.message, self.log, self.retryable, self.worker = task_id, message, log, retryable, worker
 
     def __reduce__(self):
-        return (type(self), (self.task_id, self.message, self.log, self.retryable))
+        return (type(self), (self.task_id, self.message, self.log, self.retryable, self.worker))

@@ -28,7 +28,7 @@ def command(spec, scheduler, workers, threads, retries, preview_every, no_progre
     ex = job.execution
     result = execute(graph, job.output, job.cluster, scheduler=scheduler, workers=workers, threads=threads,
                      retries=ex.retries if retries is None else retries, allow_constant=ex.allow_constant,
-                     preview_every=ex.preview_every if preview_every is None else preview_every,
+                     preview_every=ex.preview_every if preview_every is None else preview_every, timeout=ex.timeout,
                      progress=not no_progress and sys.stderr.isatty())
     click.echo(_summary(result, job.output))
     for tid, message in sorted(result.errors.items()):
