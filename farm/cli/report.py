@@ -1,0 +1,31 @@
+"""``farm report``: write one self-contained HTML page about a job (thumbnails, failures, timeline)."""
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .errors import EXIT_INPUT, handle_errors
+
+
+@click.command("report")
+@click.argument("output", type=click.Path(exists=True, file_okay=False))
+@click.option("-o", "--out", "path", type=click.Path(dir_okay=False), help="where to write the page (default OUTPUT/report.html)")
+@click.option("--size", type=click.IntRange(min=16, max=1024), default=160, show_default=True,
+              help="longer side of the thumbnails in pixels")
+@click.option("--link-thumbs", is_flag=True,
+              help="refer to the thumbnails in OUTPUT/.farm/thumbs/ instead of embedding them (big jobs)")
+@handle_errors
+def command(output, path, size, link_thumbs):
+    """Write an HTML report of the job in OUTPUT: a summary, a thumbnail of every finished frame,
+    the failures with their logs, and a per-worker timeline of the tasks."""
+    from ..report import write_report
+    from ..status import NoJobError
+
+    try:
+        info = write_report(output, path, size=size, link=link_thumbs)
+    except NoJobError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_INPUT)
+    note = f", {len(info.unreadable)} unreadable" if info.unreadable else ""
+    click.echo(f"wrote {info.path}: {info.thumbnails} frames{note}, {info.failures} failures, {info.bars} tasks on the timeline")

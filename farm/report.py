@@ -1,0 +1,371 @@
+"""``farm report``: one self-contained HTML page about a job, from its journal and its files.
+
+The page has the summary of ``farm.status``, a thumbnail of every finished
+final frame, the failures with their logs, and one timeline per run (inline
+SVG: a row per worker, a bar per finished task, coloured by kind, with the
+task in its tooltip). It needs nothing but a browser: no script, no network.
+
+Thumbnails are PNGs made by ``projections.imageio`` (the one image I/O module)
+and cached in ``OUTPUT/.farm/thumbs/`` under a key of the frame's path, size,
+mtime and the thumbnail size, so a report during a long job decodes only the
+new frames. They are embedded as data URIs by default, so the page can be
+moved, mailed or kept as a CI artifact without broken links; ``link=True``
+refers to the cache instead, for jobs of thousands of frames.
+
+Example
+-------
+>>> info = write_report("renders/flight")          # doctest: +SKIP
+>>> info.path, info.thumbnails                     # doctest: +SKIP
+('renders/flight/report.html', 48)
+"""
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from projections.errors import ImageIOError
+from projections.imageio import image_spec, linear_to_srgb, read_image, srgb_to_linear, write_image
+
+from .journal import STATE_DIR
+from .status import STATES, Execution, JobStatus, _natural, format_status, job_status
+from .tasks.paths import output_path
+from .verify import IMAGE_SUFFIXES
+
+__all__ = ["write_report", "render_report", "thumbnail", "ReportInfo", "Thumb", "KIND_COLOURS", "THUMBS_DIR"]
+
+THUMBS_DIR = "thumbs"
+LOG_TAIL = 64 * 1024  # bytes of each log shown: the end, where the error is
+KIND_COLOURS = {"terrain": "#a0522d", "render": "#2f7ebc", "assemble": "#2ca25f"}
+_MORE_COLOURS = ("#9467bd", "#e6850e", "#17becf", "#d62728", "#7f7f7f", "#bcbd22")
+_LINEAR_SUFFIXES = (".exr", ".hdr")
+
+
+@dataclass(frozen=True)
+class Thumb:
+    """One cell of the frame grid: ``src`` (a data URI or a relative path) or, when None, ``note`` says why."""
+
+    frame: int | None
+    path: str
+    src: str | None = None
+    note: str = ""
+    width: int = 0
+    height: int = 0
+
+
+@dataclass(frozen=True)
+class ReportInfo:
+    """What ``write_report`` wrote: the page, how many thumbnails, frames that would not show, failures."""
+
+    path: str
+    thumbnails: int
+    unreadable: tuple[str, ...]
+    failures: int
+    bars: int
+
+
+def thumbnail(path: str, size: int = 160) -> np.ndarray:
+    """An sRGB (h, w, 3) float image in 0..1 whose longer side is at most ``size``.
+
+    Averages ``k × k`` blocks in linear light (edges padded by repetition);
+    float EXR is tone-mapped by clamping to 0..1, then the sRGB transfer;
+    integer formats are taken as sRGB-encoded. Grey images become grey RGB.
+
+    Example
+    -------
+    >>> thumbnail("renders/flight/flight.0000.exr", 160).shape   # doctest: +SKIP
+    (107, 160, 3)
+    """
+    image = read_image(path)
+    px = image.pixels
+    names = [c.upper() for c in image.channels]
+    if all(c in names for c in "RGB"):
+        rgb = px[..., [names.index(c) for c in "RGB"]]
+    else:
+        first = names.index("Y") if "Y" in names else 0
+        rgb = np.repeat(px[..., first : first + 1], 3, axis=2)
+    rgb = np.nan_to_num(rgb.astype(np.float64), nan=0.0, posinf=1.0, neginf=0.0)
+    linear = path.lower().endswith(_LINEAR_SUFFIXES)
+    rgb = np.clip(rgb, 0.0, 1.0) if linear else srgb_to_linear(np.clip(rgb, 0.0, 1.0))
+    h, w = rgb.shape[:2]
+    k = max(1, math.ceil(max(h, w) / max(1, size)))
+    if k > 1:
+        H, W = -(-h // k) * k, -(-w // k) * k
+        rgb = np.pad(rgb, ((0, H - h), (0, W - w), (0, 0)), mode="edge")
+        rgb = rgb.reshape(H // k, k, W // k, k, 3).mean(axis=(1, 3))
+    return linear_to_srgb(rgb)
+
+
+def write_report(root: str, path: str | None = None, *, size: int = 160, link: bool = False,
+                 now: float | None = None) -> ReportInfo:
+    """Write the report of the job in ``root`` to ``path`` (default ``root/report.html``), atomically.
+
+    Example
+    -------
+    >>> write_report("renders/flight").thumbnails      # doctest: +SKIP
+    48
+    """
+    st = job_status(root, now=now)
+    path = os.path.abspath(path or os.path.join(st.root, "report.html"))
+    thumbs, unreadable = _thumbnails(st, size, link, os.path.dirname(path))
+    page = render_report(st, thumbs, size)
+    directory = os.path.dirname(path)
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(page)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return ReportInfo(path, sum(1 for t in thumbs if t.src), tuple(unreadable), len(st.failures), len(st.executions))
+
+
+# -- thumbnails -----------------------------------------------------------------------------------
+def _final_outputs(st: JobStatus) -> list[tuple[int | None, str]]:
+    out = []
+    for t in st.tasks:
+        if t.state != "done" or t.intermediate or t.kind == "terrain":
+            continue
+        for o in t.outputs:
+            if o.path.lower().endswith(IMAGE_SUFFIXES):
+                out.append((t.frame, o.path))
+    return sorted(out, key=lambda fp: (fp[0] is None, fp[0] or 0, fp[1]))
+
+
+def _thumbnails(st: JobStatus, size: int, link: bool, page_dir: str):
+    """A ``Thumb`` per final output, and the paths that would not show."""
+    cache = os.path.join(st.root, STATE_DIR, THUMBS_DIR)
+    used: set[str] = set()
+    out, unreadable = [], []
+    for frame, rel in _final_outputs(st):
+        try:
+            full = output_path(st.root, rel)
+            stat = os.stat(full)
+        except (OSError, ValueError) as exc:
+            out.append(Thumb(frame, rel, note="missing" if isinstance(exc, FileNotFoundError) else str(exc)))
+            unreadable.append(rel)
+            continue
+        key = hashlib.sha256(f"{rel}\0{stat.st_size}\0{stat.st_mtime_ns}\0{size}".encode()).hexdigest()[:24]
+        thumb = os.path.join(cache, f"{key}.png")
+        used.add(os.path.basename(thumb))
+        try:
+            if not os.path.exists(thumb):
+                write_image(thumb, thumbnail(full, size), ("R", "G", "B"), bits=8)
+            w, h, _ = image_spec(thumb)
+            if link:
+                src = os.path.relpath(thumb, page_dir).replace(os.sep, "/")
+            else:
+                with open(thumb, "rb") as fh:
+                    src = "data:image/png;base64," + base64.b64encode(fh.read()).decode("ascii")
+        except (ImageIOError, OSError) as exc:
+            out.append(Thumb(frame, rel, note=getattr(exc, "message", None) or str(exc)))
+            unreadable.append(rel)
+            continue
+        out.append(Thumb(frame, rel, src, "", w, h))
+    _prune(cache, used)
+    return out, unreadable
+
+
+def _prune(cache: str, used: set[str]) -> None:
+    # Thumbnails of frames since re-rendered (or gone) are no longer referenced.
+    try:
+        names = os.listdir(cache)
+    except FileNotFoundError:
+        return
+    for name in names:
+        if name.endswith(".png") and name not in used:
+            try:
+                os.unlink(os.path.join(cache, name))
+            except FileNotFoundError:
+                pass
+
+
+# -- the page ---------------------------------------------------------------------------------------
+_CSS = """
+body{font:14px/1.4 system-ui,sans-serif;margin:24px;color:#222;background:#fafafa}
+h1{font-size:22px;margin:0 0 4px}h2{font-size:17px;margin:28px 0 8px;border-bottom:1px solid #ddd}
+table{border-collapse:collapse}td,th{padding:2px 10px;text-align:right}th{text-align:left}
+td:first-child{text-align:left}.muted{color:#777}
+pre.summary{background:#fff;border:1px solid #ddd;padding:8px;white-space:pre-wrap}
+.grid{display:flex;flex-wrap:wrap;gap:10px}
+figure{margin:0;background:#fff;border:1px solid #ddd;padding:4px;text-align:center}
+figure img{display:block;margin:auto}
+img.up{image-rendering:pixelated}
+figcaption{font-size:11px;color:#555}
+.missing{width:160px;height:90px;display:flex;align-items:center;justify-content:center;background:#fee;color:#900}
+.failure{background:#fff;border:1px solid #e99;margin:8px 0;padding:6px 10px}
+.failure pre{max-height:420px;overflow:auto;background:#f6f6f6;padding:6px;font-size:12px;white-space:pre-wrap}
+.swatch{display:inline-block;width:12px;height:12px;margin:0 4px 0 12px;vertical-align:middle}
+svg text{font:11px system-ui,sans-serif;fill:#333}
+"""
+
+
+def render_report(st: JobStatus, thumbs: list[Thumb], size: int = 160) -> str:
+    """The HTML page (a string) for ``st`` and its thumbnails, shown ``size`` pixels on the longer side."""
+    e = html.escape
+    title = f"farm report: {st.name}"
+    parts = [
+        "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{e(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{e(title)}</h1>",
+        f'<p class="muted">{e(st.root)} · written {e(time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(st.now)))}</p>',
+        '<h2 id="summary">Summary</h2>', _summary_table(st),
+        f'<pre class="summary">{e(format_status(st))}</pre>',
+        f'<h2 id="frames">Frames ({sum(1 for t in thumbs if t.src)} finished)</h2>', _grid(thumbs, size),
+        f'<h2 id="failures">Failures ({len(st.failures)})</h2>', _failures(st),
+        '<h2 id="timeline">Timeline</h2>', _timelines(st),
+        "</body></html>",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def _summary_table(st: JobStatus) -> str:
+    head = "".join(f"<th>{s}</th>" for s in STATES)
+    rows = [f"<tr><th>kind</th>{head}<th>total</th></tr>"]
+    for kind, n in list(st.by_kind.items()) + [("all", st.counts)]:
+        cells = "".join(f"<td>{n[s]}</td>" for s in STATES)
+        total = st.total if kind == "all" else sum(n.values())
+        rows.append(f"<tr><td>{html.escape(kind)}</td>{cells}<td>{total}</td></tr>")
+    return '<table class="counts">' + "".join(rows) + "</table>"
+
+
+def _grid(thumbs: list[Thumb], size: int) -> str:
+    if not thumbs:
+        return '<p class="muted">no finished frames yet</p>'
+    e = html.escape
+    cells = []
+    for t in thumbs:
+        label = f"frame {t.frame}" if t.frame is not None else t.path
+        caption = f"<figcaption>{e(label)} · {e(t.path)}</figcaption>"
+        if t.src:
+            scale = size / max(t.width, t.height, 1)  # small frames are shown enlarged, pixel for pixel
+            dims = f'width="{round(t.width * scale)}" height="{round(t.height * scale)}"'
+            cls = "thumb up" if scale > 1.01 else "thumb"
+            cells.append(f'<figure><img class="{cls}" src="{e(t.src)}" {dims} alt="{e(label)}" '
+                         f'title="{e(t.path)}">{caption}</figure>')
+        else:
+            cells.append(f'<figure><div class="missing" title="{e(t.note)}">{e(t.note)}</div>{caption}</figure>')
+    return '<div class="grid">' + "".join(cells) + "</div>"
+
+
+def _tail(path: str | None) -> str:
+    if not path:
+        return ""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - LOG_TAIL))
+            text = fh.read().decode("utf-8", errors="replace")
+    except OSError as exc:
+        return f"(cannot read {path}: {exc.strerror})"
+    return (f"… (last {LOG_TAIL // 1024} KiB of {size} bytes)\n" if size > LOG_TAIL else "") + text
+
+
+def _failures(st: JobStatus) -> str:
+    if not st.failures:
+        return '<p class="muted">none</p>'
+    e = html.escape
+    out = []
+    for f in st.failures:
+        block = [f'<div class="failure" id="fail-{e(f.task)}"><b>{e(f.task)}</b> '
+                 f'<span class="muted">({e(f.kind)}, attempt {f.attempts})</span><br><code>{e(f.error)}</code>']
+        for label, log in (("log", f.log), ("renderer log", f.render_log)):
+            if log:
+                block.append(f'<p class="muted">{label}: {e(log)}</p><pre class="log">{e(_tail(log))}</pre>')
+        if not f.log and not f.render_log:
+            block.append('<p class="muted">no log file</p>')
+        out.append("".join(block) + "</div>")
+    return "".join(out)
+
+
+def _colours(st: JobStatus) -> dict[str, str]:
+    colours, extra = {}, iter(_MORE_COLOURS * 4)
+    for kind in list(st.by_kind) + sorted({x.kind for x in st.executions}):
+        if kind not in colours:
+            colours[kind] = KIND_COLOURS.get(kind) or next(extra, "#555555")
+    return colours
+
+
+def _timelines(st: JobStatus) -> str:
+    marks = [f for f in st.failed_events if f.worker]
+    if not st.executions and not marks:
+        return '<p class="muted">no finished tasks yet</p>'
+    colours = _colours(st)
+    legend = "".join(f'<span class="swatch" style="background:{c}"></span>{html.escape(k)}' for k, c in colours.items()
+                     if any(x.kind == k for x in st.executions))
+    if marks:
+        legend += '<span style="color:#d00;font-weight:bold;margin:0 4px 0 12px">&#x2715;</span>failed attempt'
+    out = [f"<p>{legend}</p>"]
+    for run in sorted({x.run for x in st.executions} | {f.run for f in marks}):
+        bars = [x for x in st.executions if x.run == run]
+        fails = [f for f in marks if f.run == run]
+        first = min([x.start for x in bars] + [f.time for f in fails])
+        when = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(first))
+        extra = f", {len(fails)} failed attempts" if fails else ""
+        out.append(f"<h3>run {run + 1} · {when} · {len(bars)} tasks{extra}</h3>")
+        out.append(_svg(bars, fails, colours))
+    return "".join(out)
+
+
+def _svg(bars: list[Execution], fails: list, colours: dict[str, str], width: int = 1100) -> str:
+    """One row per worker, one <rect> per finished task (the only rects), a red cross per failed attempt."""
+    e = html.escape
+    workers = sorted({x.worker or "unknown" for x in bars} | {f.worker for f in fails}, key=_natural)
+    row, bar_h, left, top = 22, 16, 230, 8
+    t0 = min([x.start for x in bars] + [f.time for f in fails])
+    span = max(max([x.end for x in bars] + [f.time for f in fails]) - t0, 1e-3)
+    plot = width - left - 20
+    height = top + row * len(workers) + 28
+    scale = plot / span
+    out = [f'<svg class="timeline" xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+           f'viewBox="0 0 {width} {height}" role="img">']
+    for i, w in enumerate(workers):
+        y = top + i * row
+        out.append(f'<text x="{left - 8}" y="{y + bar_h - 3}" text-anchor="end">{e(w)}</text>')
+        out.append(f'<line x1="{left}" x2="{left + plot}" y1="{y + row - 3}" y2="{y + row - 3}" stroke="#eee"/>')
+    axis_y = top + row * len(workers)
+    step = _tick(span)
+    for k in range(int(span / step) + 1):
+        x = left + k * step * scale
+        out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{top}" y2="{axis_y}" stroke="#ddd"/>')
+        out.append(f'<text x="{x:.1f}" y="{axis_y + 14}" text-anchor="middle">{_fmt_tick(k * step)}</text>')
+    for x in sorted(bars, key=lambda b: b.start):
+        y = top + workers.index(x.worker or "unknown") * row
+        bx = left + (x.start - t0) * scale
+        bw = max(1.0, x.seconds * scale)
+        tip = f"{x.task} · {x.kind}" + (f" · frame {x.frame}" if x.frame is not None else "") + \
+              f" · {x.worker or 'unknown'} · {x.seconds:.2f} s from +{x.start - t0:.2f} s"
+        out.append(f'<rect class="task {e(x.kind)}" x="{bx:.2f}" y="{y}" width="{bw:.2f}" height="{bar_h}" '
+                   f'fill="{colours.get(x.kind, "#555")}" stroke="#fff" stroke-width="0.5" data-task="{e(x.task)}">'
+                   f"<title>{e(tip)}</title></rect>")
+    for f in fails:
+        cx, cy, r = left + (f.time - t0) * scale, top + workers.index(f.worker) * row + bar_h / 2, 4
+        tip = f"{f.task} failed on {f.worker} at +{f.time - t0:.2f} s{'' if f.final else ' (retried)'}: {f.error}"
+        out.append(f'<path class="failed-attempt" d="M{cx - r:.1f},{cy - r:.1f}L{cx + r:.1f},{cy + r:.1f}'
+                   f'M{cx - r:.1f},{cy + r:.1f}L{cx + r:.1f},{cy - r:.1f}" stroke="#d00" stroke-width="2.5">'
+                   f"<title>{e(tip)}</title></path>")
+    out.append(f'<text x="{left + plot}" y="{axis_y + 26}" text-anchor="end">seconds</text></svg>')
+    return "".join(out)
+
+
+def _tick(span: float) -> float:
+    """A 1-2-5 step giving about 10 ticks over ``span``."""
+    raw = span / 10
+    mag = 10 ** math.floor(math.log10(raw))
+    return next(m * mag for m in (1, 2, 5, 10) if m * mag >= raw)
+
+
+def _fmt_tick(t: float) -> str:
+    return f"{t:g}" if t < 1000 else f"{t:.0f}"
