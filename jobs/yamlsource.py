@@ -35,6 +35,9 @@ class Located:
         return Problem(path, message, self.file, self.line(path))
 
 
+_SAFE_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "map", "seq", "timestamp")}
+
+
 def _join(path: str, key: object) -> str:
     if isinstance(key, int):
         return f"{path}[{key}]"
@@ -51,6 +54,10 @@ def load_located(text: str, file: str) -> Located:
 
         def walk(n: yaml.Node, path: str) -> object:
             lines[path] = n.start_mark.line + 1
+            if n.tag not in _SAFE_TAGS:
+                # Object tags (!!python/object …) are never constructed, and not silently dropped either.
+                raise yaml.MarkedYAMLError(problem=f"the tag {n.tag} is not allowed in a job spec",
+                                           problem_mark=n.start_mark)
             if isinstance(n, yaml.MappingNode):
                 out: dict = {}
                 for key_node, value_node in n.value:
@@ -59,6 +66,7 @@ def load_located(text: str, file: str) -> Located:
                     if key in out:
                         problems.append(Problem(child, "this key appears twice", file, key_node.start_mark.line + 1))
                     out[key] = walk(value_node, child)
+                    lines[child] = key_node.start_mark.line + 1  # a problem with a key is reported at the key
                 return out
             if isinstance(n, yaml.SequenceNode):
                 return [walk(v, _join(path, i)) for i, v in enumerate(n.value)]

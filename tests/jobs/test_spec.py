@@ -49,7 +49,7 @@ def test_every_problem_at_once_with_lines(tmp_path):
     assert f"frames: expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': '5-1' ends before it starts ({f}:3)" in got
     assert f"camera.keyframes[0].heading: expected a number, got 'north' ({f}:8)" in got
     assert f"view.mono.widht: unknown key; did you mean 'width'? ({f}:11)" in got
-    assert f"render.format: expected one of 'exr', 'png', 'tiff', got 'jpg' ({f}:14)" in got
+    assert f"render.format: expected one of 'exr', 'png', 'tiff', got 'jpg'; did you mean 'png'? ({f}:14)" in got
     assert len(got) == 4
 
 
