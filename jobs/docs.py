@@ -30,7 +30,8 @@ def _table(cls: type) -> list[str]:
         if not f.init:
             continue
         doc = field_doc(f) + (" (a path, relative to the spec file)" if f.metadata.get("path") else "")
-        rows.append(f"| `{yaml_key(f)}` | {describe_type(hints[f.name])} | `{_default(f)}` | {doc} |")
+        cells = (f"`{yaml_key(f)}`", describe_type(hints[f.name]), f"`{_default(f)}`", doc)
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return rows
 
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, is_dataclass
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any, Iterator, Mapping
 
 __all__ = ["Task", "TaskGraph", "to_jsonable"]
@@ -79,8 +79,8 @@ def to_jsonable(value: Any) -> Any:
     """Dataclasses, tuples and mappings → plain JSON values (the dataclass type name kept as ``type``)."""
     if is_dataclass(value) and not isinstance(value, type):
         out = {"type": type(value).__name__}
-        for f in value.__dataclass_fields__:
-            out[f] = to_jsonable(getattr(value, f))
+        for f in fields(value):
+            out[f.name] = to_jsonable(getattr(value, f.name))
         return out
     if isinstance(value, Mapping):
         return {str(k): to_jsonable(v) for k, v in value.items()}

@@ -68,3 +68,10 @@ def test_mono_frames_are_final_outputs(tmp_path):
     g = make(tmp_path, SPEC.replace("fisheye: {size: 64, face_size: 32, aperture: 180, tilt: 0}", "mono: {width: 40, height: 30}"))
     assert [t.outputs for t in g if t.kind == "render"] == [("dome.0000.exr",), ("dome.0001.exr",)]
     assert not any(t.intermediate for t in g if t.kind == "render")
+
+
+def test_spec_reference_is_generated_from_the_code():
+    from jobs.docs import spec_reference
+
+    committed = (HERE.parent.parent / "docs" / "spec.md").read_text()
+    assert committed == spec_reference(RENDERERS), "docs/spec.md is stale: run python -m jobs.docs docs/spec.md"
