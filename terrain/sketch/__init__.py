@@ -1,0 +1,31 @@
+"""Sketch-to-terrain (Watanabe 2004): strokes drawn over a view become mountains, rivers, valleys.
+
+Draw strokes in image pixels over a frame seen by a :class:`projections.camera.Camera`
+(YAML or SVG, see :mod:`terrain.sketch.strokes`), then resolve them over a base
+terrain. Each stroke's change is kept apart (:class:`Sketch`) for undo and replay.
+
+Example
+-------
+>>> import numpy as np
+>>> from projections.camera import Camera
+>>> from terrain import Heightfield
+>>> base = Heightfield(np.zeros((65, 65), np.float32), spacing=10.0)
+>>> cam = Camera(position=(320.0, -150.0, 40.0), pitch=-5.0, fov=60.0, width=160, height=90)
+>>> hf = sketch_terrain(base, cam, [Stroke("mountain", ((50, 60), (80, 30), (110, 60)))])
+>>> bool(hf.heights.max() > 0)
+True
+"""
+from __future__ import annotations
+
+from .edits import Edit, Sketch, resolve_stroke, sketch_terrain
+from .errors import SketchError
+from .noise import add_noise, neighbour_average, noise_map
+from .raycast import ground_points, pixel_rays, raycast, silhouette
+from .strokes import MODES, Stroke, StrokeSet, load_strokes, parse_strokes_yaml, resample_polyline
+from .svg import parse_path_data, parse_svg
+
+__all__ = [
+    "SketchError", "MODES", "Stroke", "StrokeSet", "load_strokes", "parse_strokes_yaml", "parse_svg",
+    "parse_path_data", "resample_polyline", "Edit", "Sketch", "resolve_stroke", "sketch_terrain",
+    "add_noise", "noise_map", "neighbour_average", "pixel_rays", "raycast", "ground_points", "silhouette",
+]
