@@ -13,7 +13,7 @@ from typing import Sequence
 from projections import Camera
 
 from .graph import Task, TaskGraph
-from .spec import Spec
+from .spec import Spec, terrain_spacing
 
 __all__ = ["plan", "camera_path", "frame_cameras"]
 
@@ -24,7 +24,7 @@ def camera_path(spec: Spec) -> list:
 
     cam = spec.camera
     if cam.tgs:
-        keys = tgs.load_camera_path(cam.tgs, spacing=_terrain_spacing(spec), tweens=cam.tweens)
+        keys = tgs.load_camera_path(cam.tgs, spacing=terrain_spacing(spec.terrain.source), tweens=cam.tweens)
     else:
         keys = [
             tgs.CameraKey(
@@ -44,14 +44,6 @@ def _zoom_fov(zoom: float) -> float:
     from projections import zoom_to_fov
 
     return zoom_to_fov(zoom)
-
-
-def _terrain_spacing(spec: Spec) -> float:
-    # Terrain units in a .tgs are grid points; the source knows its spacing (a .ter's SCAL).
-    spacing = getattr(spec.terrain.source, "spacing_hint", None)
-    if callable(spacing):
-        spacing = spacing()
-    return float(spacing or getattr(spec.terrain.source, "cell", None) or 30.0)
 
 
 def frame_cameras(spec: Spec) -> list[tuple[int, Camera, object]]:

@@ -210,6 +210,28 @@ TOP_LEVEL_KEYS = {
 }
 
 
+def terrain_spacing(source) -> float:
+    """Metres per terrain unit for a .tgs path: the source's grid spacing (a .ter's SCAL), else 30."""
+    hint = getattr(source, "spacing_hint", None)
+    value = hint() if callable(hint) else None
+    return float(value or getattr(source, "cell", None) or 30.0)
+
+
+def _check_tgs(b: Builder, cam: CameraSection, parts: dict) -> None:
+    """Read the script now so its errors are spec problems; without ``frames``, take the script's."""
+    import tgs
+
+    terrain_section = parts.get("terrain")
+    spacing = terrain_spacing(terrain_section.source) if terrain_section else 30.0
+    try:
+        keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)
+    except tgs.TgsError as exc:
+        b.fail("camera.tgs", str(exc))
+        return
+    if "frames" not in parts:
+        parts["frames"] = tuple(tgs.tween_frames(keys))
+
+
 def load_spec(path: str | os.PathLike, renderers: Mapping[str, type]) -> Spec:
     """Read and validate a YAML job spec; raise SpecValidationError listing every problem."""
     path = os.path.abspath(os.fspath(path))
@@ -301,7 +323,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     section("output", lambda v: b.convert(v, str, "output", is_path=True), required=output_default is None)
     if "output" not in parts and output_default is not None:
         parts["output"] = b._resolve(output_default)
-    section("frames", make_frames)
+    tgs_frames = isinstance(doc.get("camera"), dict) and doc["camera"].get("tgs") and "frames" not in doc
+    section("frames", make_frames, required=not tgs_frames)
     section("terrain", make_terrain)
     section("camera", lambda v: b.build(CameraSection, v, "camera"))
     section("view", make_view)
@@ -314,6 +337,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     cam = parts.get("camera")
     if cam is not None and cam.tgs and not os.path.exists(cam.tgs):
         b.fail("camera.tgs", f"no such file: {cam.tgs}")
+    elif cam is not None and cam.tgs and not b.problems:
+        _check_tgs(b, cam, parts)
     if b.problems:
         raise SpecValidationError(b.problems)
     return Spec(file=os.path.abspath(path), **parts)
