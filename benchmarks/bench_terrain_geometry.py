@@ -50,7 +50,7 @@ def main() -> None:
     import triangle
     from scipy.spatial import Delaunay
 
-    from terrain.contours import contour_levels, contours
+    from terrain.contours import contour_levels, contour_lines
     from terrain.heightfield import Heightfield
     from terrain.points import SpotHeights
     from terrain.reduction import thin, thin_adaptive
@@ -96,13 +96,13 @@ def main() -> None:
 
     t_cp, a = best(with_contourpy, args.repeat)
     t_sk, b = best(with_skimage, args.repeat)
-    t_tc, cs = best(lambda: contours(hf, levels=levels), args.repeat)
+    t_tc, cs = best(lambda: contour_lines(hf, levels=levels), args.repeat)
     n_a = sum(len(x) for x in a)
     n_b = sum(len(x) for x in b)
     print(f"\nContours of a {n_grid}² grid at {len(levels)} levels ({n_a:,} lines contourpy, {n_b:,} skimage)")
     print(f"  contourpy (serial)          {t_cp:8.3f} s")
     print(f"  skimage.find_contours       {t_sk:8.3f} s")
-    print(f"  terrain.contours (contourpy, metres, float32 → float64)  {t_tc:8.3f} s")
+    print(f"  terrain.contour_lines (contourpy, world metres)  {t_tc:8.3f} s")
     print(f"  ratio skimage / contourpy = {t_sk / t_cp:.1f}×")
 
 

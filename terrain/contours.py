@@ -17,7 +17,7 @@ Example
 >>> from terrain.heightfield import Heightfield
 >>> y, x = np.mgrid[-10:11, -10:11].astype(np.float32)
 >>> hf = Heightfield(np.hypot(x, y), spacing=1.0, origin=(-10.0, -10.0))
->>> cs = contours(hf, levels=[3.0, 6.0])
+>>> cs = contour_lines(hf, levels=[3.0, 6.0])
 >>> [len(lines) for lines in cs.lines], round(cs.length(1) / (2 * np.pi * 6.0), 2)
 ([1, 1], 1.0)
 """
@@ -34,7 +34,7 @@ from .errors import TerrainError
 from .formats._atomic import atomic_path
 from .heightfield import Heightfield
 
-__all__ = ["ContourSet", "contour_levels", "contours", "write_contours_svg", "write_contours_geojson",
+__all__ = ["ContourSet", "contour_levels", "contour_lines", "write_contours_svg", "write_contours_geojson",
            "write_contour_map"]
 
 
@@ -88,13 +88,13 @@ def contour_levels(lo: float, hi: float, interval: float, base: float = 0.0) -> 
     return base + interval * np.arange(k0, k1 + 1, dtype=np.float64)
 
 
-def contours(hf: Heightfield, interval: float | None = None, levels=None, *, base: float = 0.0) -> ContourSet:
+def contour_lines(hf: Heightfield, interval: float | None = None, levels=None, *, base: float = 0.0) -> ContourSet:
     """Iso-lines of ``hf`` at every ``interval`` metres (offset by ``base``) or at the given ``levels``.
 
     Example
     -------
     >>> hf = Heightfield(np.array([[0, 0, 0], [0, 10, 0], [0, 0, 0]], np.float32), spacing=1.0)
-    >>> cs = contours(hf, levels=[5.0])
+    >>> cs = contour_lines(hf, levels=[5.0])
     >>> np.round(cs.lines[0][0][:2], 3).tolist()
     [[0.5, 1.0], [1.0, 0.5]]
     """
@@ -131,7 +131,7 @@ def write_contours_svg(path: str | os.PathLike, cs: ContourSet, *, width: int = 
     >>> y, x = np.mgrid[-10:11, -10:11].astype(np.float32)
     >>> hf = Heightfield(np.hypot(x, y), spacing=1.0)
     >>> p = os.path.join(tempfile.mkdtemp(), "c.svg")
-    >>> write_contours_svg(p, contours(hf, levels=[2.0, 4.0, 6.0]))
+    >>> write_contours_svg(p, contour_lines(hf, levels=[2.0, 4.0, 6.0]))
     >>> open(p).read().count("<path")
     3
     """
@@ -170,7 +170,7 @@ def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_eve
     >>> import tempfile
     >>> y, x = np.mgrid[-10:11, -10:11].astype(np.float32)
     >>> p = os.path.join(tempfile.mkdtemp(), "c.geojson")
-    >>> write_contours_geojson(p, contours(Heightfield(np.hypot(x, y), 1.0), levels=[4.0]))
+    >>> write_contours_geojson(p, contour_lines(Heightfield(np.hypot(x, y), 1.0), levels=[4.0]))
     >>> json.load(open(p))["features"][0]["properties"]["level"]
     4.0
     """
@@ -211,7 +211,7 @@ def write_contour_map(path: str | os.PathLike, hf: Heightfield, cs: ContourSet, 
     xmin, ymin, xmax, ymax = hf.extent
     aspect = (ymax - ymin) / (xmax - xmin)
     dpi = 100
-    fig = Figure(figsize=(width / dpi, max(2.0, width / dpi * aspect * 0.85 + 0.6)), dpi=dpi)
+    fig = Figure(figsize=(width / dpi, max(2.0, width / dpi * aspect * 0.72 + 1.0)), dpi=dpi)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     z = np.ma.array(hf.heights, mask=hf.nodata if hf.nodata is not None else False)

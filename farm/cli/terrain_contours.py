@@ -36,7 +36,7 @@ def command(terrain_in, outs, interval, levels, base, width):
     MultiLineString per level; .png (or .jpg/.tif): a height-tinted contour map.
     """
     from terrain import read_heightfield
-    from terrain.contours import contours, write_contour_map, write_contours_geojson, write_contours_svg
+    from terrain.contours import contour_lines, write_contour_map, write_contours_geojson, write_contours_svg
 
     if (interval is None) == (levels is None):
         raise click.UsageError("give --interval or --levels (one of them)")
@@ -48,7 +48,7 @@ def command(terrain_in, outs, interval, levels, base, width):
                                      f"{', '.join(sorted(_KINDS))}", param_hint="OUT")
         kinds.append(_KINDS[ext])
     hf = read_heightfield(terrain_in)
-    cs = contours(hf, interval, levels, base=base)
+    cs = contour_lines(hf, interval, levels, base=base)
     for out, kind in zip(outs, kinds):
         if kind == "svg":
             write_contours_svg(out, cs, width=width)

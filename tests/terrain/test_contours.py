@@ -11,7 +11,7 @@ import pytest
 
 from projections.imageio import read_image
 from terrain import read_heightfield
-from terrain.contours import (contour_levels, contours, write_contour_map, write_contours_geojson,
+from terrain.contours import (contour_levels, contour_lines, write_contour_map, write_contours_geojson,
                               write_contours_svg)
 from terrain.errors import TerrainError
 from terrain.heightfield import Heightfield
@@ -45,7 +45,7 @@ def paraboloid(spacing=2.0, n=101, centre=(500.0, -300.0)):
 def test_paraboloid_gives_circles_of_known_radius():
     hf, centre = paraboloid()
     radii = np.array([10.0, 25.0, 40.0, 61.0, 90.0])
-    cs = contours(hf, levels=radii ** 2)
+    cs = contour_lines(hf, levels=radii ** 2)
     for R, lines in zip(radii, cs.lines):
         assert len(lines) == 1
         line = lines[0]
@@ -62,7 +62,7 @@ def test_plane_lines_lie_where_expected():
     # z = y − origin_y: contour z = L is the east–west line y = origin_y + L (row 0 is south).
     y, x = np.mgrid[0:11, 0:21]
     hf = Heightfield((y * 5.0).astype(np.float32), spacing=5.0, origin=(100.0, 200.0))
-    cs = contours(hf, interval=10.0)
+    cs = contour_lines(hf, interval=10.0)
     assert cs.levels.tolist() == [0.0, 10.0, 20.0, 30.0, 40.0, 50.0]
     line = cs.lines[2][0]
     np.testing.assert_allclose(line[:, 1], 220.0)
@@ -71,7 +71,7 @@ def test_plane_lines_lie_where_expected():
 
 def test_real_dem_vertices_lie_on_their_level():
     hf = jacksboro()
-    cs = contours(hf, interval=20.0)
+    cs = contour_lines(hf, interval=20.0)
     assert cs.levels.tolist() == list(np.arange(240.0, 1061.0, 20.0))
     assert cs.n_lines > 1000
     for lev, lines in zip(cs.levels, cs.lines):
@@ -82,7 +82,7 @@ def test_real_dem_vertices_lie_on_their_level():
 
 def test_sunset_interval_and_base():
     hf = read_heightfield(SUNSET)
-    cs = contours(hf, interval=100.0, base=50.0)
+    cs = contour_lines(hf, interval=100.0, base=50.0)
     lo, hi = hf.height_range()
     assert cs.levels[0] == 50.0 - 900.0 and cs.levels[-1] == 950.0
     assert cs.levels[0] >= lo and cs.levels[-1] <= hi
@@ -94,7 +94,7 @@ def test_nodata_is_not_contoured():
     mask = np.zeros(hf.shape, bool)
     mask[:, :50] = True  # west of the centre column; cells touching a masked point are masked
     cut = Heightfield(np.where(mask, -1e6, hf.heights), hf.spacing, hf.origin, mask)
-    cs = contours(cut, levels=[900.0])  # radius 30: half a circle survives
+    cs = contour_lines(cut, levels=[900.0])  # radius 30: half a circle survives
     pts = np.vstack(cs.lines[0])
     assert pts[:, 0].min() >= hf.origin[0] + 50 * hf.spacing - 1e-9
     assert cs.length(0) == pytest.approx(np.pi * 30.0, rel=0.02)
@@ -106,18 +106,18 @@ def test_levels():
     assert contour_levels(10.0, 30.0, 10.0).tolist() == [10.0, 20.0, 30.0]
     hf, _ = paraboloid()
     with pytest.raises(TerrainError, match="one of them"):
-        contours(hf)
+        contour_lines(hf)
     with pytest.raises(TerrainError, match="one of them"):
-        contours(hf, 10.0, [5.0])
+        contour_lines(hf, 10.0, [5.0])
     with pytest.raises(TerrainError, match="positive"):
-        contours(hf, interval=0.0)
+        contour_lines(hf, interval=0.0)
     with pytest.raises(TerrainError, match="too many"):
-        contours(hf, interval=1e-3)
+        contour_lines(hf, interval=1e-3)
 
 
 def test_svg_export(tmp_path):
     hf, centre = paraboloid()
-    cs = contours(hf, interval=500.0)
+    cs = contour_lines(hf, interval=500.0)
     path = tmp_path / "c.svg"
     write_contours_svg(path, cs, width=500)
     root = ET.parse(path).getroot()
@@ -129,7 +129,7 @@ def test_svg_export(tmp_path):
     expect = {f"{v:g}" for v, ls in zip(cs.levels, cs.lines) if ls and v % 2500 == 0}
     assert {p.get("data-level") for p in heavy} == expect and {"2500", "17500"} <= expect
     # The level-900 circle's northernmost point (largest y) must be nearest the top (smallest SVG y).
-    cs9 = contours(hf, levels=[900.0])
+    cs9 = contour_lines(hf, levels=[900.0])
     write_contours_svg(tmp_path / "n.svg", cs9, width=500)
     d = ET.parse(tmp_path / "n.svg").getroot().find(".//s:path", ns).get("d")
     xy = np.array([[float(v) for v in p.split(",")] for p in d.strip("MZ").split()])
@@ -141,7 +141,7 @@ def test_svg_export(tmp_path):
 
 def test_geojson_export(tmp_path):
     hf = jacksboro()
-    cs = contours(hf, interval=100.0)
+    cs = contour_lines(hf, interval=100.0)
     path = tmp_path / "c.geojson"
     write_contours_geojson(path, cs)
     doc = json.loads(path.read_text())
@@ -156,7 +156,7 @@ def test_geojson_export(tmp_path):
 
 def test_contour_map_png(tmp_path):
     hf = read_heightfield(SUNSET)
-    cs = contours(hf, interval=100.0)
+    cs = contour_lines(hf, interval=100.0)
     path = tmp_path / "map.png"
     write_contour_map(path, hf, cs, width=800)
     img = read_image(path)
@@ -174,7 +174,7 @@ def test_cli_contours(tmp_path):
     outs = [str(tmp_path / n) for n in ("c.svg", "c.geojson", "c.png")]
     res = runner.invoke(command, [SUNSET, *outs, "-i", "100", "--width", "600"])
     assert res.exit_code == 0, res.output
-    n_levels = len(contours(read_heightfield(SUNSET), 100.0).levels)
+    n_levels = len(contour_lines(read_heightfield(SUNSET), 100.0).levels)
     assert res.output.count(f"{n_levels} levels") == 3
     assert read_image(outs[2]).pixels.shape[1] == 600
     assert len(json.load(open(outs[1]))["features"]) == n_levels
