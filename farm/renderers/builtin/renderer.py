@@ -169,8 +169,13 @@ def render_heightfield(
     camera: Camera,
     settings: BuiltinRenderer | None = None,
     sun: tuple[float, float] | None = None,
+    offsets: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """Render one view; pure (no files). Returns linear float32 passes.
+
+    ``sun`` (heading, elevation) overrides the settings' sun; ``offsets``
+    (S, 2) overrides the sub-pixel sample positions (pixels, in [-0.5, 0.5],
+    x right and y down; default ``sample_offsets(settings.samples)``).
 
     ``rgb`` (H, W, 3), ``alpha`` (H, W) coverage (0 for sky), ``depth`` (H, W)
     distance along the centre ray in metres (inf for sky), ``normal`` (H, W, 3)
@@ -188,6 +193,7 @@ def render_heightfield(
     prep = hf if isinstance(hf, Prepared) else prepare(hf)
     P, sky, cmap = _params(settings, prep.hf, sun)
     acc = prep.accel
+    offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
     w, h = camera.width, camera.height
     rgb = np.empty((h, w, 3), np.float32)
     alpha = np.empty((h, w), np.float32)
@@ -199,7 +205,7 @@ def render_heightfield(
             float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky,
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
             math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
-            sample_offsets(settings.samples), rgb, alpha, depth, normal,
+            offs, rgb, alpha, depth, normal,
         )
     return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
 
@@ -224,7 +230,9 @@ def write_passes(path: str, passes: dict[str, np.ndarray], settings: BuiltinRend
                 names = ("R", "G", "B", "A")
             else:
                 px, names = passes["rgb"], ("R", "G", "B")
-            write_image(path, px, names, meta, encode_srgb=True)
+            # 16-bit TIFF: imageio keeps float TIFFs linear unless given a bit depth
+            bits = 16 if ext in (".tif", ".tiff") else None
+            write_image(path, px, names, meta, bits=bits, encode_srgb=True)
     except RenderError:
         raise
     except Exception as exc:
