@@ -52,6 +52,12 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _default_channels(n: int) -> tuple[str, ...]:
     return {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}.get(
         n, tuple(f"C{i}" for i in range(n))
@@ -162,6 +168,7 @@ def write_image(
         out.close()
         if not ok:
             raise ImageIOError(path, f"cannot write: {err}")
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a finished image gets the usual mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -10,8 +10,10 @@ per output pixel.
 Alpha: with ``alpha="auto"`` an input of 2 or 4 channels has its last channel
 taken as alpha and sampled like the others. A fisheye always leaves the outside
 of its circle black with alpha 0: when the input has no alpha channel one is
-appended (the fraction of the pixel inside the circle); pass ``alpha=None`` to
-get the input's channels only. An equirect panorama covers every pixel and adds
+appended (the fraction of the pixel inside the circle); ``alpha="add"`` always
+appends it (for callers that know the channel names, e.g. RGBZ), ``alpha=None``
+never does. Colour is not premultiplied by that coverage beyond what the
+samples outside the circle (black) contribute at the rim. An equirect panorama covers every pixel and adds
 no channel.
 
 Example
@@ -76,7 +78,7 @@ def cube_to_fisheye(
     tilt: float = 0.0,
     supersample: int = 1,
     *,
-    alpha: Literal["auto"] | None = "auto",
+    alpha: Literal["auto", "add"] | None = "auto",
 ) -> np.ndarray:
     """Assemble an angular fisheye dome master (CONVENTIONS.md, "Angular fisheye").
 
@@ -93,7 +95,7 @@ def cube_to_fisheye(
         Degrees the view axis leans from the zenith toward the front (90: forward-looking).
     supersample : int
         Samples per output pixel along each axis.
-    alpha : "auto" or None
+    alpha : "auto", "add" or None
         See the module docstring: "auto" appends a coverage alpha when the input has none.
 
     Returns
@@ -116,7 +118,9 @@ def cube_to_fisheye(
     """
     letters, arrays, n = _faces(faces)
     remap = fisheye_remap(int(size), n, float(aperture), float(tilt), int(supersample), letters)
-    add = alpha == "auto" and not has_alpha(arrays[0].shape[2])
+    if alpha not in ("auto", "add", None):
+        raise ProjectionError(f"alpha must be 'auto', 'add' or None, got {alpha!r}")
+    add = alpha == "add" or (alpha == "auto" and not has_alpha(arrays[0].shape[2]))
     return apply_remap(remap, arrays, coverage=add)
 
 

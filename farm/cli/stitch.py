@@ -1,0 +1,95 @@
+"""``farm stitch``: cube faces → dome masters or panoramas, or widened eyes → stereo pairs, on dask."""
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .errors import EXIT_FAILED, EXIT_INPUT, handle_errors
+
+
+@click.command("stitch")
+@click.option("--faces", metavar="PATTERN", help="cube face files, e.g. 'renders/x.%04d.{face}.exr' (face: f r b l t d)")
+@click.option("--frames", metavar="RANGE", help="frames, e.g. 0-99, 1-100x2, 1,5,9-12")
+@click.option("--to", "to", type=click.Choice(["fisheye", "equirect"]), help="what to assemble the faces into")
+@click.option("--size", type=click.IntRange(min=2), help="fisheye side, or panorama width, in pixels")
+@click.option("--aperture", type=click.FloatRange(0, 360, min_open=True), default=180.0, show_default=True,
+              help="fisheye field of view in degrees")
+@click.option("--tilt", type=click.FloatRange(-180, 180), default=0.0, show_default=True,
+              help="degrees the dome's zenith leans toward the front (90: forward-looking)")
+@click.option("--supersample", type=click.IntRange(min=1), default=1, show_default=True,
+              help="samples per output pixel along each axis")
+@click.option("--stereo", is_flag=True, help="crop widened L/R eyes into an off-axis stereo pair")
+@click.option("--sidecar", type=click.Path(dir_okay=False), help="with --stereo: a tgs_interp *.views.json")
+@click.option("--images", type=click.Path(file_okay=False), help="with --sidecar: where the rendered images are")
+@click.option("--ext", help="with --sidecar: the images' extension (default: found)")
+@click.option("--eyes", metavar="PATTERN", help="with --stereo: eye files, e.g. 'renders/x.%04d.{eye}.exr' (eye: L R)")
+@click.option("--width", type=click.IntRange(min=1), help="with --eyes: final width of each eye")
+@click.option("--crop", type=click.IntRange(min=0), help="with --eyes: columns to drop from each eye")
+@click.option("--out", metavar="PATTERN", required=True, help="output files, e.g. 'dome.%04d.exr' ({eye} for stereo)")
+@click.option("--delete-inputs", is_flag=True, help="delete the faces or wide eyes once their frame is written")
+@click.option("--workers", type=click.IntRange(min=1), help="local dask worker processes")
+@click.option("--threads", type=click.IntRange(min=1), help="threads per local worker")
+@click.option("--scheduler", metavar="ADDRESS", help="an existing dask scheduler instead of a local cluster")
+@click.option("--no-progress", is_flag=True, help="no progress bar")
+@handle_errors
+def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sidecar, images, ext, eyes, width, crop,
+            out, delete_inputs, workers, threads, scheduler, no_progress):
+    """Assemble frames rendered elsewhere: cube faces into dome masters (--to fisheye) or panoramas
+    (--to equirect), or, with --stereo, widened eyes into a cropped pair.
+
+    \b
+      farm stitch --faces 'renders/x.%04d.{face}.exr' --frames 0-99 --to fisheye --size 2048 --out 'dome.%04d.exr'
+      farm stitch --stereo --sidecar scripts/flight.views.json --images renders --out 'pair.%04d.{eye}.png'
+      farm stitch --stereo --eyes 'w/x.%04d.{eye}.exr' --frames 1-24 --width 1920 --out 'x.%04d.{eye}.exr'
+    """
+    from jobs.frames import parse_frames
+
+    from ..errors import TaskInputError
+    from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch
+
+    frame_list = parse_frames(frames) if frames is not None else None
+    keep = not delete_inputs
+    try:
+        if stereo:
+            _refuse(faces=faces, to=to, size=size)
+            if sidecar:
+                _refuse(eyes=eyes, width=width, crop=crop)
+                plan = plan_stereo_sidecar(sidecar, out, images=images, ext=ext, frames=frame_list, keep_eyes=keep)
+            else:
+                _require(eyes=eyes, frames=frames)
+                if width is None and crop is None:
+                    raise click.UsageError("--stereo --eyes needs --width or --crop (or use --sidecar)")
+                plan = plan_stereo(eyes, frame_list, out, width=width, crop=crop, keep_eyes=keep)
+        else:
+            _refuse(sidecar=sidecar, eyes=eyes, width=width, crop=crop)
+            _require(faces=faces, frames=frames, to=to, size=size)
+            plan = plan_faces(faces, frame_list, to, size, out, aperture=aperture, tilt=tilt,
+                              supersample=supersample, keep_faces=keep)
+        result = run_stitch(plan, workers=workers, threads=threads, scheduler=scheduler,
+                            progress=not no_progress and sys.stderr.isatty())
+    except TaskInputError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(EXIT_INPUT)
+    n = len(plan.graph)
+    click.echo(f"{len(result.done)} of {n} frames stitched ({result.skipped} already done) in "
+               f"{result.seconds:.1f} s → {plan.root}")
+    for tid, message in sorted(result.errors.items()):
+        click.echo(f"failed: {tid}: {message}", err=True)
+    if result.interrupted:
+        click.echo("interrupted: run the same command again to resume", err=True)
+        sys.exit(130)
+    if not result.ok:
+        sys.exit(EXIT_FAILED)
+
+
+def _require(**options) -> None:
+    missing = [k for k, v in options.items() if v is None]
+    if missing:
+        raise click.UsageError(", ".join("--" + m for m in missing) + " required here")
+
+
+def _refuse(**options) -> None:
+    given = [k for k, v in options.items() if v is not None]
+    if given:
+        raise click.UsageError(", ".join("--" + g for g in given) + " does not go with the options given")

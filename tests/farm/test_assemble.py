@@ -1,0 +1,123 @@
+"""The assemble task on real files: faces → dome/panorama, wide eyes → pair, checks before writing."""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from farm.errors import TaskInputError
+from farm.tasks.assemble import run_assemble
+from jobs.graph import Task
+from projections import (
+    Assembly, Camera, EquirectRig, FisheyeRig, StereoRig, cube_to_equirect, cube_to_fisheye, read_image, write_image,
+)
+
+
+def _faces(tmp_path, letters, n=16, seed=0, channels=3, prefix="views/f.0003"):
+    rng = np.random.default_rng(seed)
+    data, rel = {}, []
+    for f in letters:
+        a = rng.random((n, n, channels), dtype=np.float32) * 4 - 1  # beyond [0, 1]: must survive
+        path = f"{prefix}.{f}.exr"
+        write_image(tmp_path / path, a)
+        data[f] = a
+        rel.append(path)
+    return data, tuple(rel)
+
+
+def _task(assembly, inputs, outputs, views=None, keep=None):
+    params = {"assembly": assembly}
+    if views is not None:
+        params["views"] = views
+    if keep is not None:
+        params["keep_inputs"] = keep
+    return Task(id="assemble.0003", kind="assemble", frame=3, params=params, inputs=inputs, outputs=outputs)
+
+
+def test_fisheye_task_as_the_planner_builds_it(tmp_path):
+    rig = FisheyeRig(size=40, aperture=180.0, tilt=20.0, face_size=16)
+    views = tuple(v.name for v in rig.views(Camera()))
+    data, rel = _faces(tmp_path, views)
+    task = _task(rig.assembly(), rel, ("dome.0003.exr",), views, keep=rig.assembly()["keep_faces"])
+    meta = run_assemble(task, str(tmp_path))
+    assert meta["size"] == [40, 40] and meta["deleted"] == 5
+    img = read_image(tmp_path / "dome.0003.exr")
+    assert img.channels == ("R", "G", "B", "A")
+    np.testing.assert_array_equal(img.pixels, cube_to_fisheye(data, 40, 180.0, 20.0))
+    assert not any((tmp_path / r).exists() for r in rel)  # keep_faces false: gone after the dome is written
+    assert img.pixels.min() < 0 and img.pixels.max() > 1
+
+
+def test_equirect_keeps_faces_and_alpha(tmp_path):
+    data, rel = _faces(tmp_path, "frbltd", channels=4)
+    a = EquirectRig(width=48, face_size=16, keep_faces=True).assembly()
+    run_assemble(_task(a, rel, ("pano.exr",)), str(tmp_path))  # views default to the assembly's faces
+    img = read_image(tmp_path / "pano.exr")
+    assert img.channels == ("R", "G", "B", "A") and img.pixels.shape == (24, 48, 4)
+    np.testing.assert_array_equal(img.pixels, cube_to_equirect(data, 48))
+    assert all((tmp_path / r).exists() for r in rel)
+
+
+def test_png_output_is_srgb_encoded(tmp_path):
+    faces = {f: np.full((8, 8, 3), 0.2, np.float32) for f in "frbltd"}
+    rel = []
+    for f, a in faces.items():
+        write_image(tmp_path / f"{f}.exr", a)
+        rel.append(f"{f}.exr")
+    run_assemble(_task(Assembly.make("equirect", width=16, faces=tuple("frbltd")), tuple(rel), ("p.png",)), str(tmp_path))
+    px = read_image(tmp_path / "p.png").pixels
+    assert px[0, 0, 0] == pytest.approx(round((1.055 * 0.2 ** (1 / 2.4) - 0.055) * 255) / 255)
+
+
+def test_mis_sized_face_names_the_file_and_writes_nothing(tmp_path):
+    _, rel = _faces(tmp_path, "frblt")
+    write_image(tmp_path / rel[2], np.zeros((8, 8, 3), np.float32))
+    a = FisheyeRig(size=32, face_size=16).assembly()
+    with pytest.raises(TaskInputError, match=r"f\.0003\.b\.exr.*8x8, expected 16x16") as info:
+        run_assemble(_task(a, rel, ("dome.exr",), a["faces"]), str(tmp_path))
+    assert info.value.path.endswith("views/f.0003.b.exr") and info.value.retryable is False
+    assert not (tmp_path / "dome.exr").exists()
+    assert all((tmp_path / r).exists() for r in rel)
+
+
+def test_missing_face_names_the_file(tmp_path):
+    _, rel = _faces(tmp_path, "frblt")
+    os.unlink(tmp_path / rel[4])
+    a = FisheyeRig(size=32, face_size=16).assembly()
+    with pytest.raises(TaskInputError, match=r"f\.0003\.t\.exr: view 't' is missing"):
+        run_assemble(_task(a, rel, ("dome.exr",)), str(tmp_path))
+    assert not (tmp_path / "dome.exr").exists()
+
+
+def test_wider_dome_than_the_faces_cover(tmp_path):
+    _, rel = _faces(tmp_path, "frblt")
+    a = Assembly.make("fisheye", size=32, aperture=300.0, tilt=0.0, faces=tuple("frblt"))
+    with pytest.raises(TaskInputError, match="needs cube face 'd'"):
+        run_assemble(_task(a, rel, ("dome.exr",)), str(tmp_path))
+
+
+def test_stereo_crop_task(tmp_path):
+    rig = StereoRig(width=30, height=10, eye_separation=0.5, zero_parallax=3.0, method="crop", fov=60.0)
+    left_view, right_view = rig.views(Camera())
+    d = left_view.crop[0]
+    w = 30 + d
+    assert left_view.camera.width == w and d > 0
+    rng = np.random.default_rng(2)
+    left, right = rng.random((10, w, 3), dtype=np.float32), rng.random((10, w, 3), dtype=np.float32)
+    write_image(tmp_path / "views/s.L.exr", left)
+    write_image(tmp_path / "views/s.R.exr", right)
+    task = _task(rig.assembly(), ("views/s.L.exr", "views/s.R.exr"), ("s.L.exr", "s.R.exr"), ("L", "R"), keep=False)
+    meta = run_assemble(task, str(tmp_path))
+    assert meta["size"] == [30, 10] and meta["deleted"] == 2
+    np.testing.assert_array_equal(read_image(tmp_path / "s.L.exr").pixels, left[:, d:])
+    np.testing.assert_array_equal(read_image(tmp_path / "s.R.exr").pixels, right[:, :30])
+
+
+def test_stereo_eyes_of_different_sizes(tmp_path):
+    write_image(tmp_path / "L.exr", np.zeros((10, 34, 3), np.float32))
+    write_image(tmp_path / "R.exr", np.zeros((10, 33, 3), np.float32))
+    a = Assembly.make("stereo_crop", width=30, height=10)
+    with pytest.raises(TaskInputError, match=r"R\.exr: right eye is 33x10"):
+        run_assemble(_task(a, ("L.exr", "R.exr"), ("a.exr", "b.exr")), str(tmp_path))
+    assert not (tmp_path / "a.exr").exists()
