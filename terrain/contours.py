@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainError, TerrainParameterError
 from .formats._atomic import atomic_path
 from .heightfield import Heightfield
 
@@ -79,12 +79,12 @@ def contour_levels(lo: float, hi: float, interval: float, base: float = 0.0) -> 
     """
     interval = float(interval)
     if not (math.isfinite(interval) and interval > 0):
-        raise TerrainError(f"contour interval must be a positive number of metres, got {interval}")
+        raise TerrainParameterError("interval", f"must be a positive number of metres, got {interval}")
     if not (math.isfinite(lo) and math.isfinite(hi)):
         return np.zeros(0)
     k0, k1 = math.ceil((lo - base) / interval - 1e-9), math.floor((hi - base) / interval + 1e-9)
     if k1 - k0 > 100_000:
-        raise TerrainError(f"interval {interval:g} m gives {k1 - k0 + 1} levels over {lo:g}..{hi:g} m; too many")
+        raise TerrainParameterError("interval", f"{interval:g} m gives {k1 - k0 + 1} levels over {lo:g}..{hi:g} m; too many")
     return base + interval * np.arange(k0, k1 + 1, dtype=np.float64)
 
 
@@ -108,7 +108,7 @@ def contour_lines(hf: Heightfield, interval: float | None = None, levels=None, *
     else:
         levs = np.asarray(sorted(float(v) for v in np.atleast_1d(levels)), dtype=np.float64)
         if not np.isfinite(levs).all():
-            raise TerrainError(f"contour levels must be finite numbers, got {levels}")
+            raise TerrainParameterError("levels", f"must be finite numbers, got {levels}")
     ny, nx = hf.shape
     x = hf.origin[0] + np.arange(nx) * hf.spacing
     y = hf.origin[1] + np.arange(ny) * hf.spacing

@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainError, TerrainParameterError
 from .heightfield import Heightfield
 from .points import SpotHeights
 
@@ -82,23 +82,23 @@ def grid_geometry(bounds: tuple[float, float, float, float], spacing: float | No
     if shape is not None:
         ny, nx = (int(v) for v in shape)
         if ny < 2 or nx < 2:
-            raise TerrainError(f"grid shape must be at least 2×2, got {ny}×{nx}")
+            raise TerrainParameterError("shape", f"must be at least 2×2, got {ny}×{nx}")
         if spacing is None:
             spacing = max(w / (nx - 1), h / (ny - 1))
     elif spacing is None:
-        raise TerrainError("give the grid spacing or its shape")
+        raise TerrainParameterError("spacing", "give the grid spacing or its shape")
     spacing = float(spacing)
     if not (math.isfinite(spacing) and spacing > 0):
-        raise TerrainError(f"grid spacing must be a positive number of metres, got {spacing}")
+        raise TerrainParameterError("spacing", f"must be a positive number of metres, got {spacing}")
     if shape is None:
         # 1e-9: a point set 650 m wide at 65 m spacing gives 11 columns despite rounding.
         nx = int(math.floor(w / spacing + 1e-9)) + 1
         ny = int(math.floor(h / spacing + 1e-9)) + 1
         if nx < 2 or ny < 2:
-            raise TerrainError(f"spacing {spacing:g} m leaves fewer than 2×2 grid points over "
+            raise TerrainParameterError("spacing", f"{spacing:g} m leaves fewer than 2×2 grid points over "
                                f"{w:g} × {h:g} m")
         if nx * ny > 2**31:
-            raise TerrainError(f"spacing {spacing:g} m asks for a {ny}×{nx} grid; too large")
+            raise TerrainParameterError("spacing", f"{spacing:g} m asks for a {ny}×{nx} grid; too large")
     return spacing, (x0, y0), (ny, nx)
 
 
@@ -133,7 +133,7 @@ def grid_spot_heights(points: SpotHeights, spacing: float | None = None, *,
     try:
         make = GRIDDING_METHODS[method]
     except KeyError:
-        raise TerrainError(f"unknown gridding method {method!r}; known: "
+        raise TerrainParameterError("method", f"unknown gridding method {method!r}; known: "
                            f"{', '.join(sorted(GRIDDING_METHODS))}") from None
     if len(points) < 3:
         raise TerrainError(f"gridding needs at least 3 spot heights, got {len(points)}")

@@ -35,7 +35,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainError, TerrainFormatError, TerrainParameterError
 from .formats._atomic import atomic_path
 from .heightfield import Heightfield
 
@@ -100,7 +100,7 @@ def grid_mesh(hf: Heightfield, split: int = 2) -> Mesh:
     [1.0, 1.0, 1.0]
     """
     if split not in (2, 4):
-        raise TerrainError(f"split must be 2 or 4 triangles per cell, got {split}")
+        raise TerrainParameterError("split", f"must be 2 or 4 triangles per cell, got {split}")
     ny, nx = hf.shape
     s = hf.spacing
     ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))
@@ -165,7 +165,7 @@ def pyramid(hf: Heightfield, levels: int | None = None, *, smooth: bool = False)
         ny, nx = cur.shape
         if ny < 3 or nx < 3:
             if levels is not None:
-                raise TerrainError(f"{levels} levels asked for, but a {hf.shape[0]}×{hf.shape[1]} grid "
+                raise TerrainParameterError("levels", f"{levels} asked for, but a {hf.shape[0]}×{hf.shape[1]} grid "
                                    f"halves only {len(out) - 1} times")
             break
         h = cur.heights.astype(np.float64)
@@ -179,17 +179,17 @@ def pyramid(hf: Heightfield, levels: int | None = None, *, smooth: bool = False)
 
 
 # -- writers ---------------------------------------------------------------------------------
-def _prepare(mesh: Mesh, exaggeration: float) -> Mesh:
+def _prepare(mesh: Mesh, exaggeration: float, path) -> Mesh:
     if not np.isfinite(exaggeration):
-        raise TerrainError(f"vertical exaggeration must be finite, got {exaggeration}")
+        raise TerrainParameterError("exaggeration", f"must be a finite number, got {exaggeration}")
     if not np.isfinite(mesh.vertices).all():
-        raise TerrainError("mesh has non-finite vertices (no-data heights?); nothing written")
+        raise TerrainFormatError(path, "mesh has non-finite vertices (no-data heights?); nothing written")
     return mesh if exaggeration == 1.0 else mesh.exaggerated(exaggeration)
 
 
 def write_obj(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
     """Wavefront OBJ: ``v x y z`` lines (metres, z × exaggeration) then 1-based ``f a b c``."""
-    m = _prepare(mesh, exaggeration)
+    m = _prepare(mesh, exaggeration, path)
     head = (f"# tgs-farm terrain mesh: {m.n_vertices} vertices, {m.n_faces} triangles, "
             f"z exaggeration {exaggeration:g}\n")
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
@@ -207,7 +207,7 @@ def _write_rows(fh, fmt: str, rows: np.ndarray, chunk: int = 65536) -> None:
 
 def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
     """Binary little-endian PLY: float32 x y z per vertex, uint8 count + int32 indices per face."""
-    m = _prepare(mesh, exaggeration)
+    m = _prepare(mesh, exaggeration, path)
     header = ("ply\nformat binary_little_endian 1.0\n"
               f"comment tgs-farm terrain mesh, z exaggeration {exaggeration:g}\n"
               f"element vertex {m.n_vertices}\nproperty float x\nproperty float y\nproperty float z\n"
@@ -226,7 +226,7 @@ _STL_FACET = np.dtype([("normal", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "
 
 def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
     """Binary STL: 80-byte header, uint32 facet count, then per facet normal, 3 vertices, uint16 0."""
-    m = _prepare(mesh, exaggeration)
+    m = _prepare(mesh, exaggeration, path)
     if m.n_faces >= 2**32:
         raise TerrainError(f"{m.n_faces} triangles exceed binary STL's uint32 count")
     facets = np.zeros(m.n_faces, _STL_FACET)
@@ -259,6 +259,6 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -
     try:
         writer = MESH_WRITERS[ext]
     except KeyError:
-        raise TerrainError(f"{os.fspath(path)}: unknown mesh format {ext or '(no extension)'!r}; "
-                           f"known: {', '.join(sorted(MESH_WRITERS))}") from None
+        raise TerrainFormatError(path, f"unknown mesh format {ext or '(no extension)'!r}; "
+                                        f"known: {', '.join(sorted(MESH_WRITERS))}") from None
     writer(path, mesh, exaggeration)

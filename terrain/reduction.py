@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainParameterError
 from .points import SpotHeights
 from .tin import delaunay_triangles
 
@@ -133,7 +133,7 @@ def _thin_kernel(x, y, z, order, point_key, cell_keys, width, d2, dz, dmin2):
 def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
     value = float(value)
     if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise TerrainError(f"{name} must be a finite number {'>= 0' if allow_zero else '> 0'}, got {value}")
+        raise TerrainParameterError(name, f"must be a finite number {'>= 0' if allow_zero else '> 0'} (metres), got {value}")
     return value
 
 
@@ -142,7 +142,7 @@ def _order(order, n: int) -> np.ndarray:
         return np.arange(n, dtype=np.int64)
     order = np.asarray(order, dtype=np.int64)
     if order.shape != (n,) or not np.array_equal(np.sort(order), np.arange(n)):
-        raise TerrainError(f"order must be a permutation of the {n} point indices")
+        raise TerrainParameterError("order", f"must be a permutation of the {n} point indices")
     return order
 
 
@@ -160,7 +160,7 @@ def _reduce(points: SpotHeights, d: float, dz: float, dmin: float, order, engine
     cy = np.floor((y - y.min()) / cell).astype(np.int64)
     width = int(cy.max()) + 3  # keys (cx, cy ± 1) never alias another occupied cell
     if (int(cx.max()) + 2) * width >= 2**62:
-        raise TerrainError(f"distance {d:g} m is too small for the extent of the points")
+        raise TerrainParameterError("distance", f"{d:g} m is too small for the extent of the points")
     key = cx * width + cy
     cell_keys = np.unique(key)
     return _thin_kernel(x, y, z, _order(order, n), key, cell_keys, width, d * d, dz, dmin * dmin)
@@ -227,6 +227,6 @@ def thin_adaptive(points: SpotHeights, distance: float, height_tolerance: float,
     dz = _check_positive("height_tolerance", height_tolerance)
     dmin = _check_positive("min_distance", min_distance, allow_zero=True)
     if dmin > d:
-        raise TerrainError(f"min_distance ({dmin:g}) must not exceed distance ({d:g})")
+        raise TerrainParameterError("min_distance", f"{dmin:g} m must not exceed distance ({d:g} m)")
     kept = _reduce(points, d, dz, dmin, order, engine)
     return _result(points, kept, d, dz, dmin, engine)

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainError, TerrainParameterError
 from .points import SpotHeights
 
 __all__ = ["Tin", "triangulate", "delaunay_triangles", "DELAUNAY_ENGINES"]
@@ -80,8 +80,8 @@ def delaunay_triangles(xy: np.ndarray, engine: str = "triangle") -> np.ndarray:
     try:
         fn = DELAUNAY_ENGINES[engine]
     except KeyError:
-        raise TerrainError(
-            f"unknown Delaunay engine {engine!r}; known: {', '.join(sorted(DELAUNAY_ENGINES))}"
+        raise TerrainParameterError(
+            "engine", f"unknown Delaunay engine {engine!r}; known: {', '.join(sorted(DELAUNAY_ENGINES))}"
         ) from None
     xy = np.ascontiguousarray(np.asarray(xy, dtype=np.float64))
     if xy.ndim != 2 or xy.shape[1] != 2:
