@@ -452,8 +452,8 @@ def _eta(tasks, executions, slots: int, unseen: int) -> float:
 
 
 def _logs(root: str, t: _Task) -> tuple[str | None, str | None]:
-    candidates = [t.log] if t.log else []
-    candidates.append(os.path.join(root, "logs", f"{t.id}.log"))
+    # The job's own logs/ first: the journaled path is absolute and goes stale when OUTPUT moves.
+    candidates = [os.path.join(root, "logs", f"{t.id}.log"), t.log]
     log = next((p for p in candidates if p and os.path.isfile(p)), None)
     render = os.path.join(root, "logs", f"{t.id}.render.log")
     return log, render if os.path.isfile(render) else None
