@@ -1,0 +1,306 @@
+"""Sketch-to-terrain: silhouettes that match the strokes, footprints, separable edits, rivers, noise, files."""
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from projections.camera import Camera
+from terrain import Heightfield, TerrainError
+from terrain.sketch import (Sketch, SketchError, Stroke, add_noise, ground_points, load_strokes,
+                            neighbour_average, parse_path_data, parse_strokes_yaml, parse_svg,
+                            resample_polyline, silhouette, sketch_terrain)
+from terrain.sketch.mountains import _bilinear
+
+CAM = Camera(position=(1280.0, -300.0, 80.0), heading=0.0, pitch=-3.0, fov=60.0, width=320, height=180)
+
+
+def gentle_base(n=257, spacing=10.0):
+    y, x = np.mgrid[0:n, 0:n].astype(float)
+    h = 6.0 * np.sin(x / 11.0) * np.cos(y / 13.0) + 0.02 * y  # a few metres of relief
+    return Heightfield(h.astype(np.float32), spacing=spacing)
+
+
+def distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(((points[:, None] - a[None]) * ab[None]).sum(-1) / (ab ** 2).sum(-1)[None], 0, 1)
+    return np.linalg.norm(points[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1).min(1)
+
+
+STROKES = {
+    "mountain": Stroke("mountain", ((70, 120), (110, 70), (160, 40), (200, 75), (240, 120))),
+    "round": Stroke("mountain", tuple((160 + 60 * np.cos(t), 120 - 70 * np.sin(t))
+                                      for t in np.linspace(np.pi, 0, 40))),
+    "range": Stroke("mountain", ((60, 120), (100, 50), (140, 85), (190, 30), (250, 120))),
+    "bump": Stroke("mountain", ((60, 120), (120, 80), (250, 60))),
+}
+KINDS = {"mountain": "mountain", "round": "mountain", "range": "range", "bump": "bump"}
+
+
+@pytest.fixture(scope="module")
+def base():
+    return gentle_base()
+
+
+@pytest.fixture(scope="module")
+def base_silhouette(base):
+    return silhouette(base, CAM)
+
+
+@pytest.mark.parametrize("name", list(STROKES))
+def test_the_silhouette_from_the_sketch_camera_follows_the_stroke(name, base, base_silhouette):
+    stroke = STROKES[name]
+    sk = Sketch(base, CAM)
+    edit = sk.draw(stroke)
+    assert edit.kind == KINDS[name]
+    out = sk.heightfield()
+    sil = silhouette(out, CAM)
+    cols = np.arange(CAM.width) + 0.5
+    xy = stroke.xy
+    order = np.argsort(xy[:, 0])
+    stroke_y = np.interp(cols, xy[order, 0], xy[order, 1])
+    # where the stroke rises clear of the old skyline, the new skyline is the stroke
+    drawn = (cols > xy[:, 0].min() + 2) & (cols < xy[:, 0].max() - 2) & (stroke_y < base_silhouette - 3)
+    assert drawn.sum() > 60
+    err = distance_to_polyline(np.c_[cols, sil][drawn], xy)
+    assert err.max() < 2.5, f"silhouette strays {err.max():.2f} px from the stroke"
+    assert err.mean() < 1.0
+    # the stroke's top is the terrain's top (a grid cell spans about 5 px here, so a sharp tip
+    # between grid points loses up to half a cell times its slope)
+    assert np.nanmin(sil) == pytest.approx(xy[:, 1].min(), abs=4.0)
+    # and nothing outside the stroke's footprint changed, to the bit
+    fp = edit.footprint(base.shape)
+    assert fp.any() and not fp.all()
+    np.testing.assert_array_equal(out.heights[~fp], base.heights[~fp])
+    assert (out.heights[fp] >= base.heights[fp]).all()
+
+
+def test_round_strokes_make_round_mountains_and_sharp_strokes_sharp_ones(base):
+    round_ = Stroke("mountain", tuple((160 + 60 * np.cos(t), 120 - 70 * np.sin(t)) for t in np.linspace(np.pi, 0, 40)))
+    sharp = Stroke("mountain", ((100, 120), (160, 50), (220, 120)))
+    fullness = []
+    for st in (round_, sharp):
+        e = Sketch(base, CAM).draw(st)
+        # the cross-section through the peak, across the ridge (the ridge runs along x here)
+        r0, r1, c0, c1 = e.bbox
+        col = int(np.argmax(e.delta.max(axis=0)))
+        section = e.delta[:, col]
+        fullness.append(section.sum() / (section.max() * np.count_nonzero(section)))
+    assert fullness[0] > fullness[1] + 0.1  # the round mountain's section is fuller
+
+
+def test_a_range_has_a_peak_per_maximum_and_a_saddle_between(base):
+    e = Sketch(base, CAM).draw(STROKES["range"])
+    crest = e.delta.max(axis=0)
+    crest = crest[crest > 0]
+    inner = (crest[1:-1] > crest[:-2]) & (crest[1:-1] >= crest[2:]) & (crest[1:-1] > 0.3 * crest.max())
+    assert inner.sum() == 2
+    assert len(e.info["peaks"]) == 5  # both ends, two peaks and the saddle
+
+
+def test_strokes_stay_separable_undo_redo_remove_and_replay(base):
+    a = Stroke("mountain", ((70, 120), (110, 60), (150, 120)))
+    b = Stroke("mountain", ((170, 115), (220, 55), (270, 115)))
+    sk = Sketch(base, CAM)
+    ea, eb = sk.draw(a), sk.draw(b)
+    both = sk.heights()
+    np.testing.assert_allclose(both, base.heights + _dense(ea, base.shape) + _dense(eb, base.shape))
+    sk.remove(0)  # take back the first stroke only: exactly the second one's change remains
+    np.testing.assert_array_equal(sk.heights(), base.heights.astype(float) + _dense(eb, base.shape))
+    assert sk.undo() is eb
+    np.testing.assert_array_equal(sk.heights(), base.heights.astype(float))
+    assert sk.redo() is eb and sk.undo() is eb and sk.undo() is None
+    replayed = Sketch.replay(base, CAM, [a, b])
+    np.testing.assert_array_equal(replayed.heights(), both)
+    np.testing.assert_array_equal(sketch_terrain(base, CAM, [a, b]).heights, both.astype(np.float32))
+
+
+def _dense(edit, shape):
+    out = np.zeros(shape)
+    edit.apply(out)
+    return out
+
+
+def test_a_concave_stroke_carves_a_valley(base):
+    e = Sketch(base, CAM).draw(Stroke("valley", ((60, 110), (110, 140), (160, 150), (220, 140), (260, 110))))
+    assert e.kind == "valley"
+    assert e.delta.max() == 0.0 and e.delta.min() < -20.0
+    # a mountain stroke that dips below the ground changes nothing
+    nothing = Sketch(base, CAM).draw(Stroke("mountain", ((60, 110), (160, 150), (260, 130))))
+    assert nothing.kind == "none" and not nothing.footprint(base.shape).any()
+
+
+def hill_scene():
+    n = 257
+    y, x = np.mgrid[0:n, 0:n].astype(float)
+    h = 10.0 + 1.0 * y + 30.0 * np.exp(-((y - 60.0) / 8.0) ** 2)  # ground rising to the north, a ridge across
+    return Heightfield(h.astype(np.float32), spacing=10.0)
+
+
+def test_a_river_runs_downhill_all_the_way_and_bridges_what_the_ridge_hides():
+    base = hill_scene()
+    cam = Camera(position=(1280.0, 100.0, 120.0), heading=0.0, pitch=0.0, fov=60.0, width=320, height=180)
+    # a stroke up the screen: over the near slope, across the ridge's skyline, onto the slope beyond, into the sky
+    stroke = Stroke("river", ((120, 175), (200, 60)), width=40.0, depth=3.0)
+    xy = resample_polyline(stroke.xy, 1.0)  # the pixel steps the river takes along its stroke
+    pts, ok = ground_points(base, cam, xy)
+    assert not ok.all() and ok.sum() > 50  # the top of the stroke is sky
+    ground_pts = pts[ok]
+    jumps = np.hypot(*np.diff(ground_pts[:, :2], axis=0).T)
+    k = int(np.argmax(jumps))
+    assert jumps[k] > 150.0  # the ridge hides a stretch of ground
+    a_, b_ = ground_pts[k, :2], ground_pts[k + 1, :2]
+    sk = Sketch(base, cam)
+    e = sk.draw(stroke)
+    path, bed = np.array(e.info["path"]), np.array(e.info["bed"])
+    assert (np.diff(bed) < 0).all()  # strictly downhill from source to mouth
+    ground = _bilinear(base.heights.astype(float), path[:, 0] / 10.0, path[:, 1] / 10.0)
+    assert ground[0] > ground[-1] and path[0, 1] > path[-1, 1]  # from the high far end toward the camera
+    assert (bed <= ground - 3.0 + 1e-9).all()
+    assert (ground - bed).max() > 10.0  # it cuts a gorge through the ridge rather than climbing it
+    out = sk.heights()
+    water = _bilinear(out, path[:, 0] / 10.0, path[:, 1] / 10.0)
+    assert np.max(np.diff(water)) < 0.05  # the carved channel never climbs (bilinear noise only)
+    # the water runs at its bed (bilinear sampling between grid points lags on steep stretches, and at the
+    # very ends the banks round the channel off)
+    assert (water - bed)[8:-8].max() < 0.2 and np.abs(water - bed).max() < 1.0
+    # the bridge is straight seen from above: the hidden stretch lies on the segment from A to B
+    hidden = (path[:, 1] > a_[1] + 1) & (path[:, 1] < b_[1] - 1)
+    ab = b_ - a_
+    rel = path[hidden] - a_
+    off = np.abs(ab[0] * rel[:, 1] - ab[1] * rel[:, 0]) / np.hypot(*ab)
+    assert hidden.sum() > 50 and off.max() < 1e-6
+    assert e.delta.max() == 0.0
+    fp = e.footprint(base.shape)
+    np.testing.assert_array_equal(out[~fp], base.heights[~fp].astype(float))
+
+
+def test_the_smoothing_brush_smooths_only_where_it_passes():
+    rng = np.random.default_rng(5)
+    base = Heightfield((rng.random((129, 129)) * 10).astype(np.float32), spacing=10.0)
+    cam = Camera(position=(640.0, -100.0, 120.0), heading=0.0, pitch=-20.0, fov=60.0, width=320, height=180)
+    sk = Sketch(base, cam)
+    e = sk.draw(Stroke("smooth", ((60, 140), (260, 140)), radius=60.0, strength=1.0))
+    out = sk.heights()
+    fp = e.footprint(base.shape)
+    path = np.array(e.info["path"])
+    gy, gx = np.mgrid[0:129, 0:129] * 10.0
+    near = np.hypot(gx[..., None] - path[:, 0], gy[..., None] - path[:, 1]).min(-1) < 12.0  # the brush's core
+    assert near.sum() > 20 and fp[near].all()
+    rough = lambda h: np.abs(h - neighbour_average(h))  # noqa: E731
+    assert rough(out)[near].mean() < 0.5 * rough(base.heights)[near].mean()
+    np.testing.assert_array_equal(out[~fp], base.heights[~fp].astype(float))
+
+
+def test_noise_addition_with_the_two_strengths():
+    h = np.array([[0, 0, 0], [0, 12, 0], [0, 0, 0]], float)
+    # thesis weights: 1/6 for edge neighbours, 1/12 for corners; here the centre's neighbours are 0
+    avg = neighbour_average(h)
+    assert avg[1, 1] == pytest.approx(0.0)
+    assert avg[0, 1] == pytest.approx(12 / 6 + 0)         # its edge neighbour (1, 1) plus replicated edges of 0
+    assert avg[0, 0] == pytest.approx(12 / 12)            # the centre is its corner neighbour
+    y, x = np.mgrid[0:65, 0:65].astype(float)
+    terrain = 100.0 + 50.0 * np.sin(x / 8.0)
+    plain = add_noise(terrain, noise_strength=0.0)
+    np.testing.assert_allclose(plain, neighbour_average(terrain))
+    weak = add_noise(terrain, noise_strength=0.0, terrain_strength=0.3)
+    assert np.ptp(weak) == pytest.approx(0.3 * np.ptp(plain))   # smaller strength of the terrain: flatter
+    noisy = add_noise(terrain, noise_strength=20.0, seed=3)
+    swing = noisy - plain
+    assert np.ptp(swing) <= 20.0 + 1e-9 and np.ptp(swing) > 10.0
+    np.testing.assert_array_equal(noisy, add_noise(terrain, noise_strength=20.0, seed=3))
+    assert not np.array_equal(noisy, add_noise(terrain, noise_strength=20.0, seed=4))
+    hf = add_noise(Heightfield(terrain.astype(np.float32), spacing=5.0), 2.0)
+    assert isinstance(hf, Heightfield) and hf.spacing == 5.0
+    with pytest.raises(TerrainError, match="noise_strength"):
+        add_noise(terrain, -1.0)
+
+
+def test_strokes_from_yaml_with_lines_in_errors(tmp_path):
+    text = "canvas: [640, 360]\nstrokes:\n  - {mode: mountain, points: [[0, 300], [100, 100], [200, 300]]}\n" \
+           "  - mode: river\n    points: [[0, 350], [600, 340]]\n    width: 50\n"
+    s = parse_strokes_yaml(text, "s.yaml")
+    assert [st.mode for st in s.strokes] == ["mountain", "river"] and s.lines == (3, 4)
+    assert s.strokes[1].width == 50.0
+    half = s.for_image(320, 180)
+    assert half[0].points[1] == (50.0, 50.0)
+    with pytest.raises(SketchError) as err:
+        parse_strokes_yaml("strokes:\n  - {mode: mountain, points: [[0, 1]]}\n  - {mode: lake, points: [[0, 1], [2, 3]]}\n",
+                           "bad.yaml")
+    assert err.value.line == 2 and err.value.stroke == 0 and "at least 2 points" in str(err.value)
+    with pytest.raises(SketchError, match=r"bad.yaml:3: stroke 1: mode: expected one of"):
+        parse_strokes_yaml("strokes:\n  - {mode: river, points: [[0, 1], [5, 5]]}\n  - {mode: lake, points: [[0, 1], [2, 3]]}\n",
+                           "bad.yaml")
+    with pytest.raises(SketchError, match="unknown key 'colour'"):
+        parse_strokes_yaml("- {mode: river, points: [[0, 1], [2, 2]], colour: blue}")
+    p = tmp_path / "s.yml"
+    p.write_text(text)
+    assert len(load_strokes(p).strokes) == 2
+    with pytest.raises(SketchError, match="no such file"):
+        load_strokes(tmp_path / "missing.svg")
+    with pytest.raises(SketchError, match="expected .yaml, .yml or .svg"):
+        load_strokes(tmp_path / "s.txt")
+    e = pickle.loads(pickle.dumps(SketchError("m", "f.svg", 3, 1)))
+    assert (e.path, e.line, e.stroke, str(e)) == ("f.svg", 3, 1, "f.svg:3: stroke 1: m")
+
+
+SVG = """<?xml version="1.0"?>
+<svg xmlns="http://www.w3.org/2000/svg" xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape"
+     width="1280" height="720" viewBox="0 0 640 360">
+  <image href="frame.png" width="640" height="360"/>
+  <g inkscape:label="Rivers" transform="translate(10, 20)">
+    <path d="M 0 300 C 100 280 200 290 300 250" stroke="#2040ff" fill="none"/>
+  </g>
+  <polyline class="stroke mountain" points="100,300 200,100 300,300"/>
+  <path data-mode="valley" data-width="80" d="m 400 200 l 50 40 l 50 -40"/>
+  <line x1="0" y1="0" x2="10" y2="10" style="stroke:#1010f0;stroke-width:3"/>
+  <g transform="scale(2)"><path d="M 10 10 H 20 V 20 Z"/></g>
+</svg>"""
+
+
+def test_strokes_from_svg_paths_polylines_groups_and_transforms(tmp_path):
+    s = parse_svg(SVG, "draw.svg")
+    assert s.canvas == (640.0, 360.0)
+    assert [st.mode for st in s.strokes] == ["river", "mountain", "valley", "river", "mountain"]
+    river = s.strokes[0].xy
+    assert tuple(river[0]) == (10.0, 320.0) and tuple(river[-1]) == pytest.approx((310.0, 270.0))
+    assert len(river) == 17  # the cubic flattened into 16 segments
+    assert s.strokes[2].width == 80.0 and tuple(s.strokes[2].xy[-1]) == (500.0, 200.0)
+    np.testing.assert_allclose(s.strokes[4].xy, [[20, 20], [40, 20], [40, 40], [20, 20]])
+    assert s.for_image(320, 180)[1].points[1] == (100.0, 50.0)
+    p = tmp_path / "draw.svg"
+    p.write_text(SVG)
+    assert len(load_strokes(p).strokes) == 5
+    with pytest.raises(SketchError, match="not valid SVG"):
+        parse_svg("<svg><path d='M 0 0 L 1 1'></svg>", "x.svg")
+    with pytest.raises(SketchError, match="needs 2 numbers"):
+        parse_svg('<svg xmlns="http://www.w3.org/2000/svg"><path d="M 0 0 L 5"/></svg>', "x.svg")
+
+
+def test_path_data_grammar():
+    (a,) = parse_path_data("M10,10 l 10 0 h 5 v 5 H 40 V 0 z")
+    np.testing.assert_allclose(a, [[10, 10], [20, 10], [25, 10], [25, 15], [40, 15], [40, 0], [10, 10]])
+    (q,) = parse_path_data("M 0 0 Q 10 10 20 0 T 40 0")
+    assert tuple(q[16]) == (20.0, 0.0) and q[8, 1] == pytest.approx(5.0) and q[24, 1] == pytest.approx(-5.0)
+    (arc,) = parse_path_data("M 0 0 A 10 10 0 0 1 20 0")
+    r = np.hypot(arc[:, 0] - 10, arc[:, 1])
+    np.testing.assert_allclose(r, 10.0, atol=1e-9)  # a half circle about (10, 0)
+    assert arc[len(arc) // 2, 1] < -9.0              # sweep 1 in y-down image space bulges upward
+    (s_,) = parse_path_data("M0 0 C 0 10 10 10 10 0 S 20 -10 20 0")
+    assert tuple(s_[-1]) == (20.0, 0.0) and s_[24, 1] < -5.0  # the reflected control point
+    assert len(parse_path_data("M 0 0 1 1 2 2 M 5 5 6 6")) == 2  # implicit linetos, two subpaths
+
+
+def test_bad_strokes_raise_sketch_errors(base):
+    with pytest.raises(SketchError, match="does not lie on the terrain") as err:
+        Sketch(base, CAM).draw(Stroke("mountain", ((100, 10), (150, 5))))  # first point in the sky
+    assert err.value.stroke == 0 and isinstance(err.value, TerrainError)
+    down = Camera(position=(1280.0, 1280.0, 500.0), pitch=-90.0, fov=60.0, width=64, height=64)
+    with pytest.raises(SketchError, match="straight down"):
+        Sketch(base, down).draw(Stroke("mountain", ((30, 30), (40, 20))))
+    with pytest.raises(SketchError, match="fewer than two points"):
+        Sketch(base, CAM).draw(Stroke("river", ((10, 5), (300, 5))))
+    with pytest.raises(SketchError, match="strength"):
+        Sketch(base, CAM).draw(Stroke("smooth", ((10, 150), (300, 150)), strength=2.0))
