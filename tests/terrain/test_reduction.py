@@ -198,3 +198,48 @@ def test_cli_thin(tmp_path):
     res = runner.invoke(command, [str(src), str(tmp_path / "o.xyz"), "-d", "-1"])
     assert res.exit_code == 2 and "distance" in res.output
     assert not (tmp_path / "o.xyz").exists()
+
+
+# -- properties over arbitrary inputs ---------------------------------------------------------
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(-40, 40), st.integers(-40, 40), st.integers(0, 5)), max_size=120),
+       st.sampled_from([0.5, 1.0, 3.0, 7.5, 100.0]), st.sampled_from([None, 0.5, 2.0]))
+def test_thin_equals_brute_force_on_any_input(coords, d, dz):
+    # Integer coordinates: many exact ties at distance d and duplicates, the edge cases of "closer than".
+    xyz = np.asarray(coords, dtype=np.float64).reshape(-1, 3)
+    pts = SpotHeights(xyz)
+    if dz is None:
+        got = thin(pts, d).index
+        want = brute_greedy(xyz, d)
+    else:
+        got = thin_adaptive(pts, d, dz, min_distance=d / 4).index
+        want = brute_greedy(xyz, d, dz, d / 4)
+    np.testing.assert_array_equal(got, want)
+
+
+# -- spot heights ------------------------------------------------------------------------------
+def test_spot_heights_from_and_sampling_a_heightfield(tmp_path):
+    y, x = np.mgrid[0:6, 0:9]
+    hf = Heightfield((2.0 * x - 3.0 * y + 7).astype(np.float32), spacing=10.0, origin=(500.0, 100.0))
+    pts = SpotHeights.from_heightfield(hf)
+    assert len(pts) == 54 and pts.xyz[9 * 2 + 4].tolist() == [540.0, 120.0, 2 * 4 - 3 * 2 + 7]
+    s = SpotHeights.sample(hf, 2000, seed=3)  # bilinear on a plane is the plane
+    np.testing.assert_allclose(s.z, 7 + 2 * (s.x - 500) / 10 - 3 * (s.y - 100) / 10, atol=1e-9)
+    assert s.bounds[0] >= 500 and s.bounds[2] <= 580 and s.bounds[3] <= 150
+    masked = Heightfield(hf.heights, 10.0, nodata=(x > 4))
+    assert len(SpotHeights.from_heightfield(masked)) == 6 * 5
+    assert (SpotHeights.sample(masked, 500, seed=1).x <= 40).all()
+    from terrain.points import read_spot_heights, write_spot_heights
+
+    write_spot_heights(tmp_path / "p.xyz", s)
+    np.testing.assert_array_equal(read_spot_heights(tmp_path / "p.xyz").xyz, s.xyz)
+    with pytest.raises(TerrainError, match="nope.xyz"):
+        read_spot_heights(tmp_path / "nope.xyz")
+    with pytest.raises(TerrainError, match="not finite"):
+        SpotHeights(np.array([[0.0, 0.0, np.nan]]))
+    with pytest.raises(TerrainError, match=r"\(n, 3\)"):
+        SpotHeights(np.zeros((4, 2)))
+    assert not pts.xyz.flags.writeable  # frozen all the way down
