@@ -27,14 +27,14 @@ def command(points_in, out, distance, dz, min_distance):
     from terrain.mesh import MESH_WRITERS, write_mesh
     from terrain.points import read_spot_heights, write_spot_heights
     from terrain.reduction import thin, thin_adaptive
-    from terrain.tin import Tin, delaunay_triangles
+    from terrain.tin import triangulate
 
     if dz is None and min_distance:
         raise click.UsageError("--min-distance needs --height-tolerance")
     pts = read_spot_heights(points_in)
     r = thin(pts, distance) if dz is None else thin_adaptive(pts, distance, dz, min_distance=min_distance)
     if os.path.splitext(out)[1].lower() in MESH_WRITERS:
-        write_mesh(out, Tin(r.points, delaunay_triangles(r.points.xy)).to_mesh())
+        write_mesh(out, triangulate(r.points).to_mesh())
     else:
         write_spot_heights(out, r.points)
     click.echo(f"{out}: {r.summary()}")
