@@ -129,7 +129,7 @@ def read_info(path: str | os.PathLike) -> HeightfieldInfo:
     if fmt.info is not None:
         return fmt.info(path)
     hf = fmt.read(path)
-    extra = {"quantis.": fmt.quantisation}
+    extra = {"precision": fmt.quantisation}
     if hf.nodata is not None:
         extra["no-data"] = f"{int(np.count_nonzero(hf.nodata))} points"
     if hf.metadata.get("height_range_assumed"):

@@ -1,0 +1,195 @@
+"""``farm terrain``: heightfield files (info, convert, generate) and CNC milling.
+
+Other modules named ``farm/cli/terrain_*.py`` that define ``command`` become
+subcommands of this group too (``farm terrain mesh`` …), so adding one is adding
+a module.
+"""
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import os
+import pkgutil
+import typing
+
+import click
+
+from .errors import handle_errors
+
+__all__ = ["command"]
+
+
+def _floats(n: int):
+    def parse(ctx, param, value):
+        if value is None:
+            return None
+        try:
+            parts = tuple(float(v) for v in str(value).replace("x", ",").split(","))
+        except ValueError:
+            raise click.BadParameter(f"expected {n} numbers separated by commas, got {value!r}") from None
+        if len(parts) != n:
+            raise click.BadParameter(f"expected {n} numbers separated by commas, got {value!r}")
+        return parts
+
+    return parse
+
+
+@click.group("terrain")
+def command() -> None:
+    """Heightfield files (.ter .exr .png .tif .asc .r16 .xyz): inspect, convert, generate, mill."""
+
+
+@command.command("info")
+@click.argument("files", metavar="FILE...", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@handle_errors
+def info(files):
+    """Print each FILE's size, spacing and height range."""
+    from terrain import read_info
+
+    for k, path in enumerate(files):
+        if k:
+            click.echo("")
+        click.echo(read_info(path).describe())
+
+
+@command.command("convert")
+@click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
+@click.option("--spacing", type=float, default=None, help="Grid spacing in metres, overriding what IN says.")
+@click.option("--height-range", callback=_floats(2), default=None, metavar="LO,HI",
+              help="Heights of black and white for a 16-bit image or .r16 that does not record them.")
+@handle_errors
+def convert(src, dst, spacing, height_range):
+    """Convert the heightfield IN to OUT; both formats follow the extensions."""
+    import numpy as np
+
+    from terrain import read_heightfield, write_heightfield
+    from terrain.formats import format_for
+
+    fmt_in, fmt_out = format_for(src), format_for(dst)
+    options = {}
+    if spacing is not None:
+        options["spacing"] = spacing
+    if height_range is not None:
+        options["height_range"] = height_range
+    hf = read_heightfield(src, **options)
+    if os.path.abspath(src) == os.path.abspath(dst):
+        raise click.UsageError("IN and OUT are the same file")
+    write_heightfield(dst, hf)
+    back = read_heightfield(dst)
+    ok = np.ones(hf.shape, bool) if hf.nodata is None else ~hf.nodata
+    err = float(np.max(np.abs(back.heights[ok] - hf.heights[ok]))) if ok.any() else 0.0
+    ny, nx = hf.shape
+    lo, hi = hf.height_range()
+    click.echo(f"{src} ({fmt_in.name}) → {dst} ({fmt_out.name}): {nx} x {ny} points, {hf.spacing:g} m apart, "
+               f"heights {lo:.3f} .. {hi:.3f} m; largest change {err:.4g} m ({fmt_out.quantisation})")
+
+
+def _coerce(tp, text: str, name: str):
+    origin = typing.get_origin(tp)
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    if origin is not None and args and origin is not tuple:
+        tp = args[0]
+    try:
+        if tp is bool:
+            return text.lower() in ("1", "true", "yes", "on")
+        if tp is int:
+            return int(text)
+        if tp is float:
+            return float(text)
+        if typing.get_origin(tp) is tuple:
+            return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise click.BadParameter(f"{name}: expected {getattr(tp, '__name__', tp)}, got {text!r}", param_hint="-p") from None
+    return text
+
+
+@command.command("generate")
+@click.argument("kind", type=click.Choice(["fbm", "ridged", "diamond_square"]))
+@click.argument("out", type=click.Path(dir_okay=False))
+@click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE",
+              help="A source setting, e.g. -p seed=3 -p size=513 -p height=1500 (see docs/terrain.md).")
+@handle_errors
+def generate(kind, out, params):
+    """Generate a KIND terrain (the job spec's terrain sources) and write it to OUT."""
+    from terrain import SOURCES, write_heightfield
+    from terrain.formats import format_for
+
+    format_for(out)
+    cls = SOURCES[kind]
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    values = {}
+    for p in params:
+        key, sep, text = p.partition("=")
+        if not sep or key not in names:
+            raise click.BadParameter(f"expected KEY=VALUE with KEY one of {', '.join(sorted(names))}, got {p!r}", param_hint="-p")
+        values[key] = _coerce(hints[key], text, key)
+    src = cls(**values)
+    problems = src.validate()
+    if problems:
+        raise click.BadParameter("; ".join(f"{k}: {m}" for k, m in problems), param_hint="-p")
+    hf = src.build()
+    write_heightfield(out, hf)
+    lo, hi = hf.height_range()
+    click.echo(f"{out}: {kind} {hf.shape[1]} x {hf.shape[0]} points, {hf.spacing:g} m apart, heights {lo:.1f} .. {hi:.1f} m")
+
+
+@command.command("mill")
+@click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("out", metavar="OUT.nc", type=click.Path(dir_okay=False))
+@click.option("--stock", callback=_floats(3), default="150,150,40", show_default=True, metavar="X,Y,Z", help="Block size in mm.")
+@click.option("-z", "--exaggeration", type=float, default=1.0, show_default=True, help="Vertical exaggeration.")
+@click.option("--base", type=float, default=5.0, show_default=True, help="Material under the lowest point, mm.")
+@click.option("-r", "--tool-radius", type=float, default=1.5, show_default=True, help="Finishing ball-end radius, mm.")
+@click.option("--rough-tool-radius", type=float, default=None, help="Roughing ball-end radius, mm [2 × tool radius].")
+@click.option("--stepover", type=float, default=0.5, show_default=True, help="Finishing line spacing, mm.")
+@click.option("--rough-stepover", type=float, default=None, help="Roughing line spacing, mm [roughing radius].")
+@click.option("--stepdown", type=float, default=3.0, show_default=True, help="Roughing layer depth, mm.")
+@click.option("--allowance", type=float, default=0.5, show_default=True, help="Material roughing leaves, mm.")
+@click.option("--safe-height", type=float, default=5.0, show_default=True, help="Rapids this far above the stock, mm.")
+@click.option("--resolution", type=float, default=0.2, show_default=True, help="Sampling step, mm.")
+@click.option("--feed", type=float, default=1200.0, show_default=True, help="Cutting feed, mm/min.")
+@click.option("--plunge-feed", type=float, default=300.0, show_default=True, help="Plunge feed, mm/min.")
+@click.option("--spindle", type=float, default=18000.0, show_default=True, help="Spindle speed, rpm.")
+@click.option("--no-roughing", is_flag=True, help="Finishing pass only.")
+@click.option("--picture", type=click.Path(dir_okay=False), default=None, help="Toolpath picture (PNG) [OUT with .png].")
+@click.option("--no-picture", is_flag=True, help="Do not draw the toolpath picture.")
+@handle_errors
+def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, stepover, rough_stepover, stepdown,
+         allowance, safe_height, resolution, feed, plunge_feed, spindle, no_roughing, picture, no_picture):
+    """G-code that mills the terrain IN from a block with a ball-end cutter (roughing, then finishing)."""
+    from terrain import read_heightfield
+    from terrain.milling import MillSettings, plan_milling, render_toolpath, write_gcode
+
+    settings = MillSettings(stock=stock, exaggeration=exaggeration, base=base, tool_radius=tool_radius,
+                            rough_tool_radius=rough_tool_radius, stepover=stepover, rough_stepover=rough_stepover,
+                            stepdown=stepdown, allowance=allowance, safe_height=safe_height, resolution=resolution,
+                            feed=feed, plunge_feed=plunge_feed, spindle=spindle, roughing=not no_roughing)
+    problems = settings.validate()
+    if problems:
+        raise click.BadParameter("; ".join(f"{k.replace('_', '-')}: {m}" for k, m in problems))
+    job = plan_milling(read_heightfield(src), settings)
+    write_gcode(out, job)
+    st = job.stats()
+    mx, my, relief = st["model_mm"]
+    click.echo(f"{out}: model {mx:.1f} x {my:.1f} mm, relief {relief:.1f} mm ({st['scale_mm_per_m'] * 1000:.4g} mm/km), "
+               f"{st['cuts']} cuts, {st['feed_length_mm'] / 1000:.1f} m of feed, about {st['estimated_minutes']:.0f} min")
+    if not no_picture:
+        picture = picture or os.path.splitext(out)[0] + ".png"
+        render_toolpath(job, picture)
+        click.echo(f"{picture}: toolpath picture")
+
+
+def _add_subcommands() -> None:
+    package = importlib.import_module(__package__)
+    for info in sorted(pkgutil.iter_modules(package.__path__), key=lambda m: m.name):
+        if not info.name.startswith("terrain_"):
+            continue
+        module = importlib.import_module(f"{__package__}.{info.name}")
+        sub = getattr(module, "command", None)
+        if isinstance(sub, click.Command) and sub.name not in command.commands:
+            command.add_command(sub)
+
+
+_add_subcommands()
