@@ -130,7 +130,7 @@ def write_image(
     ext = Path(path).suffix.lower()
     if ext == ".exr":
         fmt = oiio.HALF if half else oiio.FLOAT
-        data = arr.astype(np.float32)
+        data = np.asarray(arr, dtype=np.float32)  # no copy when it is float32 already
     elif ext in _INTEGER_EXTS or bits is not None or arr.dtype.kind in "ui" or ext not in (".tif", ".tiff"):
         nbits = bits or (8 if ext in _INTEGER_EXTS else 16)
         if arr.dtype.kind == "f":
@@ -145,7 +145,7 @@ def write_image(
         data = data.astype(np.uint8 if nbits == 8 else np.uint16)
     else:
         fmt = oiio.FLOAT
-        data = arr.astype(np.float32)
+        data = np.asarray(arr, dtype=np.float32)  # no copy when it is float32 already
     spec = oiio.ImageSpec(w, h, c, fmt)
     spec.channelnames = channels
     if "A" in channels:

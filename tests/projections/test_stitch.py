@@ -217,3 +217,40 @@ def test_remap_is_cached_per_geometry():
     a = fisheye_remap(33, 8, 180.0, 0.0, 1, ("f", "r", "b", "l", "t"))
     assert fisheye_remap(33, 8, 180.0, 0.0, 1, ("f", "r", "b", "l", "t")) is a
     assert fisheye_remap(33, 8, 181.0, 0.0, 1, tuple("frbltd")) is not a
+
+
+@pytest.mark.parametrize("pose", [(0.0, 0.0, 0.0), (130.0, 35.0, -20.0)])
+def test_rig_views_and_stitcher_agree(pose):
+    """Faces rendered by the rig's own cameras (world ray directions) stitch into world directions."""
+    from projections import Camera, EquirectRig, FisheyeRig
+
+    h, p, b = pose
+    cam = Camera(heading=h, pitch=p, bank=b)
+    R = cam.rotation()  # world = R @ local
+    n = 24
+    rig = EquirectRig(width=96, face_size=n)
+    faces = {v.name: v.camera.ray_directions() for v in rig.views(cam)}
+    got = cube_to_equirect(faces, 96)
+    want = equirect_truth(96) @ R.T
+    assert angular_error_px(got, want, n).max() < 0.05
+    dome = FisheyeRig(size=61, aperture=200.0, tilt=25.0, face_size=n)
+    faces = {v.name: v.camera.ray_directions() for v in dome.views(cam)}
+    got = cube_to_fisheye(faces, 61, 200.0, 25.0, alpha=None)
+    want, inside = fisheye_truth(61, 200.0, 25.0)
+    assert angular_error_px(got[inside], (want @ R.T)[inside], n).max() < 0.15
+
+
+def test_same_layout_as_py360convert():
+    """py360convert's c2e (F R B L U D dict) is an independent reading of the same face layout."""
+    py360convert = pytest.importorskip("py360convert")
+    n, width = 32, 128
+    faces = scene(n, dtype=np.float32)
+    cube = {"F": faces["f"], "R": faces["r"], "B": faces["b"], "L": faces["l"], "U": faces["t"], "D": faces["d"]}
+    theirs = py360convert.c2e(cube, width // 2, width, mode="bilinear", cube_format="dict").astype(np.float64)
+    ours = cube_to_equirect(faces, width).astype(np.float64)
+    diff = angular_error_px(ours, theirs, n)
+    # they sample about half a pixel off (their error against the truth is ~0.8 local px); a face
+    # turned or flipped would be tens of pixels off
+    assert diff.mean() < 1.0 and diff.max() < 2.0
+    assert angular_error_px(theirs, equirect_truth(width), n).mean() > 10 * angular_error_px(
+        ours, equirect_truth(width), n).mean()
