@@ -146,6 +146,26 @@ def _final_outputs(st: JobStatus) -> list[tuple[int | None, str]]:
 def _thumbnails(st: JobStatus, size: int, link: bool, page_dir: str):
     """A ``Thumb`` per final output, and the paths that would not show."""
     cache = os.path.join(st.root, STATE_DIR, THUMBS_DIR)
+    scratch = None
+    if not link and not _writable(cache):  # someone else's job: make the thumbnails in a temporary folder
+        scratch = tempfile.TemporaryDirectory(prefix="farm-thumbs-")
+        cache = scratch.name
+    try:
+        return _make_thumbnails(st, size, link, page_dir, cache, prune=scratch is None)
+    finally:
+        if scratch is not None:
+            scratch.cleanup()
+
+
+def _writable(directory: str) -> bool:
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError:
+        return False
+    return os.access(directory, os.W_OK | os.X_OK)
+
+
+def _make_thumbnails(st: JobStatus, size: int, link: bool, page_dir: str, cache: str, prune: bool):
     used: set[str] = set()
     out, unreadable = [], []
     for frame, rel in _final_outputs(st):
@@ -173,7 +193,8 @@ def _thumbnails(st: JobStatus, size: int, link: bool, page_dir: str):
             unreadable.append(rel)
             continue
         out.append(Thumb(frame, rel, src, "", w, h))
-    _prune(cache, used)
+    if prune:
+        _prune(cache, used)
     return out, unreadable
 
 

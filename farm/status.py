@@ -521,7 +521,9 @@ def format_status(st: JobStatus) -> str:
     if st.failed_attempts > len(st.failures):
         lines.append(f"retries  {st.failed_attempts} failed attempts in all")
     for f in st.failures:
-        lines.append(f"failed   {f.task} (attempt {f.attempts}): {_first_line(f.error)}")
+        error = _first_line(f.error)
+        error = error[len(f.task) + 2:] if error.startswith(f"{f.task}: ") else error  # the id is already there
+        lines.append(f"failed   {f.task} (attempt {f.attempts}): {error}")
         if f.log:
             lines.append(f"         log: {f.log}")
         if f.render_log:

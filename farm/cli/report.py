@@ -28,4 +28,9 @@ def command(output, path, size, link_thumbs):
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_INPUT)
     note = f", {len(info.unreadable)} unreadable" if info.unreadable else ""
-    click.echo(f"wrote {info.path}: {info.thumbnails} frames{note}, {info.failures} failures, {info.bars} tasks on the timeline")
+    click.echo(f"wrote {info.path}: {_n(info.thumbnails, 'frame')}{note}, {_n(info.failures, 'failure')}, "
+               f"{_n(info.bars, 'task')} on the timeline")
+
+
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"

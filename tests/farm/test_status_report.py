@@ -101,7 +101,7 @@ def test_status_of_a_real_job_with_a_failure(job):
     text = format_status(st)
     assert "5/6 done, 1 failed, 0 running, 0 pending, 0 blocked" in text
     assert "frames   4/5 done: 0-3; failed or blocked: 99" in text
-    assert f"failed   {BROKEN} (attempt 1)" in text and f"log: {st.failures[0].log}" in text
+    assert f"failed   {BROKEN} (attempt 1): RenderError: {MISSING_TERRAIN}: cannot read terrain" in text and f"log: {st.failures[0].log}" in text
 
 
 def test_status_from_the_journal_alone(job, tmp_path):
@@ -342,6 +342,17 @@ def test_report_with_linked_thumbnails(job, tmp_path):
         assert (img["width"], img["height"]) == ("64", "48")  # shown enlarged to the asked size
 
 
+def test_report_without_a_writable_thumbnail_cache(job, tmp_path):
+    root = _copy(job, tmp_path)
+    shutil.rmtree(os.path.join(root, ".farm", "thumbs"), ignore_errors=True)
+    blocker = os.path.join(root, ".farm", "thumbs")
+    with open(blocker, "w") as fh:  # a file where the cache folder would go: it cannot be made
+        fh.write("not a folder")
+    info = write_report(root)
+    assert info.thumbnails == 4 and len(_parse(info.path).imgs) == 4
+    assert open(blocker).read() == "not a folder"
+
+
 def test_cli_status_and_report(job, tmp_path):
     from click.testing import CliRunner
 
@@ -360,7 +371,7 @@ def test_cli_status_and_report(job, tmp_path):
     assert run.exit_code == 0 and "5/6 done" in run.output
     assert len(json.loads(runner.invoke(cli, ["status", root, "--json", "--tasks"]).output)["tasks"]) == 6
     run = runner.invoke(cli, ["report", root, "-o", str(tmp_path / "r.html")])
-    assert run.exit_code == 0 and "4 frames, 1 failures, 5 tasks" in run.output
+    assert run.exit_code == 0 and "4 frames, 1 failure, 5 tasks on the timeline" in run.output
     assert (tmp_path / "r.html").stat().st_size > 1000
     empty = tmp_path / "empty"
     empty.mkdir()
