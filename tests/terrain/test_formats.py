@@ -320,3 +320,16 @@ def test_errors_pickle():
     e = TerrainFormatError("a.ter", "truncated")
     e2 = pickle.loads(pickle.dumps(e))
     assert (e2.path, e2.message, str(e2)) == ("a.ter", "truncated", "a.ter: truncated")
+
+
+def test_heightfield_coordinates_and_bilinear_height():
+    hf = Heightfield(np.array([[0.0, 10.0, 20.0], [30.0, 40.0, 50.0]]), spacing=5.0, origin=(100.0, 200.0))
+    xs, ys = hf.coordinates()
+    assert xs.tolist() == [100.0, 105.0, 110.0] and ys.tolist() == [200.0, 205.0]
+    # z = 2x' + 6y' in metres from the origin is exactly bilinear
+    assert hf.height_at(107.5, 202.5) == pytest.approx(2 * 7.5 + 6 * 2.5)
+    assert hf.height_at(np.array([100.0, 110.0]), 205.0).tolist() == [30.0, 50.0]
+    assert np.isnan(hf.height_at(99.0, 200.0))
+    holes = Heightfield(hf.heights, 5.0, (0, 0), np.array([[True, False, False], [False, False, False]]))
+    assert np.isnan(holes.height_at(1.0, 1.0)) and holes.height_at(7.5, 2.5) == pytest.approx(25.0)
+    assert "3x2 points" in repr(hf)
