@@ -49,3 +49,19 @@ __all__ += [
     "ContourSet", "contour_levels", "contour_lines", "write_contour_map", "write_contours_geojson",
     "write_contours_svg",
 ]
+
+# Morphing, sketch-to-terrain, noise addition, erosion and their job-spec sources. `terrain.morph` is the
+# morph function (the module's other names: `from terrain.morph import warp, ...`).
+from .erosion import (ErosionError, ErosionReport, HydraulicErosion, ThermalErosion, hydraulic_erosion,
+                      thermal_erosion)
+from .morph import MorphError, MorphLineError, blend, interpolate_lines, warp, warp_coords
+from .morph_sources import MorphSource, SketchCamera, SketchNoise, SketchSource
+from .sketch import Sketch, SketchError, Stroke, StrokeSet, add_noise, load_strokes, silhouette, sketch_terrain
+from .morph import morph  # noqa: E402  (after the submodule imports, so the name is the function)
+
+__all__ += [
+    "morph", "blend", "warp", "warp_coords", "interpolate_lines", "MorphError", "MorphLineError",
+    "Sketch", "SketchError", "Stroke", "StrokeSet", "sketch_terrain", "load_strokes", "add_noise", "silhouette",
+    "thermal_erosion", "hydraulic_erosion", "ThermalErosion", "HydraulicErosion", "ErosionReport", "ErosionError",
+    "MorphSource", "SketchSource", "SketchCamera", "SketchNoise",
+]

@@ -341,7 +341,7 @@ def hydraulic_erosion(surface, droplets: int = 50_000, seed: int = 0, spacing: f
 
 @dataclass(frozen=True)
 class ThermalErosion:
-    """``erode: {thermal: {...}}``: talus erosion after the terrain source."""
+    """Thermal (talus) erosion, a step after any terrain source: material slides off slopes steeper than the talus angle."""
 
     name: ClassVar[str] = "thermal"
     iterations: int = field(default=50, metadata={"doc": "relaxation steps"})
@@ -357,7 +357,7 @@ class ThermalErosion:
 
 @dataclass(frozen=True)
 class HydraulicErosion:
-    """``erode: {hydraulic: {...}}``: seeded droplet erosion after the terrain source."""
+    """Hydraulic (droplet) erosion, a step after any terrain source: seeded raindrops carve and deposit."""
 
     name: ClassVar[str] = "hydraulic"
     droplets: int = field(default=50_000, metadata={"doc": "number of raindrops"})

@@ -81,8 +81,8 @@ class MorphSource:
     """A morph sequence (Beier–Neely field morphing, Bourke's terrain morphing): one terrain per frame."""
 
     per_frame: ClassVar[bool] = True
-    from_: str | int = field(default="", metadata={"key": "from", "path": True, "doc": "start terrain: " + _TERRAIN_DOC})
-    to: str | int = field(default="", metadata={"path": True, "doc": "stop terrain: " + _TERRAIN_DOC})
+    from_: str | int = field(metadata={"key": "from", "path": True, "doc": "start terrain: " + _TERRAIN_DOC})
+    to: str | int = field(metadata={"path": True, "doc": "stop terrain: " + _TERRAIN_DOC})
     lines: tuple[LinePair, ...] = field(default=(), metadata={
         "doc": "line pairs [[[x0, y0], [x1, y1]], [[x0, y0], [x1, y1]]] (start line, stop line) in grid "
                "coordinates: x along columns, y along rows"})
@@ -218,18 +218,25 @@ class SketchSource:
             return Heightfield(np.full(shape, self.altitude, np.float32), self.cell, metadata={"source": "flat"})
         return _terrain(self.base, self.size, self.rows, self.cell, self.height)
 
-    def stroke_list(self, camera) -> tuple:
-        from .sketch.strokes import load_strokes
+    def stroke_set(self):
+        from .sketch.strokes import StrokeSet, load_strokes
 
         if isinstance(self.strokes, str):
-            return load_strokes(self.strokes).for_image(camera.width, camera.height)
-        return tuple(self.strokes)
+            return load_strokes(self.strokes)
+        return StrokeSet(tuple(self.strokes))
 
     def build(self, mu: float | None = None) -> Heightfield:
-        from .sketch import add_noise, sketch_terrain
+        from .sketch import SketchError, add_noise, sketch_terrain
 
         cam = self.camera.camera()
-        hf = sketch_terrain(self.base_terrain(), cam, self.stroke_list(cam))
+        strokes = self.stroke_set()
+        try:
+            hf = sketch_terrain(self.base_terrain(), cam, strokes.for_image(cam.width, cam.height))
+        except SketchError as exc:
+            if exc.path is None and strokes.path is not None:  # say which file and line the stroke came from
+                line = strokes.line_of(exc.stroke) if exc.stroke is not None else None
+                raise SketchError(exc.message, strokes.path, line, exc.stroke) from None
+            raise
         if self.noise is not None:
             n = self.noise
             hf = add_noise(hf, n.noise_strength, n.terrain_strength, n.seed, n.scale, n.octaves)

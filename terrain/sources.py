@@ -234,3 +234,5 @@ SOURCES: dict[str, type] = {
 # Filled by the erosion module (terrain/erosion.py adds e.g. ERODERS["hydraulic"] = HydraulicErosion);
 # an eroder is a frozen dataclass with apply(self, hf: Heightfield) -> Heightfield.
 ERODERS: dict[str, type] = {}
+
+from .morph_sources import register as _register_morph; _register_morph(SOURCES, ERODERS)  # noqa: E402,E702

@@ -169,3 +169,46 @@ def test_bad_inputs_raise_morph_errors():
     with pytest.raises(MorphError, match="positive"):
         morph(h, h, [[[0, 0], [1, 1]]], [[[0, 0], [1, 1]]], 0.5, a=0.0)
     assert pickle.loads(pickle.dumps(MorphError("x"))).message == "x"
+
+
+def test_morph_source_builds_one_terrain_per_mu_from_files_or_seeds(tmp_path):
+    from terrain import write_heightfield
+    from terrain.morph_sources import MorphSource
+
+    pair = (((8.0, 8.0), (24.0, 8.0)), ((12.0, 14.0), (28.0, 14.0)))
+    src = MorphSource(from_=1, to=2, size=41, rows=33, cell=20.0, lines=(pair,))
+    assert src.validate() == [] and MorphSource.per_frame is True
+    start, stop = src.endpoints()
+    assert start.shape == (33, 41)
+    np.testing.assert_allclose(src.build(0.0).heights, start.heights, atol=1e-4)
+    np.testing.assert_allclose(src.build(1.0).heights, stop.heights, atol=1e-4)
+    mid = src.build(0.5)
+    assert mid.spacing == 20.0 and mid.metadata["mu"] == 0.5
+    expected = morph(start.heights, stop.heights, [pair[0]], [pair[1]], 0.5)
+    np.testing.assert_allclose(mid.heights, expected, atol=1e-4)
+    np.testing.assert_allclose(MorphSource(from_=1, to=2, size=41, rows=33, cell=20.0, method="blend").build(0.25).heights,
+                               blend(start.heights, stop.heights, 0.25), atol=1e-4)
+    # files work the same way
+    a, b = tmp_path / "a.exr", tmp_path / "b.exr"
+    write_heightfield(a, start)
+    write_heightfield(b, stop)
+    from_files = MorphSource(from_=str(a), to=str(b), lines=(pair,))
+    assert from_files.validate() == []
+    np.testing.assert_allclose(from_files.build(0.5).heights, mid.heights, atol=1e-3)
+    bad = MorphSource(from_=str(tmp_path / "none.ter"), to="", lines=((pair[0], (pair[1][0], pair[1][0])),), a=0.0)
+    problems = bad.validate()
+    assert [f for f, _ in problems] == ["from_", "to", "lines", "a"]
+    assert "pair 0: the stop line has zero length" in problems[2][1]
+
+
+def test_sources_and_eroders_are_registered():
+    import terrain
+    from terrain.erosion import HydraulicErosion, ThermalErosion
+    from terrain.morph_sources import MorphSource, SketchSource, register
+
+    sources, eroders = {}, {}
+    register(sources, eroders)
+    assert sources == {"morph": MorphSource, "sketch": SketchSource}
+    assert eroders == {"thermal": ThermalErosion, "hydraulic": HydraulicErosion}
+    if "morph" in terrain.SOURCES:  # once terrain/sources.py carries the registration line
+        assert terrain.SOURCES["morph"] is MorphSource and terrain.ERODERS["thermal"] is ThermalErosion

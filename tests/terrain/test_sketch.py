@@ -304,3 +304,54 @@ def test_bad_strokes_raise_sketch_errors(base):
         Sketch(base, CAM).draw(Stroke("river", ((10, 5), (300, 5))))
     with pytest.raises(SketchError, match="strength"):
         Sketch(base, CAM).draw(Stroke("smooth", ((10, 150), (300, 150)), strength=2.0))
+
+
+def test_sketch_source_builds_from_an_svg_and_adds_noise(tmp_path):
+    from terrain.morph_sources import SketchCamera, SketchNoise, SketchSource
+
+    svg = tmp_path / "s.svg"
+    # drawn at twice the camera's size: the canvas scales to the image
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg" width="640" height="360">'
+                   '<polyline class="mountain" points="140,240 320,80 480,240"/></svg>')
+    cam = SketchCamera(position=(1280.0, -300.0, 80.0), pitch=-3.0, fov=60.0, width=320, height=180)
+    src = SketchSource(camera=cam, strokes=str(svg), size=257, cell=10.0)
+    assert src.validate() == []
+    hf = src.build()
+    assert hf.metadata["sketch"][0]["kind"] == "mountain" and hf.spacing == 10.0
+    sil = silhouette(hf, cam.camera())
+    assert np.nanmin(sil) == pytest.approx(40.0, abs=3.0)  # the peak drawn at y = 80 of 360 → 40 of 180
+    noisy = SketchSource(camera=cam, strokes=str(svg), size=257, cell=10.0, noise=SketchNoise(noise_strength=4.0)).build()
+    assert 0 < np.abs(noisy.heights - hf.heights).max() < 10.0
+    bad = SketchSource(camera=cam, strokes=str(tmp_path / "none.svg"), base=str(tmp_path / "b.ter"))
+    fields = [f for f, _ in bad.validate()]
+    assert fields == ["base", "strokes"]
+    inline = SketchSource(camera=cam, strokes=(Stroke("mountain", ((70, 120), (160, 40), (240, 120))),),
+                          size=257, cell=10.0)
+    np.testing.assert_array_equal(inline.build().heights, hf.heights)
+
+
+def test_farm_terrain_sketch_command(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_sketch import command
+    from terrain import read_heightfield
+
+    strokes = tmp_path / "s.yaml"
+    strokes.write_text("strokes:\n  - {mode: mountain, points: [[70, 120], [160, 40], [240, 120]]}\n")
+    cam = "{position: [1280, -300, 80], heading: 0, pitch: -3, fov: 60, width: 320, height: 180}"
+    out = tmp_path / "out.ter"
+    r = CliRunner().invoke(command, [str(strokes), "--camera", cam, "-o", str(out), "--cell", "10"])
+    assert r.exit_code == 0, r.output
+    assert "1 mountain" in r.output
+    hf = read_heightfield(out)
+    assert hf.shape == (257, 257) and hf.height_range()[1] > 100.0
+    bad = tmp_path / "bad.ter"
+    r = CliRunner().invoke(command, [str(strokes), "--camera", "{position: [0, 0]}", "-o", str(bad)])
+    assert r.exit_code == 2 and "position needs 3 numbers" in r.output and not bad.exists()
+    r = CliRunner().invoke(command, [str(strokes), "--camera", cam.replace("fov: 60", "fov: 200"), "-o", str(bad)])
+    assert r.exit_code == 2 and "fov" in r.output and not bad.exists()
+    strokes.write_text("strokes:\n  - {mode: mountain, points: [[100, 10], [150, 5]]}\n")  # starts in the sky
+    r = CliRunner().invoke(command, [str(strokes), "--camera", cam, "-o", str(bad), "--cell", "10"])
+    assert r.exit_code == 2 and "does not lie on the terrain" in r.output and "Traceback" not in r.output
+    assert f"{strokes}:2: stroke 0: mountain:" in r.output
+    assert not bad.exists()
