@@ -212,11 +212,15 @@ def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constan
                 finished, _ = wait(list(live), timeout=0.5, return_when="FIRST_COMPLETED")
             except TimeoutError:  # nothing finished in this slice; look again
                 continue
+            finished = list(finished)
+            ok = [f for f in finished if f.status == "finished"]
+            # One round trip for every result of this batch, not one per task.
+            results = dict(zip(ok, client.gather(ok))) if ok else {}
             for fut in finished:
                 tid = live.pop(fut)
                 task = sched.tasks[tid]
-                if fut.status == "finished":
-                    rec = fut.result()
+                if fut in results:
+                    rec = results[fut]
                     rec["meta"] = {**rec.get("meta", {}), "fingerprint": task_fingerprint(task)}
                     journal.append("done", task=tid, attempt=sched.attempts[tid], **rec)
                     sched.finished(tid)

@@ -90,17 +90,27 @@ class Journal:
         return records
 
     # -- writing ----------------------------------------------------------------------------
+    #: Seconds between fsyncs. Every event is flushed at once (a crash of the driver loses
+    #: nothing); only a crash of the machine itself can lose the last fraction of a second,
+    #: and what it loses is redone, never half-kept, because outputs are written atomically.
+    SYNC_INTERVAL = 0.5
+
     def append(self, event: str, **fields) -> None:
         if self._fh is None:
             os.makedirs(os.path.dirname(self.path), exist_ok=True)
             self._fh = open(self.path, "a", encoding="utf-8")
+            self._synced = time.monotonic()
         record = {"event": event, "time": time.time(), **fields}
         self._fh.write(json.dumps(record, default=_jsonable) + "\n")
         self._fh.flush()
-        os.fsync(self._fh.fileno())
+        if time.monotonic() - self._synced >= self.SYNC_INTERVAL:
+            os.fsync(self._fh.fileno())
+            self._synced = time.monotonic()
 
     def close(self) -> None:
         if self._fh is not None:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
             self._fh.close()
             self._fh = None
 
