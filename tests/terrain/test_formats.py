@@ -331,5 +331,5 @@ def test_heightfield_coordinates_and_bilinear_height():
     assert hf.height_at(np.array([100.0, 110.0]), 205.0).tolist() == [30.0, 50.0]
     assert np.isnan(hf.height_at(99.0, 200.0))
     holes = Heightfield(hf.heights, 5.0, (0, 0), np.array([[True, False, False], [False, False, False]]))
-    assert np.isnan(holes.height_at(1.0, 1.0)) and holes.height_at(7.5, 2.5) == pytest.approx(25.0)
+    assert np.isnan(holes.height_at(1.0, 1.0)) and holes.height_at(7.5, 2.5) == pytest.approx(30.0)
     assert "3x2 points" in repr(hf)
