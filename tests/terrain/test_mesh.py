@@ -214,3 +214,22 @@ def test_cli_mesh_lod_and_errors(tmp_path):
     res = runner.invoke(command, [SUNSET, str(tmp_path / "t.dae")])
     assert res.exit_code == 2 and "unknown mesh format '.dae'" in res.output
     assert not (tmp_path / "t.obj").exists() and not (tmp_path / "t.dae").exists()
+
+
+def test_farm_terrain_mesh_subprocess(tmp_path):
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {**os.environ, "PYTHONPATH": root}
+    run = lambda *a: subprocess.run([sys.executable, "-m", "farm.cli", "terrain", "mesh", *a],
+                                    capture_output=True, text=True, env=env, cwd=tmp_path)
+    res = run(SUNSET, "sun.ply", "-z", "3")
+    assert res.returncode == 0, res.stderr
+    v, f = read_ply(tmp_path / "sun.ply")
+    hf = read_heightfield(SUNSET)
+    np.testing.assert_array_equal(v[:, 2], (hf.heights.ravel().astype(np.float64) * 3).astype(np.float32))
+    assert len(f) == 131072
+    res = run(str(tmp_path / "absent.ter"), "x.stl")
+    assert res.returncode == 2 and "absent.ter" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "x.stl").exists()
