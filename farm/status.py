@@ -247,7 +247,7 @@ def job_status(root: str, now: float | None = None) -> JobStatus:
         if kind == "run":
             name = e.get("graph") or name
             runs.append({"start": e.get("time"), "pid": e.get("pid"), "host": e.get("host"), "tasks": e.get("tasks"),
-                         "todo": e.get("todo"), "end": None, "interrupted": None, "submits": []})
+                         "todo": e.get("todo"), "end": None, "interrupted": None})
             for t in tasks.values():
                 if t.state in ("running", "failed", "blocked"):
                     t.state = "pending"
@@ -264,11 +264,10 @@ def job_status(root: str, now: float | None = None) -> JobStatus:
             continue
         if kind == "submit":
             t.state, t.attempts = "running", int(e.get("attempt", t.attempts + 1))
-            if runs:
-                runs[-1]["submits"].append(e.get("time"))
         elif kind == "done":
             t.state, t.worker, t.error = "done", e.get("worker"), None
-            t.outputs = tuple(FileRecord(**o) for o in e.get("outputs", ()) if isinstance(o, dict))
+            t.outputs = tuple(FileRecord(str(o.get("path")), int(o.get("size") or 0), str(o.get("sha256") or ""))
+                              for o in e.get("outputs", ()) if isinstance(o, dict) and o.get("path"))
             start, end = e.get("start"), e.get("end")
             if isinstance(start, (int, float)) and isinstance(end, (int, float)):
                 executions.append(Execution(tid, t.kind, t.frame, t.worker, float(start), float(end), max(0, len(runs) - 1)))

@@ -19,7 +19,7 @@ from farm.report import thumbnail, write_report
 from farm.status import NoJobError, format_status, job_status
 from jobs import plan
 from jobs.graph import TaskGraph
-from projections.imageio import linear_to_srgb, read_image, srgb_to_linear, write_image
+from projections.imageio import linear_to_srgb, read_image, write_image
 
 SPEC = """\
 name: tiny
