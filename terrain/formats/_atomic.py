@@ -11,6 +11,16 @@ from ..errors import TerrainFormatError
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
 
 
+def _file_mode() -> int:
+    # mkstemp makes 0600 files; a finished file gets the usual mode, 0666 less the umask
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_MODE = _file_mode()
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``.
@@ -28,6 +38,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[str]:
     os.close(fd)
     try:
         yield tmp
+        os.chmod(tmp, _MODE)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

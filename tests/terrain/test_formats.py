@@ -333,3 +333,11 @@ def test_heightfield_coordinates_and_bilinear_height():
     holes = Heightfield(hf.heights, 5.0, (0, 0), np.array([[True, False, False], [False, False, False]]))
     assert np.isnan(holes.height_at(1.0, 1.0)) and holes.height_at(7.5, 2.5) == pytest.approx(30.0)
     assert "3x2 points" in repr(hf)
+
+
+def test_written_files_get_the_usual_mode(tmp_path):
+    p = tmp_path / "m.ter"
+    write_heightfield(p, _ramp())
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (p.stat().st_mode & 0o777) == 0o666 & ~mask
