@@ -78,3 +78,38 @@ def test_cli_validate_and_plan(tmp_path):
     assert "Traceback" not in run.stderr
     run = subprocess.run([sys.executable, "-m", "farm.cli", "run", str(spec)], capture_output=True, text=True)
     assert run.returncode == 2 and "Traceback" not in run.stderr and not (tmp_path / "out").exists()
+
+
+DOME = SPEC.replace("name: tiny", "name: dome").replace("frames: 0-5", "frames: 0-1").replace(
+    "mono: {width: 48, height: 32}", "fisheye: {size: 40, face_size: 16, tilt: 30}")
+STEREO = SPEC.replace("name: tiny", "name: pair").replace("frames: 0-5", "frames: 0-1").replace(
+    "mono: {width: 48, height: 32}", "stereo: {width: 40, height: 30, eye_separation: 30, zero_parallax: 900, method: crop}")
+
+
+def test_dome_frames_assemble_from_faces_that_are_then_deleted(tmp_path):
+    path = tmp_path / "dome.yaml"
+    path.write_text(DOME)
+    spec = load_spec(path)
+    result = execute(plan(spec), spec.output, spec.cluster, progress=False)
+    assert result.ok and len(result.done) == 1 + 2 * 5 + 2
+    for f in (0, 1):
+        image = read_image(os.path.join(spec.output, f"dome.{f:04d}.exr"))
+        assert image.pixels.shape[:2] == (40, 40) and "A" in image.channels
+        rgb = image.pixels[..., :3]
+        assert image.channel("A")[0, 0] == 0 and not rgb[0, 0].any()  # outside the circle: black, transparent
+        assert (rgb[20, 20] > 0).all()  # the zenith: sky
+    assert not os.listdir(os.path.join(spec.output, "views"))
+    again = execute(plan(spec), spec.output, spec.cluster, progress=False)
+    assert again.done == ()  # faces gone but their frames are done: nothing is re-rendered
+
+
+def test_stereo_crop_route_writes_cropped_pairs(tmp_path):
+    path = tmp_path / "pair.yaml"
+    path.write_text(STEREO)
+    spec = load_spec(path)
+    result = execute(plan(spec), spec.output, spec.cluster, progress=False)
+    assert result.ok, result.errors
+    for f in (0, 1):
+        for eye in "LR":
+            image = read_image(os.path.join(spec.output, f"pair.{f:04d}.{eye}.exr"))
+            assert image.pixels.shape[:2] == (30, 40)

@@ -75,3 +75,33 @@ def test_spec_reference_is_generated_from_the_code():
 
     committed = (HERE.parent.parent / "docs" / "spec.md").read_text()
     assert committed == spec_reference(RENDERERS), "docs/spec.md is stale: run python -m jobs.docs docs/spec.md"
+
+
+MORPH = """\
+name: drift
+output: out
+frames: 10-14
+terrain:
+  morph:
+    from: 1
+    to: 2
+    size: 33
+    lines:
+      - [[[5, 5], [20, 5]], [[8, 9], [23, 9]]]
+camera:
+  keyframes:
+    - {frame: 10, position: [100, 100, 900], heading: 45, pitch: -30}
+view:
+  mono: {width: 16, height: 12}
+"""
+
+
+def test_morph_plans_one_terrain_per_frame(tmp_path):
+    g = make(tmp_path, MORPH)
+    terrain = [t for t in g if t.kind == "terrain"]
+    assert [t.id for t in terrain] == [f"terrain.{f:04d}" for f in range(10, 15)]
+    assert [t.params["mu"] for t in terrain] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    for t in g:
+        if t.kind == "render":
+            assert t.deps == (f"terrain.{t.frame:04d}",)  # each frame's render needs only its own terrain
+            assert t.inputs == (f"terrain/drift.{t.frame:04d}.exr",)
