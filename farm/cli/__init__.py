@@ -2,6 +2,7 @@
 
 A module in this package that defines ``command`` (a click command or group) is
 registered under that command's name, so adding a command is adding a module.
+Modules named ``terrain_*`` hold subcommands of ``farm terrain`` (that group adds them).
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ def cli() -> None:
 
 def _register() -> None:
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if info.name.startswith("_") or info.name in ("errors", "options"):
+        if info.name.startswith(("_", "terrain_")) or info.name in ("errors", "options"):
             continue
         module = importlib.import_module(f"{__name__}.{info.name}")
         command = getattr(module, "command", None)
