@@ -227,6 +227,7 @@ figcaption{font-size:11px;color:#555}
 .missing{width:160px;height:90px;display:flex;align-items:center;justify-content:center;background:#fee;color:#900}
 .failure{background:#fff;border:1px solid #e99;margin:8px 0;padding:6px 10px}
 .failure pre{max-height:420px;overflow:auto;background:#f6f6f6;padding:6px;font-size:12px;white-space:pre-wrap}
+.retried td{text-align:left}.retried{margin:8px 0}
 .swatch{display:inline-block;width:12px;height:12px;margin:0 4px 0 12px;vertical-align:middle}
 svg text{font:11px system-ui,sans-serif;fill:#333}
 """
@@ -244,7 +245,7 @@ def render_report(st: JobStatus, thumbs: list[Thumb], size: int = 160) -> str:
         '<h2 id="summary">Summary</h2>', _summary_table(st),
         f'<pre class="summary">{e(format_status(st))}</pre>',
         f'<h2 id="frames">Frames ({sum(1 for t in thumbs if t.src)} finished)</h2>', _grid(thumbs, size),
-        f'<h2 id="failures">Failures ({len(st.failures)})</h2>', _failures(st),
+        f'<h2 id="failures">Failures ({len(st.failures)})</h2>', _failures(st), _retried(st),
         '<h2 id="timeline">Timeline</h2>', _timelines(st),
         "</body></html>",
     ]
@@ -309,6 +310,26 @@ def _failures(st: JobStatus) -> str:
             block.append('<p class="muted">no log file</p>')
         out.append("".join(block) + "</div>")
     return "".join(out)
+
+
+def _retried(st: JobStatus) -> str:
+    """Attempts that failed and were tried again: a worker failing many tasks shows here first."""
+    retried = [f for f in st.failed_events if not f.final]
+    if not retried:
+        return ""
+    e = html.escape
+    per_worker: dict[str, int] = {}
+    for f in retried:
+        per_worker[f.worker or "unknown"] = per_worker.get(f.worker or "unknown", 0) + 1
+    workers = ", ".join(f"{e(w)}: {n}" for w, n in sorted(per_worker.items(), key=lambda wn: -wn[1]))
+    rows = "".join(f"<tr><td>{e(f.task)}</td><td>{e(f.worker or 'unknown')}</td><td>{e(_first(f.error))}</td></tr>"
+                   for f in retried)
+    return (f'<details class="retried"><summary>{len(retried)} failed attempts were retried (by worker: {workers})'
+            f'</summary><table><tr><th>task</th><th>worker</th><th>error</th></tr>{rows}</table></details>')
+
+
+def _first(text: str) -> str:
+    return (text.strip().splitlines() or [""])[0]
 
 
 def _colours(st: JobStatus) -> dict[str, str]:

@@ -169,6 +169,18 @@ def test_status_while_running(tmp_path):
     assert "running (pid" in text and "alive" in text and "ETA 1.0 s" in text and "retries  1 failed attempts" in text
 
 
+def test_report_of_a_running_job(tmp_path):
+    root = str(tmp_path / "out")
+    _live_journal(root, os.getpid(), time.time())
+    info = write_report(root)
+    # The journal says frames 0 and 1 are done, but this hand-made job has no files: two red cells.
+    assert info.thumbnails == 0 and info.unreadable == ("tiny.0000.exr", "tiny.0001.exr") and info.bars == 3
+    text = open(info.path, encoding="utf-8").read()
+    page = _parse(info.path)
+    assert len(page.rects) == 3 and text.count('class="failed-attempt"') == 1
+    assert "1 failed attempts were retried (by worker: tcp://10.0.0.1:4000: 1)" in text
+
+
 def test_status_when_the_driver_died(tmp_path):
     root, t0 = str(tmp_path / "out"), time.time() - 10
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
