@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 
 import click
 
@@ -13,18 +14,31 @@ from .errors import EXIT_INPUT, handle_errors
 @click.argument("output", type=click.Path(exists=True, file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="print the status as one JSON object")
 @click.option("--tasks", "with_tasks", is_flag=True, help="with --json: include every task's state and each execution")
+@click.option("--watch", type=click.FloatRange(min=0.1), metavar="SECONDS",
+              help="print again every SECONDS until the driver is no longer running")
 @handle_errors
-def command(output, as_json, with_tasks):
+def command(output, as_json, with_tasks, watch):
     """Summarise the job whose output directory is OUTPUT: done, failed, running, pending, blocked,
     frames done, failures with their logs, elapsed time, ETA and whether its driver is alive."""
     from ..status import NoJobError, format_status, job_status
 
-    try:
+    def show(clear: bool) -> str:
         st = job_status(output)
+        if as_json:
+            click.echo(json.dumps(st.to_dict(tasks=with_tasks), indent=None if watch else 2, default=str))
+        else:
+            if clear:
+                click.clear()
+            click.echo(format_status(st))
+        return st.driver
+
+    try:
+        driver = show(False)
+        while watch and driver in ("running", "unknown"):
+            time.sleep(watch)
+            driver = show(sys.stdout.isatty())
     except NoJobError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_INPUT)
-    if as_json:
-        click.echo(json.dumps(st.to_dict(tasks=with_tasks), indent=2, default=str))
-    else:
-        click.echo(format_status(st))
+    except KeyboardInterrupt:
+        pass

@@ -181,6 +181,28 @@ def test_report_of_a_running_job(tmp_path):
     assert "1 failed attempts were retried (by worker: tcp://10.0.0.1:4000: 1)" in text
 
 
+def test_cli_status_watch_ends_with_the_run(tmp_path):
+    import threading
+
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    root = str(tmp_path / "out")
+    _live_journal(root, os.getpid(), time.time())
+
+    def finish():
+        time.sleep(0.5)
+        with Journal(root) as j:
+            j.append("end", interrupted=False, done=3, failed=0)
+
+    threading.Thread(target=finish).start()
+    run = CliRunner().invoke(cli, ["status", root, "--json", "--watch", "0.1"])
+    assert run.exit_code == 0, run.output
+    drivers = [json.loads(line)["driver"] for line in run.output.splitlines()]
+    assert len(drivers) >= 2 and drivers[0] == "running" and drivers[-1] == "finished"
+
+
 def test_status_when_the_driver_died(tmp_path):
     root, t0 = str(tmp_path / "out"), time.time() - 10
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
