@@ -8,11 +8,11 @@ import os
 import dask
 from typing import Iterator
 
-from jobs.spec import ClusterSection, LocalClusterSection
+from jobs.spec import ClusterSection, JobqueueSection, LocalClusterSection
 
 from .errors import ClusterError
 
-__all__ = ["open_client", "local_worker_count"]
+__all__ = ["open_client", "local_worker_count", "make_jobqueue_cluster"]
 
 
 def local_worker_count(section: LocalClusterSection | None) -> int:
@@ -37,7 +37,7 @@ def open_client(cluster: ClusterSection | None = None, *, scheduler: str | None 
             security = Security(tls_ca_file=cluster.tls_ca, tls_client_cert=cluster.tls_cert,
                                 tls_client_key=cluster.tls_key, require_encryption=True)
         try:
-            client = Client(address, security=security, timeout="20s")
+            client = Client(address, security=security, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ClusterError(f"cannot reach the dask scheduler at {address}: {exc}") from None
         try:
@@ -81,28 +81,32 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
         lc.close()
 
 
-@contextlib.contextmanager
-def _jobqueue_client(cluster: ClusterSection, workers: int | None):
-    from distributed import Client
+def make_jobqueue_cluster(spec: JobqueueSection):
+    """The dask-jobqueue cluster object for ``cluster.jobqueue`` (nothing is submitted until it scales).
 
-    spec = cluster.jobqueue
+    ``make_jobqueue_cluster(spec).job_script()`` shows the batch script each worker job will run.
+    """
     try:
         import dask_jobqueue
     except ImportError:
         raise ClusterError("cluster.jobqueue needs dask-jobqueue: pip install 'tgs-farm[jobqueue]'") from None
     cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster, "sge": dask_jobqueue.SGECluster}[spec.system]
     kwargs = dict(cores=spec.cores, memory=spec.memory, processes=1, **spec.options)
-    if spec.queue:
-        kwargs["queue"] = spec.queue
-    if spec.walltime:
-        kwargs["walltime"] = spec.walltime
-    if spec.account:
-        kwargs["account"] = spec.account
+    for key in ("queue", "walltime", "account"):
+        if getattr(spec, key):
+            kwargs[key] = getattr(spec, key)
     try:
-        hpc = cls(**kwargs)
-    except Exception as exc:
-        raise ClusterError(f"cannot start the {spec.system} cluster: {exc}") from None
-    hpc.scale(jobs=workers or spec.jobs)
+        return cls(**kwargs)
+    except Exception as exc:  # dask-jobqueue raises many kinds; the user needs the message
+        raise ClusterError(f"cannot set up the {spec.system} cluster: {exc}") from None
+
+
+@contextlib.contextmanager
+def _jobqueue_client(cluster: ClusterSection, workers: int | None):
+    from distributed import Client
+
+    hpc = make_jobqueue_cluster(cluster.jobqueue)
+    hpc.scale(jobs=workers or cluster.jobqueue.jobs)
     client = Client(hpc)
     try:
         yield client

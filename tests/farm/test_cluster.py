@@ -1,0 +1,35 @@
+"""Cluster set-up: an existing scheduler by address, and the batch script dask-jobqueue would submit."""
+import pytest
+from distributed import LocalCluster
+
+from farm import execute
+from farm.cluster import make_jobqueue_cluster
+from jobs.graph import Task, TaskGraph
+from jobs.spec import ClusterSection, JobqueueSection
+
+
+def test_existing_scheduler_by_address(tmp_path):
+    graph = TaskGraph((Task("p", "probe", 0, {}, outputs=("p.txt",)),))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as lc:
+        result = execute(graph, str(tmp_path), scheduler=lc.scheduler_address, progress=False)
+    assert result.ok and (tmp_path / "p.txt").exists()
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    from farm.errors import ClusterError
+
+    graph = TaskGraph((Task("p", "probe", 0, {}, outputs=("p.txt",)),))
+    with pytest.raises(ClusterError, match="cannot reach the dask scheduler at tcp://127.0.0.1:9"):
+        execute(graph, str(tmp_path), ClusterSection(address="tcp://127.0.0.1:9"), progress=False)
+
+
+def test_slurm_job_script():
+    pytest.importorskip("dask_jobqueue")
+    cluster = make_jobqueue_cluster(JobqueueSection(system="slurm", cores=4, memory="8GiB", queue="render",
+                                                    walltime="02:00:00", account="dome"))
+    try:
+        script = cluster.job_script()
+    finally:
+        cluster.close()
+    assert "#SBATCH -p render" in script and "#SBATCH -t 02:00:00" in script and "#SBATCH -A dome" in script
+    assert "--nthreads 4" in script or "--nworkers 1" in script
