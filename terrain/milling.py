@@ -29,7 +29,7 @@ Example
 >>> import numpy as np
 >>> from terrain.heightfield import Heightfield
 >>> hf = Heightfield(np.outer(np.hanning(33), np.hanning(33)) * 300, spacing=30.0)
->>> job = plan_milling(hf, MillSettings(stock=(60, 60, 20), tool_radius=2, resolution=0.5, stepover=1))
+>>> job = plan_milling(hf, MillSettings(stock=(60, 60, 30), tool_radius=2, resolution=0.5, stepover=1))
 >>> job.gcode().splitlines()[0]
 '(tgs-farm terrain milling job)'
 """
@@ -160,8 +160,8 @@ def tool_tip_surface(surface: np.ndarray, radius: float, res: float, inflate: fl
     -------
     >>> s = np.zeros((9, 9)); s[4, 4] = 1.0  # a 1 mm spike
     >>> t = tool_tip_surface(s, 2.0, 1.0)
-    >>> float(t[4, 4]), round(float(t[4, 6]), 4)  # over it, and 2 mm aside (ball flank)
-    (1.0, 1.0)
+    >>> float(t[4, 4]), round(float(t[4, 5]), 4)  # over it, and 1 mm aside: 1 + √3 − 2
+    (1.0, 0.7321)
     """
     inside, structure = _ball(radius, res, inflate)
     return ndimage.grey_dilation(surface, footprint=inside, structure=structure, mode="nearest")

@@ -21,7 +21,7 @@ Example
 >>> from terrain.heightfield import Heightfield
 >>> p = os.path.join(tempfile.mkdtemp(), "t.ter")
 >>> write_ter(p, Heightfield(np.array([[0, 10], [20, 30]], np.float32)))
->>> read_ter(p).heights.tolist()
+>>> np.round(read_ter(p).heights, 2).tolist()  # within 0.0007 m: HeightScale 3, SCAL 30
 [[0.0, 10.0], [20.0, 30.0]]
 """
 from __future__ import annotations
@@ -149,8 +149,7 @@ def read_ter(path: str | os.PathLike) -> Heightfield:
 
     Example
     -------
-    >>> hf = read_ter("/work/shared/samples/ter/sunset.ter")  # doctest: +SKIP
-    >>> hf.shape
+    >>> read_ter("/work/shared/samples/ter/sunset.ter").shape  # doctest: +SKIP
     (257, 257)
     """
     path = os.fspath(path)
