@@ -3,7 +3,7 @@
     python benchmarks/bench_terrain_geometry.py            # 600,000 points, 2048² grid
     python benchmarks/bench_terrain_geometry.py --quick    # 100,000 points, 1024² grid (< 1 min)
 
-Prints each timing (best of --repeat runs) and the ratios, in one run.
+Prints each timing (best of --repeat runs, the contenders interleaved) and the ratios, in one run.
 """
 from __future__ import annotations
 
@@ -24,6 +24,18 @@ def best(fn, repeat: int) -> tuple[float, object]:
         out = fn()
         times.append(time.perf_counter() - t)
     return min(times), out
+
+
+def race(fns: dict, repeat: int) -> dict:
+    """Best time of each function, the runs interleaved (a, b, a, b …) so load changes hit all alike."""
+    times = {k: [] for k in fns}
+    outs = {}
+    for _ in range(repeat):
+        for k, fn in fns.items():
+            t = time.perf_counter()
+            outs[k] = fn()
+            times[k].append(time.perf_counter() - t)
+    return {k: (min(times[k]), outs[k]) for k in fns}
 
 
 def terrain_grid(n: int) -> np.ndarray:
@@ -62,8 +74,9 @@ def main() -> None:
     # -- Delaunay --------------------------------------------------------------------------------
     rng = np.random.default_rng(0)
     xy = rng.uniform(0, 1, (n_pts, 2)) * [42_000, 64_000]  # Bourke's survey area, 42 × 64 km
-    t_tri, tris = best(lambda: triangle.triangulate({"vertices": xy}, "Q")["triangles"], args.repeat)
-    t_qh, dl = best(lambda: Delaunay(xy), args.repeat)
+    r = race({"triangle": lambda: triangle.triangulate({"vertices": xy}, "Q")["triangles"],
+              "qhull": lambda: Delaunay(xy)}, args.repeat)
+    (t_tri, tris), (t_qh, dl) = r["triangle"], r["qhull"]
     assert len(tris) == len(dl.simplices)
     print(f"\nDelaunay of {n_pts:,} points ({len(tris):,} triangles)")
     print(f"  triangle        {t_tri:8.3f} s")
@@ -94,9 +107,9 @@ def main() -> None:
     def with_skimage():
         return [skimage.measure.find_contours(h, lev) for lev in levels]
 
-    t_cp, a = best(with_contourpy, args.repeat)
-    t_sk, b = best(with_skimage, args.repeat)
-    t_tc, cs = best(lambda: contour_lines(hf, levels=levels), args.repeat)
+    r = race({"contourpy": with_contourpy, "skimage": with_skimage,
+              "terrain": lambda: contour_lines(hf, levels=levels)}, args.repeat)
+    (t_cp, a), (t_sk, b), (t_tc, cs) = r["contourpy"], r["skimage"], r["terrain"]
     n_a = sum(len(x) for x in a)
     n_b = sum(len(x) for x in b)
     print(f"\nContours of a {n_grid}² grid at {len(levels)} levels ({n_a:,} lines contourpy, {n_b:,} skimage)")

@@ -4,7 +4,8 @@ Two engines triangulate: Shewchuk's Triangle (the ``triangle`` package) and
 Qhull (``scipy.spatial.Delaunay``). Triangle is the default because it is the
 faster by a wide margin on terrain-sized inputs (measured with
 ``python benchmarks/bench_terrain_geometry.py``: 600,000 uniform points,
-Triangle 0.71 s, Qhull 4.8 s, both 1,199,964 triangles); Qhull stays
+Triangle 0.71 s, Qhull 4.8 s on a quiet 2-CPU machine, 5.5–7× across loaded
+runs, both 1,199,960 triangles); Qhull stays
 available as ``engine="qhull"`` for cross-checks.
 
 Triangles are returned counter-clockwise seen from above (+z), so the faces of
