@@ -83,7 +83,7 @@ def _geometry(meta: dict, path: str) -> tuple[float, tuple[float, float]]:
 
 
 def read_exr(path: str | os.PathLike) -> Heightfield:
-    """Read a one-channel float EXR heightfield (first channel if several).
+    """Read a float EXR heightfield: channel Y, else Z, height, R, else the first.
 
     Example
     -------
@@ -91,7 +91,9 @@ def read_exr(path: str | os.PathLike) -> Heightfield:
     """
     path = os.fspath(path)
     img = _read(path, "EXR")
-    z = _first_channel(path, img.pixels)[::-1].astype(np.float32)
+    names = [c.lower() for c in img.channels]
+    pick = next((names.index(n) for n in ("y", "z", "height", "r") if n in names), 0)
+    z = _first_channel(path, img.pixels[..., pick:pick + 1])[::-1].astype(np.float32)
     m = img.metadata
     meta = {"spacing": m.get(f"{_KEY}:spacing", 30.0), "origin": (m.get(f"{_KEY}:origin_x", 0.0), m.get(f"{_KEY}:origin_y", 0.0))}
     meta.update(read_sidecar(path))

@@ -341,3 +341,11 @@ def test_written_files_get_the_usual_mode(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (p.stat().st_mode & 0o777) == 0o666 & ~mask
+
+
+def test_exr_with_several_channels_picks_z(tmp_path):
+    from projections.imageio import write_image
+
+    z = np.arange(12, dtype=np.float32).reshape(3, 4)
+    write_image(tmp_path / "depth.exr", np.stack([z * 0, z, z * 2], -1), channels=("A", "Z", "G"))
+    assert np.array_equal(read_heightfield(tmp_path / "depth.exr").heights, z[::-1])
