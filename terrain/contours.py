@@ -199,6 +199,16 @@ def write_contour_map(path: str | os.PathLike, hf: Heightfield, cs: ContourSet, 
     Drawn with matplotlib's Agg canvas (no pyplot state) and written through
     :func:`projections.imageio.write_image`, atomically; the format follows the
     extension (PNG normally).
+
+    Example
+    -------
+    >>> import tempfile
+    >>> y, x = np.mgrid[0:50, 0:60].astype(np.float32)
+    >>> hf = Heightfield(np.hypot(x - 30, y - 25), spacing=10.0)
+    >>> p = os.path.join(tempfile.mkdtemp(), "map.png")
+    >>> write_contour_map(p, hf, contour_lines(hf, 5.0), width=400)
+    >>> os.path.getsize(p) > 0
+    True
     """
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg

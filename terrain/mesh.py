@@ -188,7 +188,16 @@ def _prepare(mesh: Mesh, exaggeration: float, path) -> Mesh:
 
 
 def write_obj(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
-    """Wavefront OBJ: ``v x y z`` lines (metres, z × exaggeration) then 1-based ``f a b c``."""
+    """Wavefront OBJ: ``v x y z`` lines (metres, z × exaggeration) then 1-based ``f a b c``.
+
+    Example
+    -------
+    >>> import tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.obj")
+    >>> write_obj(p, grid_mesh(Heightfield(np.ones((2, 2), np.float32), 5.0)), exaggeration=3.0)
+    >>> open(p).read().splitlines()[1:3]
+    ['v 0 0 3', 'v 5 0 3']
+    """
     m = _prepare(mesh, exaggeration, path)
     head = (f"# tgs-farm terrain mesh: {m.n_vertices} vertices, {m.n_faces} triangles, "
             f"z exaggeration {exaggeration:g}\n")
@@ -206,7 +215,16 @@ def _write_rows(fh, fmt: str, rows: np.ndarray, chunk: int = 65536) -> None:
 
 
 def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
-    """Binary little-endian PLY: float32 x y z per vertex, uint8 count + int32 indices per face."""
+    """Binary little-endian PLY: float32 x y z per vertex, uint8 count + int32 indices per face.
+
+    Example
+    -------
+    >>> import tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.ply")
+    >>> write_ply(p, grid_mesh(Heightfield(np.ones((2, 2), np.float32), 5.0)))
+    >>> open(p, "rb").read().split(b"end_header")[0].count(b"element")
+    2
+    """
     m = _prepare(mesh, exaggeration, path)
     header = ("ply\nformat binary_little_endian 1.0\n"
               f"comment tgs-farm terrain mesh, z exaggeration {exaggeration:g}\n"
@@ -225,7 +243,16 @@ _STL_FACET = np.dtype([("normal", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "
 
 
 def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
-    """Binary STL: 80-byte header, uint32 facet count, then per facet normal, 3 vertices, uint16 0."""
+    """Binary STL: 80-byte header, uint32 facet count, then per facet normal, 3 vertices, uint16 0.
+
+    Example
+    -------
+    >>> import tempfile
+    >>> p = os.path.join(tempfile.mkdtemp(), "t.stl")
+    >>> write_stl(p, grid_mesh(Heightfield(np.ones((3, 3), np.float32), 5.0)))
+    >>> int(np.frombuffer(open(p, "rb").read()[80:84], "<u4")[0])
+    8
+    """
     m = _prepare(mesh, exaggeration, path)
     if m.n_faces >= 2**32:
         raise TerrainError(f"{m.n_faces} triangles exceed binary STL's uint32 count")
