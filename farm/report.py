@@ -34,6 +34,7 @@ import numpy as np
 from projections.errors import ImageIOError
 from projections.imageio import image_spec, linear_to_srgb, read_image, srgb_to_linear, write_image
 
+from .errors import FarmError
 from .journal import STATE_DIR
 from .status import STATES, Execution, JobStatus, _natural, format_status, job_status
 from .tasks.paths import output_path
@@ -46,6 +47,7 @@ LOG_TAIL = 64 * 1024  # bytes of each log shown: the end, where the error is
 KIND_COLOURS = {"terrain": "#a0522d", "render": "#2f7ebc", "assemble": "#2ca25f"}
 _MORE_COLOURS = ("#9467bd", "#e6850e", "#17becf", "#d62728", "#7f7f7f", "#bcbd22")
 _LINEAR_SUFFIXES = (".exr", ".hdr")
+_THUMB_VERSION = 1  # part of the cache key: bump when thumbnail() changes
 
 
 @dataclass(frozen=True)
@@ -172,11 +174,12 @@ def _make_thumbnails(st: JobStatus, size: int, link: bool, page_dir: str, cache:
         try:
             full = output_path(st.root, rel)
             stat = os.stat(full)
-        except (OSError, ValueError) as exc:
+        except (OSError, FarmError) as exc:  # FarmError: a journaled path that leaves OUTPUT
             out.append(Thumb(frame, rel, note="missing" if isinstance(exc, FileNotFoundError) else str(exc)))
             unreadable.append(rel)
             continue
-        key = hashlib.sha256(f"{rel}\0{stat.st_size}\0{stat.st_mtime_ns}\0{size}".encode()).hexdigest()[:24]
+        key = f"{_THUMB_VERSION}\0{rel}\0{stat.st_size}\0{stat.st_mtime_ns}\0{size}"
+        key = hashlib.sha256(key.encode()).hexdigest()[:24]
         thumb = os.path.join(cache, f"{key}.png")
         used.add(os.path.basename(thumb))
         try:

@@ -172,12 +172,17 @@ def test_status_while_running(tmp_path):
 def test_report_of_a_running_job(tmp_path):
     root = str(tmp_path / "out")
     _live_journal(root, os.getpid(), time.time())
+    with Journal(root) as j:  # a journal naming a file outside OUTPUT is not followed there
+        j.append("done", task="render.0003.main", attempt=1, worker="tcp://10.0.0.2:4000", start=time.time() - 1,
+                 end=time.time(), outputs=[{"path": "../outside.exr", "size": 1, "sha256": "0" * 64}], meta={})
     info = write_report(root)
-    # The journal says frames 0 and 1 are done, but this hand-made job has no files: two red cells.
-    assert info.thumbnails == 0 and info.unreadable == ("tiny.0000.exr", "tiny.0001.exr") and info.bars == 3
+    # The journal says frames 0, 1 and 3 are done, but this hand-made job has no files: red cells.
+    assert info.thumbnails == 0 and info.bars == 4
+    assert info.unreadable == ("tiny.0000.exr", "tiny.0001.exr", "../outside.exr")
     text = open(info.path, encoding="utf-8").read()
+    assert "escapes the output directory" in text
     page = _parse(info.path)
-    assert len(page.rects) == 3 and text.count('class="failed-attempt"') == 1
+    assert len(page.rects) == 4 and text.count('class="failed-attempt"') == 1
     assert "1 failed attempts were retried (by worker: tcp://10.0.0.1:4000: 1)" in text
 
 
