@@ -66,7 +66,6 @@ def main() -> None:
     from terrain.heightfield import Heightfield
     from terrain.points import SpotHeights
     from terrain.reduction import thin, thin_adaptive
-    from terrain.tin import delaunay_triangles
 
     print(f"numpy {np.__version__}, scipy {scipy.__version__}, triangle {getattr(triangle, '__version__', '?')}, "
           f"contourpy {contourpy.__version__}, scikit-image {skimage.__version__}; {os.cpu_count()} CPUs")
