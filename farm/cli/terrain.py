@@ -72,9 +72,9 @@ def convert(src, dst, spacing, height_range):
         options["spacing"] = spacing
     if height_range is not None:
         options["height_range"] = height_range
-    hf = read_heightfield(src, **options)
     if os.path.abspath(src) == os.path.abspath(dst):
         raise click.UsageError("IN and OUT are the same file")
+    hf = read_heightfield(src, **options)
     write_heightfield(dst, hf)
     back = read_heightfield(dst)
     ok = np.ones(hf.shape, bool) if hf.nodata is None else ~hf.nodata

@@ -317,9 +317,15 @@ def test_geotiff_without_rasterio_says_so(tmp_path):
 
 
 def test_errors_pickle():
+    from terrain import TerrainParameterError
+
     e = TerrainFormatError("a.ter", "truncated")
     e2 = pickle.loads(pickle.dumps(e))
     assert (e2.path, e2.message, str(e2)) == ("a.ter", "truncated", "a.ter: truncated")
+    p = pickle.loads(pickle.dumps(TerrainParameterError("gain", "must be > 0")))
+    assert (p.name, p.message, str(p)) == ("gain", "must be > 0", "gain: must be > 0") and isinstance(p, ValueError)
+    info = read_info(SUNSET)
+    assert pickle.loads(pickle.dumps(info)) == info
 
 
 def test_heightfield_coordinates_and_bilinear_height():
