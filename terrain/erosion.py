@@ -100,36 +100,40 @@ _DJ = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
 
 @numba.njit(cache=True, parallel=True)
 def _thermal_step(h, out, flow, talus, rate):
+    """Two passes so the result does not depend on the order cells are visited: outflows, then gathers."""
     ny, nx = h.shape
+    diag = talus * 1.4142135623730951
     for j in numba.prange(ny):
         for i in range(nx):
+            hc = h[j, i]
             total = 0.0
             big = 0.0
             for k in range(8):
                 jj = j + _DJ[k]
                 ii = i + _DI[k]
-                flow[k, j, i] = 0.0
+                e = 0.0
                 if 0 <= jj < ny and 0 <= ii < nx:
-                    dist = 1.4142135623730951 if (_DI[k] != 0 and _DJ[k] != 0) else 1.0
-                    excess = h[j, i] - h[jj, ii] - talus * dist
-                    if excess > 0.0:
-                        flow[k, j, i] = excess
-                        total += excess
-                        big = max(big, excess)
+                    e = hc - h[jj, ii] - (diag if (k == 0 or k == 2 or k == 5 or k == 7) else talus)
+                    if e > 0.0:
+                        total += e
+                        big = max(big, e)
+                    else:
+                        e = 0.0
+                flow[j, i, k] = e
             if total > 0.0:
                 # move half the largest excess (times rate) so two cells never swap places
-                moved = rate * 0.5 * big
+                scale = rate * 0.5 * big / total
                 for k in range(8):
-                    flow[k, j, i] *= moved / total
+                    flow[j, i, k] *= scale
     for j in numba.prange(ny):
         for i in range(nx):
             acc = h[j, i]
             for k in range(8):
-                acc -= flow[k, j, i]
+                acc -= flow[j, i, k]
                 jj = j - _DJ[k]
                 ii = i - _DI[k]
                 if 0 <= jj < ny and 0 <= ii < nx:
-                    acc += flow[k, jj, ii]  # the neighbour whose direction k points here
+                    acc += flow[jj, ii, k]  # the neighbour whose direction k points here
             out[j, i] = acc
 
 
@@ -169,7 +173,7 @@ def thermal_erosion(surface, iterations: int = 50, talus_angle: float = 35.0, ra
     h0 = np.ascontiguousarray(h, dtype=np.float64)
     cur = h0.copy()
     nxt = np.empty_like(cur)
-    flow = np.empty((8,) + cur.shape)
+    flow = np.empty(cur.shape + (8,))
     talus = math.tan(math.radians(talus_angle)) * spacing
     for _ in range(int(iterations)):
         _thermal_step(cur, nxt, flow, talus, float(rate))

@@ -106,74 +106,80 @@ def _bilinear(h, x, y):
             + fy * ((1.0 - fx) * h[j0 + 1, i0] + fx * h[j0 + 1, i0 + 1]))
 
 
+def _line_table(li: np.ndarray, src0: np.ndarray, src1: np.ndarray, p: float) -> np.ndarray:
+    """Everything per line that does not depend on the pixel, so the kernel only multiplies and adds."""
+    q = li[:, 1] - li[:, 0]
+    length = np.hypot(q[:, 0], q[:, 1])
+    cols = [li[:, 0, 0], li[:, 0, 1], q[:, 0], q[:, 1], 1.0 / length**2, 1.0 / length, length**p,
+            li[:, 1, 0], li[:, 1, 1]]
+    for src in (src0, src1):
+        sq = src[:, 1] - src[:, 0]
+        slen = np.hypot(sq[:, 0], sq[:, 1])
+        cols += [src[:, 0, 0], src[:, 0, 1], sq[:, 0], sq[:, 1], -sq[:, 1] / slen, sq[:, 0] / slen]
+    return np.ascontiguousarray(np.stack(cols, axis=1))
+
+
 @numba.njit(cache=True, inline="always")
-def _source_points(x, y, li, srcs, a, b, p):
+def _source_points(x, y, t, a, b, bmode):
     """Beier–Neely: the points of the two source line sets that grid point (x, y) maps to."""
-    n = li.shape[0]
     wsum = 0.0
     dx0 = 0.0
     dy0 = 0.0
     dx1 = 0.0
     dy1 = 0.0
-    for i in range(n):
-        px = li[i, 0, 0]
-        py = li[i, 0, 1]
-        qx = li[i, 1, 0] - px
-        qy = li[i, 1, 1] - py
-        len2 = qx * qx + qy * qy
-        length = math.sqrt(len2)
-        rx = x - px
-        ry = y - py
-        u = (rx * qx + ry * qy) / len2
-        v = (rx * -qy + ry * qx) / length  # perpendicular (−qy, qx): a signed distance
+    for i in range(t.shape[0]):
+        rx = x - t[i, 0]
+        ry = y - t[i, 1]
+        u = (rx * t[i, 2] + ry * t[i, 3]) * t[i, 4]
+        v = (ry * t[i, 2] - rx * t[i, 3]) * t[i, 5]  # along the perpendicular (−qy, qx): a signed distance
         if u < 0.0:
             dist = math.sqrt(rx * rx + ry * ry)
         elif u > 1.0:
-            ex = x - li[i, 1, 0]
-            ey = y - li[i, 1, 1]
+            ex = x - t[i, 7]
+            ey = y - t[i, 8]
             dist = math.sqrt(ex * ex + ey * ey)
         else:
             dist = abs(v)
-        w = (length ** p / (a + dist)) ** b
+        r = t[i, 6] / (a + dist)
+        if bmode == 2:
+            w = r * r
+        elif bmode == 1:
+            w = r
+        else:
+            w = r ** b
         wsum += w
-        for s in range(2):
-            spx = srcs[s, i, 0, 0]
-            spy = srcs[s, i, 0, 1]
-            sqx = srcs[s, i, 1, 0] - spx
-            sqy = srcs[s, i, 1, 1] - spy
-            slen = math.sqrt(sqx * sqx + sqy * sqy)
-            sx = spx + u * sqx - v * sqy / slen
-            sy = spy + u * sqy + v * sqx / slen
-            if s == 0:
-                dx0 += w * (sx - x)
-                dy0 += w * (sy - y)
-            else:
-                dx1 += w * (sx - x)
-                dy1 += w * (sy - y)
+        dx0 += w * (t[i, 9] + u * t[i, 11] + v * t[i, 13] - x)
+        dy0 += w * (t[i, 10] + u * t[i, 12] + v * t[i, 14] - y)
+        dx1 += w * (t[i, 15] + u * t[i, 17] + v * t[i, 19] - x)
+        dy1 += w * (t[i, 16] + u * t[i, 18] + v * t[i, 20] - y)
     return dx0 / wsum, dy0 / wsum, dx1 / wsum, dy1 / wsum
 
 
 @numba.njit(cache=True, parallel=True)
-def _morph_kernel(start, stop, li, srcs, mu, a, b, p, out):
+def _morph_kernel(start, stop, t, mu, a, b, bmode, out):
     ny, nx = out.shape
     for j in numba.prange(ny):
         for i in range(nx):
             x = float(i)
             y = float(j)
-            dx0, dy0, dx1, dy1 = _source_points(x, y, li, srcs, a, b, p)
+            dx0, dy0, dx1, dy1 = _source_points(x, y, t, a, b, bmode)
             zs = _bilinear(start, x + dx0, y + dy0)
             zt = _bilinear(stop, x + dx1, y + dy1)
             out[j, i] = (1.0 - mu) * zs + mu * zt
 
 
 @numba.njit(cache=True, parallel=True)
-def _coords_kernel(li, srcs, a, b, p, out):
+def _coords_kernel(t, a, b, bmode, out):
     ny, nx = out.shape[1:]
     for j in numba.prange(ny):
         for i in range(nx):
-            dx0, dy0, _, _ = _source_points(float(i), float(j), li, srcs, a, b, p)
+            dx0, dy0, _, _ = _source_points(float(i), float(j), t, a, b, bmode)
             out[0, j, i] = i + dx0
             out[1, j, i] = j + dy0
+
+
+def _bmode(b: float) -> int:
+    return 2 if b == 2.0 else (1 if b == 1.0 else 0)
 
 
 def _unwrap(surface, name: str) -> tuple[np.ndarray, Heightfield | None]:
@@ -218,7 +224,7 @@ def warp_coords(shape: tuple[int, int], lines_dst, lines_src, a: float = 1.0, b:
     if len(ld) == 0:
         out[0], out[1] = np.meshgrid(np.arange(nx, dtype=float), np.arange(ny, dtype=float))
         return out
-    _coords_kernel(np.ascontiguousarray(ld), np.ascontiguousarray(np.stack([ls, ls])), float(a), float(b), float(p), out)
+    _coords_kernel(_line_table(ld, ls, ls, float(p)), float(a), float(b), _bmode(b), out)
     return out
 
 
@@ -326,8 +332,7 @@ def morph(start, stop, lines_start, lines_stop, mu: float, a: float = 1.0, b: fl
     _check_lengths(li, f"intermediate (mu={mu:g})")
     out = np.empty(hs.shape)
     _morph_kernel(np.ascontiguousarray(hs, dtype=np.float64), np.ascontiguousarray(ht, dtype=np.float64),
-                  np.ascontiguousarray(li), np.ascontiguousarray(np.stack([ls, lt])), mu,
-                  float(a), float(b), float(p), out)
+                  _line_table(li, ls, lt, float(p)), mu, float(a), float(b), _bmode(b), out)
     out = out.astype(np.result_type(hs.dtype, ht.dtype, np.float32), copy=False)
     return hf.with_heights(out) if hf is not None else out
 
