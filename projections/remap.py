@@ -169,30 +169,30 @@ def _build_fast(kind, out_h, out_w, ss, p0, p1, p2, p3, n, slot, base, fx, fy):
                     r0 = int(math.floor(row))
                     if slot[f] >= 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < n and r0 + 1 < n:
                         base[k] = (slot[f] << SLOT_SHIFT) | (r0 * n + c0)
-                        fx[k] = min(int(round((col - c0) * _Q)), 65535)
-                        fy[k] = min(int(round((row - r0) * _Q)), 65535)
+                        # in [1, 65535]/65536: no weight is exactly 0, so an infinite tap gives inf, not 0·inf = NaN
+                        fx[k] = min(max(int(round((col - c0) * _Q)), 1), 65535)
+                        fy[k] = min(max(int(round((row - r0) * _Q)), 1), 65535)
                     else:
                         base[k] = -2
 
 
 @numba.njit(cache=True)
 def _bilinear_taps(f, col, row, n, slot, idx, w, m, weight):
-    """Append the 4 taps of face f at (col, row), clamped into the face, scaled by weight."""
+    """Append the (up to 4) taps of face f at (col, row), clamped into the face, scaled by weight."""
     col = min(max(col, 0.0), n - 1.0)
     row = min(max(row, 0.0), n - 1.0)
     c0 = min(int(math.floor(col)), n - 2)
     r0 = min(int(math.floor(row)), n - 2)
     tx, ty = col - c0, row - r0
     b = (slot[f] << SLOT_SHIFT) | (r0 * n + c0)
-    idx[m] = b
-    w[m] = weight * (1 - tx) * (1 - ty)
-    idx[m + 1] = b + 1
-    w[m + 1] = weight * tx * (1 - ty)
-    idx[m + 2] = b + n
-    w[m + 2] = weight * (1 - tx) * ty
-    idx[m + 3] = b + n + 1
-    w[m + 3] = weight * tx * ty
-    return m + 4
+    for dr in range(2):
+        for dc in range(2):
+            wt = weight * (tx if dc else 1 - tx) * (ty if dr else 1 - ty)
+            if wt > 0.0:  # zero-weight taps are left out (0·inf would be NaN)
+                idx[m] = b + dr * n + dc
+                w[m] = wt
+                m += 1
+    return m
 
 
 @numba.njit(cache=True)

@@ -2,6 +2,8 @@
 
 Data stays in its own type: float32 in, float32 out (float64 likewise), never
 clamped; integer data is blended in float32 and rounded back to its type.
+Infinities propagate (a sky's infinite depth stays infinite, and never turns
+into NaN at its edge); NaN in a tap with weight > 0 gives NaN.
 
 Example
 -------
@@ -24,19 +26,14 @@ from .remap import OFFSET_MASK, SLOT_SHIFT, Remap
 
 __all__ = ["apply_remap"]
 
-_INV_Q = np.float32(1.0 / 65536.0)
 _FM = {"nnan", "ninf"}
 
 
 @numba.njit(cache=True, inline="always")
-def _lerp2(face, p, n, c, tx, ty):
-    a0 = face[p, c]
-    a1 = face[p + 1, c]
-    b0 = face[p + n, c]
-    b1 = face[p + n + 1, c]
-    top = a0 + tx * (a1 - a0)
-    bot = b0 + tx * (b1 - b0)
-    return top + ty * (bot - top)
+def _bilerp(face, p, n, c, w00, w01, w10, w11):
+    # A weighted sum, not nested lerps: a + t·(b − a) turns inf next to inf (a sky's depth) into NaN.
+    # The remap keeps every weight > 0, so 0·inf never happens either: inf taps give inf.
+    return w00 * face[p, c] + w01 * face[p + 1, c] + w10 * face[p + n, c] + w11 * face[p + n + 1, c]
 
 
 @numba.njit(cache=True, inline="always")
@@ -51,9 +48,10 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
-def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans):
+def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q):
     # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
     # length, part of its type, is the channel count: a constant trip count LLVM unrolls (25% faster).
+    # ``inv_q`` (1/65536) has the data's float type, so float64 data gets float64 weights.
     nc = len(chans)
     for i in numba.prange(out_h):
         for j in range(out_w):
@@ -62,10 +60,14 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
             if b >= 0:
                 face = faces[b >> SLOT_SHIFT]
                 p = b & OFFSET_MASK
-                tx = np.float32(fx[k]) * _INV_Q
-                ty = np.float32(fy[k]) * _INV_Q
+                tx = fx[k] * inv_q
+                ty = fy[k] * inv_q
+                w00 = (1 - tx) * (1 - ty)
+                w01 = tx * (1 - ty)
+                w10 = (1 - tx) * ty
+                w11 = tx * ty
                 for c in range(nc):
-                    out[i, j, c] = _lerp2(face, p, n, c, tx, ty)
+                    out[i, j, c] = _bilerp(face, p, n, c, w00, w01, w10, w11)
                 if cov_ch >= 0:
                     out[i, j, cov_ch] = 1.0
             else:
@@ -79,7 +81,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
-def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans):
+def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q):
     nc = len(chans)
     inv = 1.0 / spp
     for i in numba.prange(out_h):
@@ -92,10 +94,14 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                 if b >= 0:
                     face = faces[b >> SLOT_SHIFT]
                     p = b & OFFSET_MASK
-                    tx = np.float32(fx[q]) * _INV_Q
-                    ty = np.float32(fy[q]) * _INV_Q
+                    tx = fx[q] * inv_q
+                    ty = fy[q] * inv_q
+                    w00 = (1 - tx) * (1 - ty)
+                    w01 = tx * (1 - ty)
+                    w10 = (1 - tx) * ty
+                    w11 = tx * ty
                     for c in range(nc):
-                        out[i, j, c] += _lerp2(face, p, n, c, tx, ty)
+                        out[i, j, c] += _bilerp(face, p, n, c, w00, w01, w10, w11)
                     hits += 1
                 elif b <= -2:
                     e = -2 - b
@@ -150,7 +156,7 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     elif out.shape != shape or out.dtype != work or not out.flags.c_contiguous:
         raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
     cov_ch = nc if coverage else -1
-    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)))
+    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), work.type(1.0 / 65536.0))
     if remap.samples_per_pixel == 1:
         _sample1(tuple(flat), n, h, w, *args)
     else:

@@ -254,3 +254,22 @@ def test_same_layout_as_py360convert():
     assert diff.mean() < 1.0 and diff.max() < 2.0
     assert angular_error_px(theirs, equirect_truth(width), n).mean() > 10 * angular_error_px(
         ours, equirect_truth(width), n).mean()
+
+
+def test_infinite_depth_stays_infinite_and_never_nan():
+    """A sky's depth is inf: it must stay inf, next to finite depth too, never become NaN."""
+    n = 16
+    rng = np.random.default_rng(3)
+    faces = {}
+    for f in "frbltd":
+        z = rng.uniform(10, 20, (n, n)).astype(np.float32)
+        if f in "tb":
+            z[:] = np.inf  # sky
+        z[rng.random((n, n)) < 0.2] = np.inf
+        faces[f] = z[..., None]
+    for img in (cube_to_equirect(faces, 64), cube_to_fisheye(faces, 48, 220.0, 10.0, alpha=None),
+                cube_to_fisheye(faces, 40, supersample=2, alpha=None)):
+        assert not np.isnan(img).any()
+        assert np.isinf(img).sum() > 0 and np.isfinite(img).sum() > 0
+    zen = cube_to_equirect(faces, 64)
+    assert np.all(np.isinf(zen[0]))  # the zenith row sees only the sky face
