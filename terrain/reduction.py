@@ -146,7 +146,7 @@ def _order(order, n: int) -> np.ndarray:
     return order
 
 
-def _reduce(points: SpotHeights, d: float, dz: float, dmin: float, order, engine: str) -> np.ndarray:
+def _reduce(points: SpotHeights, d: float, dz: float, dmin: float, order) -> np.ndarray:
     n = len(points)
     if n == 0:
         return np.zeros(0, bool)
@@ -195,7 +195,7 @@ def thin(points: SpotHeights, distance: float, *, order=None, engine: str = "tri
     [0, 3, 6, 9]
     """
     d = _check_positive("distance", distance)
-    kept = _reduce(points, d, math.inf, 0.0, order, engine)
+    kept = _reduce(points, d, math.inf, 0.0, order)
     return _result(points, kept, d, None, 0.0, engine)
 
 
@@ -228,5 +228,5 @@ def thin_adaptive(points: SpotHeights, distance: float, height_tolerance: float,
     dmin = _check_positive("min_distance", min_distance, allow_zero=True)
     if dmin > d:
         raise TerrainParameterError("min_distance", f"{dmin:g} m must not exceed distance ({d:g} m)")
-    kept = _reduce(points, d, dz, dmin, order, engine)
+    kept = _reduce(points, d, dz, dmin, order)
     return _result(points, kept, d, dz, dmin, engine)
