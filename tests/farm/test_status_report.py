@@ -156,6 +156,8 @@ def test_status_while_running(tmp_path):
     # The run event is written now (this process must be older than the run it drives); "now" is 10 s on.
     root, t0 = str(tmp_path / "out"), time.time()
     _live_journal(root, os.getpid(), t0)
+    with open(os.path.join(root, ".farm", "journal.jsonl"), "a") as fh:
+        fh.write('{"event": "done", "task": "render.00')  # the driver is halfway through a line
     st = job_status(root, now=t0 + 10)
     assert st.driver == "running" and st.alive is True and st.pid == os.getpid()
     assert st.counts == {"done": 3, "failed": 0, "running": 1, "pending": 1, "blocked": 0}
@@ -216,6 +218,19 @@ def test_status_when_the_driver_died(tmp_path):
     st = job_status(root)
     assert st.driver == "stopped" and st.alive is False and st.eta is None
     assert st.counts["running"] == 0 and st.counts["pending"] == 2  # the submitted task will not finish
+
+
+def test_a_driver_on_another_host_is_not_judged_from_here(tmp_path):
+    root = str(tmp_path / "out")
+    _live_journal(root, 1, time.time())
+    events = open(os.path.join(root, ".farm", "journal.jsonl")).read().splitlines()
+    first = json.loads(events[0])
+    first["host"] = "render-node-that-is-not-this-one"
+    with open(os.path.join(root, ".farm", "journal.jsonl"), "w") as fh:
+        fh.write("\n".join([json.dumps(first)] + events[1:]) + "\n")
+    st = job_status(root)
+    assert st.driver == "unknown" and st.alive is None
+    assert st.counts["running"] == 1 and st.eta == pytest.approx(1.0)
 
 
 def test_a_reused_pid_is_not_the_driver(tmp_path):
