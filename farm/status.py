@@ -158,6 +158,7 @@ class JobStatus:
     failures: tuple[Failure, ...]
     failed_attempts: int
     workers: tuple[str, ...]
+    by_worker: dict
     runs: tuple[RunInfo, ...]
     executions: tuple[Execution, ...] = field(repr=False, default=())
     failed_events: tuple[FailedAttempt, ...] = field(repr=False, default=())
@@ -327,12 +328,16 @@ def job_status(root: str, now: float | None = None) -> JobStatus:
         for t in sorted(tasks.values(), key=lambda t: (t.frame is None, t.frame or 0, t.id)) if t.state == "failed"
     )
     workers = tuple(sorted({x.worker for x in executions + attempts_failed if x.worker}, key=_natural))
+    latest = max(0, len(runs) - 1)
+    by_worker = {w: {"done": sum(x.worker == w and x.run == latest for x in executions),
+                     "failed": sum(f.worker == w and f.run == latest for f in attempts_failed)} for w in workers}
     return JobStatus(
         root=root, name=name or graph_name or os.path.basename(root), now=now, driver=driver,
         pid=last["pid"] if last else None, alive=alive, started=started, ended=ended, elapsed=elapsed, eta=eta,
         mean_task_seconds=mean, slots=slots, total=total, counts=counts,
         by_kind={k: by_kind[k] for k in sorted(by_kind, key=_kind_order)}, frames=frames, frames_done=frames_done,
         frames_failed=frames_failed, failures=failures, failed_attempts=len(attempts_failed), workers=workers,
+        by_worker={w: n for w, n in by_worker.items() if n["done"] or n["failed"]},
         runs=tuple(RunInfo(i, r["start"], r["end"], r["pid"], r["host"], r["tasks"], r["todo"], r["interrupted"])
                    for i, r in enumerate(runs)),
         executions=tuple(executions), failed_events=tuple(attempts_failed),
@@ -519,6 +524,10 @@ def format_status(st: JobStatus) -> str:
         lines.append("time     " + ", ".join(timing))
     if st.failed_attempts > len(st.failures):
         lines.append(f"retries  {st.failed_attempts} failed attempts in all")
+    failing = {w: n for w, n in st.by_worker.items() if n["failed"]}
+    if failing:  # a worker that fails many tasks is the likely culprit, not the tasks
+        lines.append("workers  " + ", ".join(f"{w}: {n['done']} done, {n['failed']} failed attempts"
+                                             for w, n in sorted(failing.items(), key=lambda wn: -wn[1]["failed"])))
     for f in st.failures:
         error = _first_line(f.error)
         error = error[len(f.task) + 2:] if error.startswith(f"{f.task}: ") else error  # the id is already there

@@ -169,6 +169,8 @@ def test_status_while_running(tmp_path):
     assert st.mean_task_seconds == pytest.approx(4 / 3)
     text = format_status(st)
     assert "running (pid" in text and "alive" in text and "ETA 1.0 s" in text and "retries  1 failed attempts" in text
+    assert st.by_worker == {"tcp://10.0.0.1:4000": {"done": 2, "failed": 1}, "tcp://10.0.0.2:4000": {"done": 1, "failed": 0}}
+    assert "workers  tcp://10.0.0.1:4000: 2 done, 1 failed attempts" in text
 
 
 def test_report_of_a_running_job(tmp_path):
