@@ -16,7 +16,6 @@ at the rate a large ``np.copyto`` moves bytes (read + write counted).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import shutil
 import subprocess
@@ -24,12 +23,12 @@ import sys
 import tempfile
 import time
 
+import numba
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from projections import cube_to_equirect, cube_to_fisheye, equirect_remap, fisheye_remap  # noqa: E402
-from projections.sample import apply_remap  # noqa: E402
 
 TABLE = {
     "f": lambda a, b: (a, b, np.ones_like(a)),
@@ -124,8 +123,6 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     n, width, size = (256, 1024, 512) if args.quick else (1024, 4096, 2048)
     reps = args.repeats or (3 if args.quick else 5)
-    import numba
-
     print(f"faces 6 x {n}^2 RGB float32 -> equirect {width}x{width // 2} and fisheye {size}^2; "
           f"{os.cpu_count()} CPUs, numba threads {numba.get_num_threads()}, best of {reps}")
     faces = scene(n)
@@ -141,14 +138,18 @@ def main(argv=None) -> None:
     cube_to_equirect(faces, width)  # compile / warm
     ours = best(lambda: cube_to_equirect(faces, width), reps)
     buf = np.empty((width // 2, width, 3), np.float32)
-    order = [faces[f] for f in m.faces]
-    ours_buf = best(lambda: apply_remap(m, order, out=buf), reps)
+    ours_buf = best(lambda: cube_to_equirect(faces, width, out=buf), reps)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    one = best(lambda: cube_to_equirect(faces, width, out=buf), max(2, reps // 2))
+    numba.set_num_threads(threads)
     out_bytes = buf.nbytes
     bound = (in_bytes + out_bytes) / bw
     err = angular_error(cube_to_equirect(faces, width), equirect_truth(width), n)
     print(f"\nequirect: remap built in {build:.2f} s ({m.nbytes / 1e6:.0f} MB, {len(m.ex_ptr) - 1} edge samples)")
-    print(f"  ours            {ours * 1e3:8.1f} ms/frame   ({ours_buf * 1e3:.1f} ms reusing the output buffer)"
-          f"   error mean {err[0]:.4f} max {err[1]:.4f} local px, mean {err[2]:.4f} centre px")
+    print(f"  ours            {ours * 1e3:8.1f} ms/frame   ({ours_buf * 1e3:.1f} ms reusing the output buffer, "
+          f"{one * 1e3:.1f} ms on 1 thread)   error mean {err[0]:.4f} max {err[1]:.4f} local px, "
+          f"mean {err[2]:.4f} centre px")
     rows.append(("equirect", ours, ours_buf, bound))
     try:
         import py360convert
@@ -176,9 +177,7 @@ def main(argv=None) -> None:
     cube_to_fisheye(five, size, alpha=None)
     fish = best(lambda: cube_to_fisheye(five, size, alpha=None), reps)
     fbuf = np.empty((size, size, 3), np.float32)
-    forder = [five[f] for f in fm.faces]
-    fish_buf = best(lambda: apply_remap(fm, forder, out=fbuf), reps)
-    fin = sum(f.nbytes for f in five.values()) * (math.pi / 4)  # the circle reads ~π/4 of what it could
+    fish_buf = best(lambda: cube_to_fisheye(five, size, alpha=None, out=fbuf), reps)
     fbound = (sum(f.nbytes for f in five.values()) + fbuf.nbytes) / bw
     want, inside = fisheye_truth(size)
     ferr = angular_error(cube_to_fisheye(five, size, alpha=None)[inside], want[inside], n)
@@ -187,7 +186,6 @@ def main(argv=None) -> None:
           f"   error mean {ferr[0]:.4f} max {ferr[1]:.4f} local px")
     print(f"  bandwidth bound {fbound * 1e3:8.1f} ms/frame   -> ours is {fish / fbound:.1f}x the bound "
           f"({fish_buf / fbound:.1f}x reusing the buffer)")
-    _ = fin
     print("\nsummary: " + "; ".join(f"{k} {o * 1e3:.1f} ms ({o / b:.1f}x bound)" for k, o, _, b in rows)
           + f"; fisheye {fish * 1e3:.1f} ms ({fish / fbound:.1f}x bound)")
 

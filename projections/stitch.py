@@ -79,6 +79,7 @@ def cube_to_fisheye(
     supersample: int = 1,
     *,
     alpha: Literal["auto", "add"] | None = "auto",
+    out: np.ndarray | None = None,
 ) -> np.ndarray:
     """Assemble an angular fisheye dome master (CONVENTIONS.md, "Angular fisheye").
 
@@ -97,6 +98,9 @@ def cube_to_fisheye(
         Samples per output pixel along each axis.
     alpha : "auto", "add" or None
         See the module docstring: "auto" appends a coverage alpha when the input has none.
+    out : ndarray, optional
+        A C-contiguous buffer of the result's shape and (float) dtype to fill, reused
+        across frames to save allocating (and page-faulting) a fresh image each time.
 
     Returns
     -------
@@ -121,10 +125,11 @@ def cube_to_fisheye(
     if alpha not in ("auto", "add", None):
         raise ProjectionError(f"alpha must be 'auto', 'add' or None, got {alpha!r}")
     add = alpha == "add" or (alpha == "auto" and not has_alpha(arrays[0].shape[2]))
-    return apply_remap(remap, arrays, coverage=add)
+    return apply_remap(remap, arrays, coverage=add, out=out)
 
 
-def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: int = 1) -> np.ndarray:
+def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: int = 1, *,
+                     out: np.ndarray | None = None) -> np.ndarray:
     """Assemble an equirectangular panorama, ``width`` × ``width/2`` (CONVENTIONS.md).
 
     Parameters
@@ -135,6 +140,8 @@ def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: i
         Output width in pixels (even); the height is half.
     supersample : int
         Samples per output pixel along each axis.
+    out : ndarray, optional
+        A buffer to fill, as for :func:`cube_to_fisheye`.
 
     Returns
     -------
@@ -150,4 +157,4 @@ def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: i
     """
     letters, arrays, n = _faces(faces)
     remap = equirect_remap(int(width), n, int(supersample), letters)
-    return apply_remap(remap, arrays)
+    return apply_remap(remap, arrays, out=out)
