@@ -17,8 +17,11 @@ from .errors import EXIT_INPUT, handle_errors
               help="refer to the thumbnails in OUTPUT/.farm/thumbs/ instead of embedding them (big jobs)")
 @handle_errors
 def command(output, path, size, link_thumbs):
-    """Write an HTML report of the job in OUTPUT: a summary, a thumbnail of every finished frame,
-    the failures with their logs, and a per-worker timeline of the tasks."""
+    """Write an HTML page about the job in OUTPUT.
+
+    A summary, a thumbnail of every finished frame, the failures with their
+    logs, and a per-worker timeline of the tasks; one self-contained file.
+    """
     from ..report import write_report
     from ..status import NoJobError
 

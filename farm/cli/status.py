@@ -18,8 +18,12 @@ from .errors import EXIT_INPUT, handle_errors
               help="print again every SECONDS until the driver is no longer running")
 @handle_errors
 def command(output, as_json, with_tasks, watch):
-    """Summarise the job whose output directory is OUTPUT: done, failed, running, pending, blocked,
-    frames done, failures with their logs, elapsed time, ETA and whether its driver is alive."""
+    """Where the job in OUTPUT stands, even while it runs.
+
+    Counts of done, failed, running, pending and blocked tasks (per kind), the
+    frames done, each failure with its log, elapsed time, ETA and whether the
+    driving process is alive. Reads only OUTPUT/.farm and OUTPUT/logs.
+    """
     from ..status import NoJobError, format_status, job_status
 
     def show(clear: bool) -> str:
