@@ -23,6 +23,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from .camera import Camera, basis_to_angles
+from .errors import ProjectionError
 from .stereo import stereo_widen
 
 __all__ = [
@@ -199,12 +200,19 @@ class StereoRig:
                "'offaxis': render the shifted frustum directly (renderers that support it)"),
     )
     fov: float | None = field(default=None, **_doc("final horizontal field of view in degrees; default: the camera path's"))
+    keep_wide: bool = field(default=False, **_doc("crop method: keep the widened eye renders after cropping"))
 
     def validate(self) -> list[tuple[str, str]]:
         problems: list[tuple[str, str]] = []
         _check_size(problems, "width", self.width)
         _check_size(problems, "height", self.height)
         _check_fov(problems, "fov", self.fov)
+        if self.method == "crop" and self.fov is not None and not problems and self.zero_parallax > 0 \
+                and self.eye_separation >= 0:
+            try:
+                self.widen(self.fov)
+            except ProjectionError as exc:
+                problems.append(("zero_parallax", str(exc)))
         if self.eye_separation < 0:
             problems.append(("eye_separation", f"must be >= 0 m, got {self.eye_separation!r}"))
         if not self.zero_parallax > 0:
@@ -238,7 +246,7 @@ class StereoRig:
             return None
         # The crop D follows from the fov, which may come from the camera path and change per
         # frame, so the assembly carries the final width and takes D = rendered width - width.
-        return Assembly.make("stereo_crop", width=self.width, height=self.height)
+        return Assembly.make("stereo_crop", width=self.width, height=self.height, keep_faces=self.keep_wide)
 
 
 @dataclass(frozen=True)
