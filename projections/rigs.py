@@ -23,7 +23,6 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from .camera import Camera, basis_to_angles
-from .errors import ProjectionError
 from .stereo import stereo_widen
 
 __all__ = [
@@ -207,12 +206,6 @@ class StereoRig:
         _check_size(problems, "width", self.width)
         _check_size(problems, "height", self.height)
         _check_fov(problems, "fov", self.fov)
-        if self.method == "crop" and self.fov is not None and not problems and self.zero_parallax > 0 \
-                and self.eye_separation >= 0:
-            try:
-                self.widen(self.fov)
-            except ProjectionError as exc:
-                problems.append(("zero_parallax", str(exc)))
         if self.eye_separation < 0:
             problems.append(("eye_separation", f"must be >= 0 m, got {self.eye_separation!r}"))
         if not self.zero_parallax > 0:

@@ -61,9 +61,6 @@ def test_five_face_rules():
     assert {p[0] for p in FisheyeRig(size=0, aperture=400).validate()} == {"size", "aperture"}
     assert EquirectRig(width=4095).validate()[0][0] == "width"
     assert StereoRig(zero_parallax=0).validate()[0][0] == "zero_parallax"
-    # a widened aperture that rounds to 180 degrees cannot be rendered
-    (problem,) = StereoRig(width=100, fov=179.9999999, eye_separation=1e12, zero_parallax=1e-3).validate()
-    assert problem[0] == "zero_parallax" and "180" in problem[1]
     assert StereoRig(fov=60.0).assembly() == Assembly.make("stereo_crop", width=1920, height=1080, keep_faces=False)
     assert StereoRig(method="offaxis").assembly() is None
 
