@@ -24,20 +24,19 @@ from typing import ClassVar
 import numba
 import numpy as np
 
-from .errors import TerrainError
+from .errors import TerrainParameterError
 from .heightfield import Heightfield
 
 __all__ = ["ErosionError", "ErosionReport", "thermal_erosion", "hydraulic_erosion",
            "ThermalErosion", "HydraulicErosion"]
 
 
-class ErosionError(TerrainError):
-    """An erosion parameter is out of range; ``parameter`` names it."""
+class ErosionError(TerrainParameterError):
+    """An erosion parameter is out of range; ``parameter`` (also ``name``) names it."""
 
     def __init__(self, parameter: str, message: str):
-        super().__init__(f"{parameter}: {message}")
+        super().__init__(parameter, message)
         self.parameter = parameter
-        self.message = message
 
     def __reduce__(self):
         return (type(self), (self.parameter, self.message))
@@ -137,6 +136,13 @@ def _thermal_step(h, out, flow, talus, rate):
             out[j, i] = acc
 
 
+def _thermal_checks(iterations, talus_angle, rate, spacing) -> None:
+    _check("iterations", iterations, 0, math.inf)
+    _check("talus_angle", talus_angle, 0.0, 90.0, hi_open=True)
+    _check("rate", rate, 0.0, 1.0, lo_open=True)
+    _check("spacing", spacing, 0.0, math.inf, lo_open=True, hi_open=True)
+
+
 def thermal_erosion(surface, iterations: int = 50, talus_angle: float = 35.0, rate: float = 0.5,
                     spacing: float = 30.0):
     """Talus erosion: material slides from every slope steeper than ``talus_angle`` to its neighbours.
@@ -166,10 +172,7 @@ def thermal_erosion(surface, iterations: int = 50, talus_angle: float = 35.0, ra
     0.0
     """
     h, spacing, hf = _unwrap(surface, spacing)
-    _check("iterations", iterations, 0, math.inf)
-    _check("talus_angle", talus_angle, 0.0, 90.0, hi_open=True)
-    _check("rate", rate, 0.0, 1.0, lo_open=True)
-    _check("spacing", spacing, 0.0, math.inf, lo_open=True, hi_open=True)
+    _thermal_checks(iterations, talus_angle, rate, spacing)
     h0 = np.ascontiguousarray(h, dtype=np.float64)
     cur = h0.copy()
     nxt = np.empty_like(cur)
@@ -281,6 +284,18 @@ def _droplets(h, starts, brush_di, brush_dj, brush_w, inertia, capacity, min_slo
     return outflow
 
 
+def _hydraulic_checks(droplets, radius, spacing, inertia, capacity, min_slope, erode, deposit, evaporate, gravity,
+                      max_steps) -> None:
+    _check("droplets", droplets, 0, math.inf)
+    _check("radius", radius, 0, 64)
+    _check("spacing", spacing, 0.0, math.inf, lo_open=True, hi_open=True)
+    for name, val in (("inertia", inertia), ("erode", erode), ("deposit", deposit), ("evaporate", evaporate)):
+        _check(name, val, 0.0, 1.0, hi_open=(name == "inertia"))
+    for name, val in (("capacity", capacity), ("min_slope", min_slope), ("gravity", gravity)):
+        _check(name, val, 0.0, math.inf, hi_open=True)
+    _check("max_steps", max_steps, 1, 100_000)
+
+
 def hydraulic_erosion(surface, droplets: int = 50_000, seed: int = 0, spacing: float = 30.0,
                       radius: int = 3, inertia: float = 0.05, capacity: float = 4.0, min_slope: float = 0.01,
                       erode: float = 0.3, deposit: float = 0.3, evaporate: float = 0.01, gravity: float = 4.0,
@@ -315,14 +330,8 @@ def hydraulic_erosion(surface, droplets: int = 50_000, seed: int = 0, spacing: f
     True
     """
     h, spacing, hf = _unwrap(surface, spacing)
-    _check("droplets", droplets, 0, math.inf)
-    _check("radius", radius, 0, 64)
-    _check("spacing", spacing, 0.0, math.inf, lo_open=True, hi_open=True)
-    for name, val in (("inertia", inertia), ("erode", erode), ("deposit", deposit), ("evaporate", evaporate)):
-        _check(name, val, 0.0, 1.0, hi_open=(name == "inertia"))
-    for name, val in (("capacity", capacity), ("min_slope", min_slope), ("gravity", gravity)):
-        _check(name, val, 0.0, math.inf, hi_open=True)
-    _check("max_steps", max_steps, 1, 100_000)
+    _hydraulic_checks(droplets, radius, spacing, inertia, capacity, min_slope, erode, deposit, evaporate, gravity,
+                      max_steps)
     ny, nx = h.shape
     h0 = np.ascontiguousarray(h, dtype=np.float64)
     work = h0 / spacing
@@ -345,7 +354,7 @@ def hydraulic_erosion(surface, droplets: int = 50_000, seed: int = 0, spacing: f
 
 @dataclass(frozen=True)
 class ThermalErosion:
-    """Thermal (talus) erosion, a step after any terrain source: material slides off slopes steeper than the talus angle."""
+    """Thermal (talus) erosion after any terrain source: material slides off slopes steeper than the talus angle."""
 
     name: ClassVar[str] = "thermal"
     iterations: int = field(default=50, metadata={"doc": "relaxation steps"})
@@ -353,7 +362,7 @@ class ThermalErosion:
     rate: float = field(default=0.5, metadata={"doc": "fraction (0, 1] of the excess moved per step"})
 
     def validate(self) -> list[tuple[str, str]]:
-        return _problems(lambda: thermal_erosion(np.zeros((2, 2)), 0, self.talus_angle, self.rate))
+        return _problems(lambda: _thermal_checks(self.iterations, self.talus_angle, self.rate, 1.0))
 
     def apply(self, hf: Heightfield) -> Heightfield:
         return thermal_erosion(hf, self.iterations, self.talus_angle, self.rate)[0]
@@ -375,9 +384,9 @@ class HydraulicErosion:
     max_steps: int = field(default=30, metadata={"doc": "steps a drop lives at most"})
 
     def validate(self) -> list[tuple[str, str]]:
-        return _problems(lambda: hydraulic_erosion(
-            np.zeros((2, 2)), 0, self.seed, 1.0, self.radius, self.inertia, self.capacity, 0.01, self.erode,
-            self.deposit, self.evaporate, 4.0, self.max_steps))
+        return _problems(lambda: _hydraulic_checks(
+            self.droplets, self.radius, 1.0, self.inertia, self.capacity, 0.01, self.erode, self.deposit,
+            self.evaporate, 4.0, self.max_steps))
 
     def apply(self, hf: Heightfield) -> Heightfield:
         return hydraulic_erosion(hf, self.droplets, self.seed, hf.spacing, self.radius, self.inertia,

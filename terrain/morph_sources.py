@@ -91,7 +91,8 @@ class MorphSource:
     b: float = field(default=2.0, metadata={"doc": "Beier–Neely weight exponent b ≥ 0"})
     p: float = field(default=0.5, metadata={"doc": "Beier–Neely length exponent p"})
     size: int = field(default=257, metadata={"doc": "grid points along x for generated terrains"})
-    rows: int | None = field(default=None, metadata={"doc": "grid points along y for generated terrains (default size)"})
+    rows: int | None = field(default=None, metadata={"doc": "grid points along y for generated terrains "
+                                                            "(default size)"})
     cell: float = field(default=30.0, metadata={"doc": "grid spacing in metres for generated terrains"})
     height: float = field(default=1000.0, metadata={"doc": "relief in metres of generated terrains"})
 
@@ -158,7 +159,8 @@ class SketchNoise:
     """Noise addition after the strokes (Watanabe §4.3)."""
 
     noise_strength: float = field(default=10.0, metadata={"doc": "metres: the full swing of the added noise"})
-    terrain_strength: float = field(default=1.0, metadata={"doc": "how strongly the existing terrain counts; smaller is flatter"})
+    terrain_strength: float = field(default=1.0, metadata={
+        "doc": "how strongly the existing terrain counts; smaller is flatter"})
     seed: int = field(default=0, metadata={"doc": "noise seed"})
     scale: float = field(default=16.0, metadata={"doc": "largest noise feature in grid cells"})
     octaves: int = field(default=6, metadata={"doc": "noise octaves"})

@@ -28,7 +28,8 @@ def _camera(value: str):
         doc = doc["camera"]
     if not isinstance(doc, dict):
         raise click.BadParameter(f"{where}: expected a camera file or a mapping such as "
-                                 "'{position: [1280, -300, 80], heading: 0, pitch: -3, fov: 60, width: 640, height: 360}'",
+                                 "'{position: [1280, -300, 80], heading: 0, pitch: -3, fov: 60, width: 640, "
+                                 "height: 360}'",
                                  param_hint="--camera")
     unknown = sorted(set(doc) - set(_CAMERA_KEYS))
     if unknown:

@@ -241,5 +241,52 @@ def mountain_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke,
             + f * ((1 - fu) * profile[k0 + 1, u0] + fu * profile[k0 + 1, u0 + 1]))
     delta = np.where(dist < w, amp * prof, 0.0)
     if valley:
-        delta = -delta
+        return (j0, j1, i0, i1), -delta, info
+    base = heights[j0:j1, i0:i1].astype(np.float64)
+    wx = hf.origin[0] + gx * spacing
+    wy = hf.origin[1] + gy * spacing
+    delta = _under_the_stroke(camera, xy, wx, wy, base, delta)
     return (j0, j1, i0, i1), delta, info
+
+
+def _skyline(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The stroke's upper edge on screen: the smallest image y at each x (quarter-pixel samples)."""
+    xs = np.arange(np.floor(xy[:, 0].min()), np.ceil(xy[:, 0].max()) + 0.25, 0.25)
+    ys = np.full(len(xs), np.inf)
+    for (xa, ya), (xb, yb) in zip(xy[:-1], xy[1:]):
+        if xa > xb:
+            xa, ya, xb, yb = xb, yb, xa, ya
+        k0, k1 = np.searchsorted(xs, xa, side="left"), np.searchsorted(xs, xb, side="right")
+        if k1 > k0:
+            seg = np.full(k1 - k0, min(ya, yb)) if xb - xa < 1e-12 else np.interp(xs[k0:k1], [xa, xb], [ya, yb])
+            ys[k0:k1] = np.minimum(ys[k0:k1], seg)
+    return xs, ys
+
+
+def _under_the_stroke(camera, xy, wx, wy, base, delta, passes: int = 3) -> np.ndarray:
+    """Lower the new flanks wherever, seen from the camera, they would rise above the stroke.
+
+    Seen from above a ridge, a gentle slope behind it shows above it (and seen from below, one in front
+    does); the flanks are cut down to the ray through the stroke so the skyline stays what was drawn.
+    """
+    xs, ys = _skyline(xy)
+    h = base + delta
+    o = np.asarray(camera.position, float)
+    live = delta > 0
+    for _ in range(passes):
+        pts = np.stack([wx[live], wy[live], h[live]], axis=-1)
+        col, row, depth = camera.project(pts)
+        x, y = col + 0.5, row + 0.5
+        inside = (depth > 0) & (x >= xs[0]) & (x <= xs[-1])
+        top = np.interp(x, xs, ys)
+        above = inside & (y < top)
+        if not above.any():
+            break
+        d = pixel_rays(camera, np.c_[x[above], top[above]])
+        rel = pts[above, :2] - o[:2]
+        t = (rel * d[:, :2]).sum(-1) / np.maximum((d[:, :2] ** 2).sum(-1), 1e-18)
+        z = o[2] + t * d[:, 2]
+        idx = np.flatnonzero(live)[above]
+        flat = h.reshape(-1)
+        flat[idx] = np.minimum(flat[idx], np.maximum(z, base.reshape(-1)[idx]))
+    return h - base

@@ -72,7 +72,8 @@ def add_noise(surface, noise_strength: float, terrain_strength: float = 1.0, see
     hf = surface if isinstance(surface, Heightfield) else None
     h = np.asarray(hf.heights if hf is not None else surface, np.float64)
     base = float(h.min()) if datum is None else float(datum)
-    out = base + terrain_strength * (neighbour_average(h) - base) + noise_strength * noise_map(h.shape, seed, scale, octaves)
+    noise = noise_map(h.shape, seed, scale, octaves)
+    out = base + terrain_strength * (neighbour_average(h) - base) + noise_strength * noise
     if hf is not None:
         return hf.with_heights(out.astype(np.float32))
     return out.astype(np.result_type(np.asarray(surface).dtype, np.float32), copy=False)

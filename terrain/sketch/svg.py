@@ -210,7 +210,8 @@ def _transform(text: str | None) -> np.ndarray:
             t = r
         elif name in ("skewX", "skewY") and v:
             k = math.tan(math.radians(v[0]))
-            t = np.array([[1, k, 0], [0, 1, 0], [0, 0, 1]]) if name == "skewX" else np.array([[1, 0, 0], [k, 1, 0], [0, 0, 1]])
+            t = np.eye(3)
+            t[(0, 1) if name == "skewX" else (1, 0)] = k
         else:
             raise ValueError(f"malformed transform {name}({args})")
         m = m @ t

@@ -66,7 +66,7 @@ def test_the_silhouette_from_the_sketch_camera_follows_the_stroke(name, base, ba
     assert drawn.sum() > 60
     err = distance_to_polyline(np.c_[cols, sil][drawn], xy)
     assert err.max() < 2.5, f"silhouette strays {err.max():.2f} px from the stroke"
-    assert err.mean() < 1.0
+    assert err.mean() < 0.5
     # the stroke's top is the terrain's top (a grid cell spans about 5 px here, so a sharp tip
     # between grid points loses up to half a cell times its slope)
     assert np.nanmin(sil) == pytest.approx(xy[:, 1].min(), abs=4.0)
@@ -355,3 +355,25 @@ def test_farm_terrain_sketch_command(tmp_path):
     assert r.exit_code == 2 and "does not lie on the terrain" in r.output and "Traceback" not in r.output
     assert f"{strokes}:2: stroke 0: mountain:" in r.output
     assert not bad.exists()
+
+
+def test_silhouette_with_a_banked_camera_an_offset_non_square_grid_and_a_right_to_left_stroke():
+    y, x = np.mgrid[0:161, 0:301].astype(float)
+    base = Heightfield((4 * np.sin(x / 9)).astype(np.float32), spacing=12.0, origin=(5000.0, -2000.0))
+    cam = Camera(position=(4800.0, -1040.0, 90.0), heading=90.0, pitch=-2.0, bank=5.0, fov=70.0,
+                 width=320, height=180)  # looking east along the long side of the grid, rolled right
+    before = silhouette(base, cam)
+    stroke = Stroke("mountain", ((250, 125), (200, 60), (150, 45), (90, 125)))
+    sk = Sketch(base, cam)
+    edit = sk.draw(stroke)
+    sil = silhouette(sk.heightfield(), cam)
+    cols = np.arange(cam.width) + 0.5
+    xy = stroke.xy
+    order = np.argsort(xy[:, 0])
+    stroke_y = np.interp(cols, xy[order, 0], xy[order, 1])
+    drawn = (cols > 92) & (cols < 248) & (stroke_y < before - 3)
+    assert edit.kind == "mountain" and drawn.sum() > 60
+    err = distance_to_polyline(np.c_[cols, sil][drawn], xy)
+    assert err.max() < 2.5, err.max()
+    fp = edit.footprint(base.shape)
+    np.testing.assert_array_equal(sk.heightfield().heights[~fp], base.heights[~fp])
