@@ -58,10 +58,7 @@ def job(tmp_path_factory):
     spec = load_spec(d / "tiny.yaml")
     graph = _graph_with_failure(spec)
     result = execute(graph, spec.output, spec.cluster, retries=1, progress=False)
-    graph_json = os.path.join(spec.output, ".farm", "graph.json")
-    if not os.path.exists(graph_json):  # older executors did not write the planned graph
-        with open(graph_json, "w") as fh:
-            fh.write(graph.to_json())
+    assert os.path.isfile(os.path.join(spec.output, ".farm", "graph.json"))  # the planned graph, for status
     return spec, graph, result
 
 
