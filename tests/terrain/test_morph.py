@@ -212,3 +212,12 @@ def test_sources_and_eroders_are_registered():
     assert eroders == {"thermal": ThermalErosion, "hydraulic": HydraulicErosion}
     if "morph" in terrain.SOURCES:  # once terrain/sources.py carries the registration line
         assert terrain.SOURCES["morph"] is MorphSource and terrain.ERODERS["thermal"] is ThermalErosion
+
+
+@pytest.mark.parametrize("module", ["terrain.morph", "terrain.erosion", "terrain.morph_sources"])
+def test_docstring_examples(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

@@ -377,3 +377,14 @@ def test_silhouette_with_a_banked_camera_an_offset_non_square_grid_and_a_right_t
     assert err.max() < 2.5, err.max()
     fp = edit.footprint(base.shape)
     np.testing.assert_array_equal(sk.heightfield().heights[~fp], base.heights[~fp])
+
+
+@pytest.mark.parametrize("module", ["terrain.sketch", "terrain.sketch.edits", "terrain.sketch.errors",
+                                    "terrain.sketch.mountains", "terrain.sketch.noise", "terrain.sketch.raycast",
+                                    "terrain.sketch.strokes", "terrain.sketch.svg"])
+def test_docstring_examples(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
