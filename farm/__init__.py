@@ -4,10 +4,13 @@ from __future__ import annotations
 from .errors import ClusterError, FarmError, OutputCheckError, TaskInputError
 from .executor import RunResult, execute, resume_state
 from .journal import Journal, TaskRecord
+from .report import write_report
+from .status import JobStatus, NoJobError, format_status, job_status
 
 __all__ = [
     "execute", "RunResult", "resume_state", "Journal", "TaskRecord", "load_spec", "plan_spec",
     "FarmError", "ClusterError", "OutputCheckError", "TaskInputError",
+    "job_status", "format_status", "JobStatus", "NoJobError", "write_report",
 ]
 
 

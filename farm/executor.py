@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import os
 import signal
+import socket
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -144,7 +145,7 @@ def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, 
     if sched.is_finished():
         return RunResult(len(graph), len(already), seconds=time.time() - t0)
 
-    journal.append("run", graph=graph.name, tasks=len(graph), todo=sched.todo, pid=os.getpid())
+    journal.append("run", graph=graph.name, tasks=len(graph), todo=sched.todo, pid=os.getpid(), host=socket.gethostname())
     done, errors = [], {}
     interrupted = False
     previous = signal.getsignal(signal.SIGTERM)

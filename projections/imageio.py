@@ -58,6 +58,12 @@ def _umask() -> int:
     return mask
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _default_channels(n: int) -> tuple[str, ...]:
     return {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}.get(
         n, tuple(f"C{i}" for i in range(n))
@@ -169,6 +175,7 @@ def write_image(
         if not ok:
             raise ImageIOError(path, f"cannot write: {err}")
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a finished image gets the usual mode
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; frames are for everyone the umask allows
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -13,11 +13,12 @@ EXIT_INPUT = 2
 
 
 def _input_error_types() -> tuple[type[BaseException], ...]:
+    from farm.errors import FarmError
     from jobs.errors import SpecError
     from projections.errors import ProjectionError
     from terrain.errors import TerrainError
 
-    types: list[type[BaseException]] = [SpecError, ProjectionError, TerrainError]
+    types: list[type[BaseException]] = [SpecError, ProjectionError, TerrainError, FarmError]
     try:
         from tgs.errors import TgsError
 
