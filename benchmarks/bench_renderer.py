@@ -60,13 +60,22 @@ def views(hf: Heightfield, size: int) -> dict[str, Camera]:
     }
 
 
-def best_of(fn, repeat: int) -> float:
-    times = []
+def best_of(fn, repeat: int) -> tuple[float, float]:
+    """(best wall seconds, best CPU seconds over all threads) of ``repeat`` runs."""
+    walls, cpus = [], []
     for _ in range(repeat):
+        c = time.process_time()
         t = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus)
+
+
+def rate(rays: int, wall: float, cpu: float, threads: int) -> str:
+    """Wall-clock rate, and the rate the CPU time implies on ``threads`` uncontended cores."""
+    return (f"{wall * 1000:8.1f} ms wall {rays / wall / 1e6:6.2f} M rays/s | {cpu * 1e9 / rays:6.0f} CPU-ns/ray"
+            f" = {rays / cpu * threads / 1e6:6.2f} M rays/s on {threads} free cores")
 
 
 def main(argv=None) -> int:
@@ -83,7 +92,8 @@ def main(argv=None) -> int:
     print(f"terrain {n}x{n} at {hf.spacing:g} m, heights {acc.hmin:.0f}..{acc.hmax:.0f} m; images {size}x{size}; sun {SUN}")
     import numba
 
-    print(f"numba threads: {numba.get_num_threads()}")
+    threads = numba.get_num_threads()
+    print(f"numba threads: {threads}; load average {os.getloadavg()[0]:.1f} (wall-clock rates suffer when other work runs)")
     rays = size * size
     for name, cam in views(hf, size).items():
         dirs = cam.ray_directions()
@@ -95,20 +105,20 @@ def main(argv=None) -> int:
         args_acc = (acc.heights, acc.mip, acc.offsets, acc.widths, acc.top, 0.0, 0.0, hf.spacing, dirs, pos, sun,
                     prep.normals, True, d_acc, l_acc)
         trace_depth(*args_acc)  # compile / warm
-        t_acc = best_of(lambda: trace_depth(*args_acc), args.repeat)
+        w_acc, c_acc = best_of(lambda: trace_depth(*args_acc), args.repeat)
         render_heightfield(prep, cam.replace(width=8, height=8), settings)
-        t_full = best_of(lambda: render_heightfield(prep, cam, settings), args.repeat)
+        w_full, c_full = best_of(lambda: render_heightfield(prep, cam, settings), args.repeat)
         args_ref = (acc.heights, 0.0, 0.0, hf.spacing, dirs, pos, sun, prep.normals, True, d_ref, l_ref)
         reference_depth(*args_ref)
-        t_ref = best_of(lambda: reference_depth(*args_ref), 1)
+        w_ref, c_ref = best_of(lambda: reference_depth(*args_ref), 1)
         both = np.isfinite(d_acc) & np.isfinite(d_ref)
         differ = (np.isfinite(d_acc) != np.isfinite(d_ref))
         differ[both] = np.abs(d_acc[both] - d_ref[both]) > 0.01 * d_ref[both]
         print(f"\n{name}: {np.isfinite(d_acc).mean() * 100:.1f}% ground, {l_acc[np.isfinite(d_acc)].mean() * 100:.1f}% of it sunlit")
-        print(f"  max-mipmap caster + shadow rays : {t_acc * 1000:8.1f} ms  {rays / t_acc / 1e6:7.2f} M primary rays/s")
-        print(f"  full renderer (shading, sky)    : {t_full * 1000:8.1f} ms  {rays / t_full / 1e6:7.2f} M primary rays/s")
-        print(f"  reference march + bisection    : {t_ref * 1000:8.1f} ms  {rays / t_ref / 1e6:7.2f} M primary rays/s"
-              f"  (caster {t_ref / t_acc:.1f}x faster)")
+        print(f"  max-mipmap caster + shadow rays: {rate(rays, w_acc, c_acc, threads)}")
+        print(f"  full renderer (shading, sky)   : {rate(rays, w_full, c_full, threads)}")
+        print(f"  reference march + bisection   : {rate(rays, w_ref, c_ref, threads)}"
+              f"  (caster {c_ref / c_acc:.0f}x less CPU)")
         print(f"  hit distance differs > 1%: {differ.sum()} pixels ({differ.mean() * 100:.3f}%); "
               f"shadow differs: {(l_acc != l_ref)[both].sum()} pixels")
     dome(hf, prep, settings, 256 if args.quick else 1024, args.repeat)
@@ -131,6 +141,8 @@ def dome(hf, prep, settings, size: int, repeat: int) -> None:
     cams = {f: Camera((x1 / 2, y1 / 2, ground + 50.0), heading=h, pitch=p, fov=90.0, width=face_size, height=face_size)
             for f, (h, p) in rig.items()}
     render_heightfield(prep, cams["f"].replace(width=8, height=8), s)
+    if cube_to_fisheye is not None:  # warm (compile) the stitch once
+        cube_to_fisheye({f: np.zeros((8, 8, 3), np.float32) for f in cams}, 16)
     cpu0 = time.process_time()
     t0 = time.perf_counter()
     faces = {f: render_heightfield(prep, c, s) for f, c in cams.items()}

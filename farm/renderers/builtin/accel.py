@@ -65,7 +65,7 @@ def build_accel(heights: np.ndarray) -> Accel:
     return Accel(h, mip, offsets, widths, len(levels) - 1, float(h.min()), float(h.max()))
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _cell_hit(H, cx, cy, gxa, gya, a, b, za, dz, length):
     """Smallest s in [0, length] where the ray (gxa + a·s, gya + b·s, za + dz·s) meets cell (cx, cy); -1 if none."""
     h00 = H[cy, cx]
@@ -82,28 +82,33 @@ def _cell_hit(H, cx, cy, gxa, gya, a, b, za, dz, length):
         return 0.0
     f1 = dz - (hu * a + hv * b + k * (ua * b + va * a))
     f2 = -k * a * b
+    # f(s) = f0 + f1 s + f2 s², f0 > 0. Most cells are misses: rule them out without a
+    # division or a square root. A root lies in [0, length] iff f(length) <= 0, or the
+    # parabola dips below zero between two positive ends (convex, vertex inside, disc > 0).
+    fl = f0 + (f1 + f2 * length) * length
+    disc = f1 * f1 - 4.0 * f2 * f0
+    if fl > 0.0 and not (f2 > 0.0 and 0.0 < -f1 < 2.0 * f2 * length and disc > 0.0):
+        return -1.0
     if abs(f2) * length < 1e-9 * (abs(f1) + 1e-30):
         if f1 < 0.0:
-            s = -f0 / f1
-            if s <= length:
-                return s
-        return -1.0
-    disc = f1 * f1 - 4.0 * f2 * f0
+            return min(max(-f0 / f1, 0.0), length)
+        return -1.0 if fl > 0.0 else length
     if disc < 0.0:
-        return -1.0
+        disc = 0.0
     q = -0.5 * (f1 + math.copysign(math.sqrt(disc), f1))
     r1 = q / f2
-    r2 = f0 / q if q != 0.0 else -1.0
+    r2 = f0 / q if q != 0.0 else r1
     lo = min(r1, r2)
     hi = max(r1, r2)
     if 0.0 <= lo <= length:
         return lo
     if 0.0 <= hi <= length:
         return hi
-    return -1.0
+    # a root exists (f changes sign) but rounding put it a hair outside
+    return length if fl <= 0.0 else -1.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, tmax, any_hit):
     """First hit of the ray o + t·d (metres, d unit) with the surface, t ≤ tmax.
 
@@ -214,20 +219,26 @@ def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, t
             ncx_ = min(max(int(math.floor(gx0 + tout * a)), bx0), bx1 - 1)
         if ncx_ < 0 or ncx_ >= ncx or ncy_ < 0 or ncy_ >= ncy:
             return inf, 0.0, 0.0, steps
-        diff = (cx ^ ncx_) | (cy ^ ncy_)
-        common = 0
-        while diff:
-            diff >>= 1
+        # climb to the lowest node holding both cells (usually the parent); a descending ray
+        # cannot pass above it where it did not before, so it starts one below (the new sibling)
+        common = level + 1
+        while common < top and ((cx ^ ncx_) >> common or (cy ^ ncy_) >> common):
             common += 1
-        # climb to the lowest node holding both cells; a descending ray cannot pass above it
-        # where it did not before, so it starts one below (the new sibling)
-        level = min(common - 1 if dz < 0.0 else common, top)
+        level = min(common - 1, top)
         cx = ncx_
         cy = ncy_
         t = tout
+        if dz > 0.0:
+            # a rising ray (a shadow ray) climbs while it is above the next level's top
+            while level < top:
+                up = level + 1
+                if oz + t * dz > mip[offsets[up] + (cy >> up) * widths[up] + (cx >> up)]:
+                    level = up
+                else:
+                    break
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def trace_depth(H, mip, offsets, widths, top, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth, lit):
     """Depth and sun visibility for (h, w, 3) unit ray directions (the benchmark's bare ray-casting cost)."""
     h = dirs.shape[0]

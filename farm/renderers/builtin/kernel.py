@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from .accel import trace
-from .sky import sky_radiance
+from .sky import sky_lookup
 
 # Indices into the packed scalar parameters (``P``).
 SUN_X, SUN_Y, SUN_Z = 0, 1, 2
@@ -37,7 +37,7 @@ CMAP_SX, CMAP_SY = 24, 25
 NPARAMS = 26
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _smooth(e0, e1, x):
     if e1 == e0:
         return 1.0 if x >= e0 else 0.0
@@ -45,7 +45,7 @@ def _smooth(e0, e1, x):
     return t * t * (3.0 - 2.0 * t)
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _hash(ix, iy, seed):
     h = (ix * 374761393 + iy * 668265263 + seed * 2147483647) & 0xFFFFFFFF
     h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
@@ -53,7 +53,7 @@ def _hash(ix, iy, seed):
     return (h & 0xFFFFFF) / 16777216.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _noise(x, y, seed):
     """Bilinear value noise in [0, 1) with unit lattice spacing (deterministic)."""
     ix = int(math.floor(x))
@@ -69,7 +69,7 @@ def _noise(x, y, seed):
     return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _bilinear3(A, gx, gy):
     ny, nx = A.shape[0], A.shape[1]
     gx = min(max(gx, 0.0), nx - 1.0)
@@ -88,7 +88,7 @@ def _bilinear3(A, gx, gy):
     return r0, r1, r2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _height(H, gx, gy):
     ny, nx = H.shape
     ix = min(max(int(gx), 0), nx - 2)
@@ -99,7 +99,7 @@ def _height(H, gx, gy):
             + (H[iy + 1, ix] * (1 - fx) + H[iy + 1, ix + 1] * fx) * fy)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _albedo(P, CMAP, gx, gy, z, nz):
     """Linear albedo of the ground at grid point (gx, gy), height z, normal's z ``nz``."""
     if P[HAS_CMAP] > 0.5:
@@ -108,17 +108,12 @@ def _albedo(P, CMAP, gx, gy, z, nz):
     rng = max(P[HMAX] - hmin, 1.0)
     n1 = _noise(gx * 0.5, gy * 0.5, 1)
     n2 = _noise(gx * 0.0625, gy * 0.0625, 2)
-    n3 = _noise(gx * 2.0, gy * 2.0, 3)
     f = (z - hmin) / rng + 0.08 * (n2 - 0.5)
     # grass → dry grass and earth with height
     wd = _smooth(0.25, 0.65, f + 0.15 * (n1 - 0.5))
     r = 0.055 * (1 - wd) + 0.15 * wd
     g = 0.090 * (1 - wd) + 0.12 * wd
     b = 0.030 * (1 - wd) + 0.07 * wd
-    v = 0.8 + 0.4 * n3
-    r *= v
-    g *= v
-    b *= v
     # rock on steep slopes
     rc = P[ROCK_COS]
     wr = _smooth(rc + 0.07, rc - 0.07, nz + 0.06 * (n1 - 0.5))
@@ -142,10 +137,24 @@ def _albedo(P, CMAP, gx, gy, z, nz):
     return r, g, b
 
 
-@nb.njit(cache=True)
-def _sky(P, SKY, dx, dy, dz, with_sun):
-    """Sky radiance toward d, the sun disc included when ``with_sun``; below the horizon it darkens."""
-    r, g, b = sky_radiance(SKY, dx, dy, dz)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def albedo_grid(H, NRM, P, CMAP):
+    """(ny, nx, 3) material albedo at every grid point (height, slope, shore; no colour map)."""
+    ny, nx = H.shape
+    out = np.empty((ny, nx, 3), np.float32)
+    for j in nb.prange(ny):
+        for i in range(nx):
+            r, g, b = _albedo(P, CMAP, float(i), float(j), H[j, i], NRM[j, i, 2])
+            out[j, i, 0] = r
+            out[j, i, 1] = g
+            out[j, i, 2] = b
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _sky(P, SKYT, dx, dy, dz, with_sun):
+    """Sky radiance toward d (from the model's table), the sun disc when ``with_sun``; below the horizon it darkens."""
+    r, g, b = sky_lookup(SKYT, dx, dy, dz)
     if dz < 0.0:
         k = 0.55 + 0.45 * math.exp(12.0 * dz)
         r *= k
@@ -164,8 +173,8 @@ def _sky(P, SKY, dx, dy, dz, with_sun):
     return r, g, b
 
 
-@nb.njit(cache=True)
-def _aerial(P, SKY, r, g, b, oz, dx, dy, dz, t):
+@nb.njit(cache=True, error_model="numpy")
+def _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t):
     """Attenuate a surface colour seen at distance t and add the haze's in-scattered light."""
     dens = P[HAZE_DENSITY]
     if dens <= 0.0:
@@ -177,15 +186,15 @@ def _aerial(P, SKY, r, g, b, oz, dx, dy, dz, t):
         tau = base * t
     else:
         tau = base * t * (1.0 - math.exp(-k)) / k
-    hr, hg, hb = sky_radiance(SKY, dx, dy, max(dz, 0.03))
+    hr, hg, hb = sky_lookup(SKYT, dx, dy, max(dz, 0.03))
     tr = math.exp(-tau * 0.75)
     tg = math.exp(-tau * 0.88)
     tb = math.exp(-tau)
     return r * tr + hr * (1 - tr), g * tg + hg * (1 - tg), b * tb + hb * (1 - tb)
 
 
-@nb.njit(cache=True)
-def _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, gx, gy):
+@nb.njit(cache=True, error_model="numpy")
+def _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
     """Radiance leaving the ground at (px, py, pz) toward the viewer; also its normal.
 
     The terrain is a solid: a hit below the surface's edge is on a side wall.
@@ -205,7 +214,15 @@ def _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, g
         nx_ /= ln
         ny_ /= ln
         nz_ /= ln
-        ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
+        if P[HAS_CMAP] > 0.5:
+            ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
+        else:
+            # materials come from the per-grid-point table; fine noise adds texture inside a cell
+            ar, ag, ab = _bilinear3(ALB, gx, gy)
+            v = 0.82 + 0.36 * _noise(gx * 2.0, gy * 2.0, 3)
+            ar *= v
+            ag *= v
+            ab *= v
     sx = P[SUN_X]
     sy = P[SUN_Y]
     sz = P[SUN_Z]
@@ -227,8 +244,8 @@ def _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, g
     return r, g, b, nx_, ny_, nz_
 
 
-@nb.njit(cache=True)
-def _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, ox, oy, oz, dx, dy, dz):
+@nb.njit(cache=True, error_model="numpy")
+def _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
     """(r, g, b, alpha, distance, nx, ny, nz) for one ray."""
     inv = 1.0 / sp
     t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
@@ -247,11 +264,11 @@ def _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, ox, oy, oz, dx
                 rdz = -dz
                 tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, wx, wy, wl + 1e-3, dx, dy, rdz, 1e30, False)
                 if tr_ < np.inf:
-                    rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                    rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                      wx + tr_ * dx, wy + tr_ * dy, wl + tr_ * rdz, rgx, rgy)
-                    rr, rg, rb = _aerial(P, SKY, rr, rg, rb, wl, dx, dy, rdz, tr_)
+                    rr, rg, rb = _aerial(P, SKY, SKYT, rr, rg, rb, wl, dx, dy, rdz, tr_)
                 else:
-                    rr, rg, rb = _sky(P, SKY, dx, dy, rdz, True)
+                    rr, rg, rb = _sky(P, SKYT, dx, dy, rdz, True)
                 # the water body: the bed seen through absorbing water, tending to deep water's colour
                 depth_t = (t - tw) if t < np.inf else 1e9
                 att = math.exp(-depth_t / 6.0)
@@ -259,7 +276,7 @@ def _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, ox, oy, oz, dx
                 bg = 0.012
                 bb = 0.016
                 if att > 1e-4:
-                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                      ox + t * dx, oy + t * dy, oz + t * dz, gx, gy)
                     br = gr * att + br * (1 - att)
                     bg = gg * att * 1.05 + bg * (1 - att)
@@ -267,64 +284,103 @@ def _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, ox, oy, oz, dx
                 r = F * rr + (1 - F) * br
                 g = F * rg + (1 - F) * bg
                 b = F * rb + (1 - F) * bb
-                r, g, b = _aerial(P, SKY, r, g, b, oz, dx, dy, dz, tw)
+                r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tw)
                 return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
     if t == np.inf:
-        r, g, b = _sky(P, SKY, dx, dy, dz, True)
+        r, g, b = _sky(P, SKYT, dx, dy, dz, True)
         return r, g, b, 0.0, np.inf, 0.0, 0.0, 0.0
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
-    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY, px, py, pz, gx, gy)
-    r, g, b = _aerial(P, SKY, r, g, b, oz, dx, dy, dz, t)
+    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
+    r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t)
     return r, g, b, 1.0, t, nx_, ny_, nz_
 
 
-@nb.njit(cache=True, parallel=True)
-def render_pixels(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
-                  pos, R, tan_half, shift_x, shift_y, offsets, rgb, alpha, depth, normal):
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+            pos, R, tan_half, shift_x, shift_y, w, h, i, j, ox_, oy_):
+    """Shade the ray through (column j + 0.5 + ox_, row i + 0.5 + oy_), exactly as Camera.ray_directions."""
+    a = 2.0 * (j + 0.5 + ox_) / w - 1.0
+    bb = 1.0 - 2.0 * (i + 0.5 + oy_) / h
+    lx = tan_half * (a + shift_x)
+    ly = tan_half * (bb * h / w + shift_y)
+    dx = R[0, 0] * lx + R[0, 1] * ly + R[0, 2]
+    dy = R[1, 0] * lx + R[1, 1] * ly + R[1, 2]
+    dz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2]
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                  pos[0], pos[1], pos[2], dx / n, dy / n, dz / n)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _tone(rgb, i, j):
+    # a cheap perceptual scale (≈ display encoding) for judging contrast
+    return math.sqrt(max(rgb[i, j, 0] + rgb[i, j, 1] + rgb[i, j, 2], 0.0) / 3.0)
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def render_pixels(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                  pos, R, tan_half, shift_x, shift_y, offsets, contrast, rgb, alpha, depth, normal):
     """Fill the passes for an (h, w) image; ``offsets`` (S, 2) sub-pixel sample positions, the first (0, 0).
 
-    Colour and alpha average all samples (a box filter); depth and normal are
-    the centre ray's, so a depth value belongs to the pixel centre exactly.
+    Every pixel traces its centre first; depth and normal are the centre
+    ray's, so a depth value belongs to the pixel centre exactly. With S > 1
+    the other samples are traced where the pixel differs from a 4-neighbour
+    (coverage, or tone by more than ``contrast``; ``contrast`` < 0: every
+    pixel), and colour and alpha average all of the pixel's samples (a box filter).
+    The choice depends only on the centre samples, so it is deterministic.
     """
     h = rgb.shape[0]
     w = rgb.shape[1]
     ns = offsets.shape[0]
-    ox = pos[0]
-    oy = pos[1]
-    oz = pos[2]
-    aspect = h / w
     exposure = P[EXPOSURE]
     for i in nb.prange(h):
         for j in range(w):
-            sr = 0.0
-            sg = 0.0
-            sb = 0.0
-            sa = 0.0
-            for k in range(ns):
-                a = 2.0 * (j + 0.5 + offsets[k, 0]) / w - 1.0
-                bb = 1.0 - 2.0 * (i + 0.5 + offsets[k, 1]) / h
-                lx = tan_half * (a + shift_x)
-                ly = tan_half * (bb * aspect + shift_y)
-                dx = R[0, 0] * lx + R[0, 1] * ly + R[0, 2]
-                dy = R[1, 0] * lx + R[1, 1] * ly + R[1, 2]
-                dz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2]
-                n = math.sqrt(dx * dx + dy * dy + dz * dz)
-                dx /= n
-                dy /= n
-                dz /= n
-                r, g, b, al, t, nx_, ny_, nz_ = _shade(H, NRM, CMAP, mip, offs, wid, top, x0, y0, sp, P, SKY,
-                                                        ox, oy, oz, dx, dy, dz)
+            r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                                                    pos, R, tan_half, shift_x, shift_y, w, h, i, j,
+                                                    offsets[0, 0], offsets[0, 1])
+            rgb[i, j, 0] = r * exposure
+            rgb[i, j, 1] = g * exposure
+            rgb[i, j, 2] = b * exposure
+            alpha[i, j] = al
+            depth[i, j] = t
+            normal[i, j, 0] = nx_
+            normal[i, j, 1] = ny_
+            normal[i, j, 2] = nz_
+    if ns == 1:
+        return
+    need = np.empty((h, w), np.bool_)
+    for i in nb.prange(h):
+        for j in range(w):
+            if contrast < 0.0:
+                need[i, j] = True
+                continue
+            c = _tone(rgb, i, j)
+            differs = False
+            for di, dj in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                ii = i + di
+                jj = j + dj
+                if 0 <= ii < h and 0 <= jj < w:
+                    if alpha[ii, jj] != alpha[i, j] or abs(_tone(rgb, ii, jj) - c) > contrast:
+                        differs = True
+            need[i, j] = differs
+    for i in nb.prange(h):
+        for j in range(w):
+            if not need[i, j]:
+                continue
+            sr = rgb[i, j, 0] / exposure if exposure > 0.0 else 0.0
+            sg = rgb[i, j, 1] / exposure if exposure > 0.0 else 0.0
+            sb = rgb[i, j, 2] / exposure if exposure > 0.0 else 0.0
+            sa = alpha[i, j]
+            for k in range(1, ns):
+                r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                                                        SKYT, pos, R, tan_half, shift_x, shift_y, w, h, i, j,
+                                                        offsets[k, 0], offsets[k, 1])
                 sr += r
                 sg += g
                 sb += b
                 sa += al
-                if k == 0:
-                    depth[i, j] = t
-                    normal[i, j, 0] = nx_
-                    normal[i, j, 1] = ny_
-                    normal[i, j, 2] = nz_
             rgb[i, j, 0] = sr / ns * exposure
             rgb[i, j, 1] = sg / ns * exposure
             rgb[i, j, 2] = sb / ns * exposure

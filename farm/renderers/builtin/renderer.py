@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,7 +16,7 @@ from ..errors import RenderError
 from ..request import RenderRequest
 from . import kernel as K
 from .scene import Prepared, cached_terrain, prepare
-from .sky import sky_params, sky_radiance, sun_colour, sun_direction
+from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
 
 __all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets"]
 
@@ -37,6 +38,8 @@ class BuiltinRenderer:
     """
 
     samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
+    adaptive: bool = field(default=True, metadata={"doc": "trace the extra samples only where a pixel differs from its neighbours (edges, silhouettes, texture)"})
+    contrast: float = field(default=0.02, metadata={"doc": "with adaptive sampling: the tone difference (about display units) that counts as an edge"})
     sun_heading: float = field(default=150.0, metadata={"doc": "direction the sunlight comes from, degrees clockwise from north"})
     sun_elevation: float = field(default=30.0, metadata={"doc": "sun's height above the horizon in degrees (a script's SunDir overrides both)"})
     sun_intensity: float = field(default=2.2, metadata={"doc": "brightness of a white surface facing the sun (linear units)"})
@@ -56,6 +59,8 @@ class BuiltinRenderer:
 
     def validate(self) -> list[tuple[str, str]]:
         problems = []
+        if self.contrast < 0:
+            problems.append(("contrast", f"expected a non-negative tone difference, got {self.contrast}"))
         if not 1 <= self.samples <= 256:
             problems.append(("samples", f"expected 1 to 256 samples per pixel, got {self.samples}"))
         if not -90.0 <= self.sun_elevation <= 90.0:
@@ -109,6 +114,35 @@ def _ambient(sky: np.ndarray) -> np.ndarray:
 
 
 _CMAPS: dict[tuple[str, int], np.ndarray] = {}
+
+
+_ALBEDO: "weakref.WeakKeyDictionary[Prepared, tuple[bytes, np.ndarray]]" = weakref.WeakKeyDictionary()
+
+
+def _albedo_table(prep: Prepared, P: np.ndarray, cmap: np.ndarray) -> np.ndarray:
+    """Per-grid-point albedo for these settings, remembered per terrain (the last settings only)."""
+    if P[K.HAS_CMAP] > 0.5:
+        return np.zeros((2, 2, 3), np.float32)  # the colour map is sampled per pixel instead
+    key = P.tobytes()
+    got = _ALBEDO.get(prep)
+    if got is None or got[0] != key:
+        got = (key, K.albedo_grid(prep.accel.heights, prep.normals, P, cmap))
+        _ALBEDO[prep] = got
+    return got[1]
+
+
+_SKY_TABLES: dict[bytes, np.ndarray] = {}
+
+
+def _sky_table(sky: np.ndarray) -> np.ndarray:
+    """The sky's lookup table for haze colour, remembered for the last few suns."""
+    key = sky.tobytes()
+    got = _SKY_TABLES.get(key)
+    if got is None:
+        if len(_SKY_TABLES) > 8:
+            _SKY_TABLES.clear()
+        got = _SKY_TABLES[key] = sky_table(sky, 128)
+    return got
 
 
 def _colormap(path: str) -> np.ndarray:
@@ -201,11 +235,11 @@ def render_heightfield(
     normal = np.empty((h, w, 3), np.float32)
     with _KERNEL_LOCK:
         K.render_pixels(
-            acc.heights, prep.normals, cmap, acc.mip, acc.offsets, acc.widths, acc.top,
-            float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky,
+            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), acc.mip, acc.offsets, acc.widths, acc.top,
+            float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky, _sky_table(sky),
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
             math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
-            offs, rgb, alpha, depth, normal,
+            offs, settings.contrast if settings.adaptive else -1.0, rgb, alpha, depth, normal,
         )
     return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
 

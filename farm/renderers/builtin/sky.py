@@ -82,7 +82,7 @@ def _perez(c, theta, gamma):
     )
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _perez_nb(p, i, cos_t, gamma, cos_g):
     A = p[5 * i]
     B = p[5 * i + 1]
@@ -92,7 +92,7 @@ def _perez_nb(p, i, cos_t, gamma, cos_g):
     return (1.0 + A * math.exp(B / max(cos_t, 0.01))) * (1.0 + C * math.exp(D * gamma) + E * cos_g * cos_g)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def sky_radiance(p, dx, dy, dz):
     """Linear sRGB sky radiance toward the unit direction d (below the horizon: the horizon's colour)."""
     cz = max(dz, 0.0)
@@ -117,3 +117,50 @@ def sky_radiance(p, dx, dy, dz):
     g = -0.9692660 * X + 1.8760108 * Y + 0.0415560 * Z
     bl = 0.0556434 * X - 0.2040259 * Y + 1.0572252 * Z
     return max(r, 0.0), max(g, 0.0), max(bl, 0.0)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _octa(dx, dy, dz):
+    """Upper-hemisphere direction → [0, 1]² (octahedral map: no trigonometry)."""
+    dz = max(dz, 0.0)
+    n = abs(dx) + abs(dy) + dz
+    u = dx / n
+    v = dy / n
+    return 0.5 * (u + v + 1.0), 0.5 * (u - v + 1.0)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sky_table(p, n):
+    """(n, n, 3) sky radiance over the upper hemisphere in the octahedral map, for fast lookups."""
+    out = np.empty((n, n, 3), np.float32)
+    for i in range(n):
+        for j in range(n):
+            s = (i + 0.5) / n * 2.0 - 1.0
+            t = (j + 0.5) / n * 2.0 - 1.0
+            u = 0.5 * (s + t)
+            v = 0.5 * (s - t)
+            z = 1.0 - abs(u) - abs(v)
+            if z < 0.0:  # outside the diamond: fold onto the horizon
+                z = 0.0
+            r, g, b = sky_radiance(p, u, v, z)
+            out[i, j, 0] = r
+            out[i, j, 1] = g
+            out[i, j, 2] = b
+    return out
+
+
+@nb.njit(cache=True, error_model="numpy")
+def sky_lookup(T, dx, dy, dz):
+    """Bilinear lookup in ``sky_table``'s map (the horizon's colour below it)."""
+    n = T.shape[0]
+    a, b = _octa(dx, dy, dz)
+    fi = min(max(a * n - 0.5, 0.0), n - 1.001)
+    fj = min(max(b * n - 0.5, 0.0), n - 1.001)
+    i = int(fi)
+    j = int(fj)
+    wi = fi - i
+    wj = fj - j
+    r0 = (T[i, j, 0] * (1 - wj) + T[i, j + 1, 0] * wj) * (1 - wi) + (T[i + 1, j, 0] * (1 - wj) + T[i + 1, j + 1, 0] * wj) * wi
+    r1 = (T[i, j, 1] * (1 - wj) + T[i, j + 1, 1] * wj) * (1 - wi) + (T[i + 1, j, 1] * (1 - wj) + T[i + 1, j + 1, 1] * wj) * wi
+    r2 = (T[i, j, 2] * (1 - wj) + T[i, j + 1, 2] * wj) * (1 - wi) + (T[i + 1, j, 2] * (1 - wj) + T[i + 1, j + 1, 2] * wj) * wi
+    return r0, r1, r2

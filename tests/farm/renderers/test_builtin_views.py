@@ -150,3 +150,19 @@ def test_validate_names_the_bad_field():
     assert BuiltinRenderer().validate() == []
     probs = dict(BuiltinRenderer(samples=0, turbidity=40.0, haze_distance=-1.0).validate())
     assert set(probs) == {"samples", "turbidity", "haze_distance"}
+
+
+def test_adaptive_antialiasing_matches_full_supersampling(rough_hf):
+    cam = Camera((1500.0, 200.0, 900.0), heading=20.0, pitch=-5.0, fov=75.0, width=96, height=64)
+    full = render_heightfield(rough_hf, cam, BuiltinRenderer(samples=8, adaptive=False))
+    fast = render_heightfield(rough_hf, cam, BuiltinRenderer(samples=8))
+    one = render_heightfield(rough_hf, cam, BuiltinRenderer(samples=1))
+    err_fast = np.abs(np.sqrt(fast["rgb"]) - np.sqrt(full["rgb"]))
+    err_one = np.abs(np.sqrt(one["rgb"]) - np.sqrt(full["rgb"]))
+    assert err_fast.mean() < 0.25 * err_one.mean()
+    assert err_fast.max() < 0.05
+    # silhouettes get fractional coverage, as with full supersampling
+    partial = (full["alpha"] > 0) & (full["alpha"] < 1)
+    assert partial.sum() > 20
+    np.testing.assert_array_equal(fast["alpha"][partial], full["alpha"][partial])
+    np.testing.assert_array_equal(fast["depth"], one["depth"])  # depth stays the centre ray's
