@@ -10,7 +10,7 @@ Example
 -------
 >>> p = sky_params(sun_direction(135.0, 30.0), turbidity=3.0)
 >>> p.shape
-(24,)
+(27,)
 """
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ def sun_colour(elevation: float, turbidity: float = 3.0) -> np.ndarray:
 
 
 def sky_params(sun: np.ndarray, turbidity: float = 3.0) -> np.ndarray:
-    """Packed parameters for ``sky_radiance``: Perez A..E for Y, x, y (15), zenith Y, x, y (3), sun (3), F(0, θs) for Y, x, y (3)."""
+    """Packed parameters for ``sky_radiance``: Perez A..E for Y, x, y (15), zenith Y, x, y (3), sun (3), F(0, θs) for Y, x, y (3), white balance (3)."""
     T = float(np.clip(turbidity, 1.7, 10.0))
     sun = np.asarray(sun, float)
     sun_z = max(float(sun[2]), math.sin(math.radians(0.5)))  # the model is undefined below the horizon
@@ -73,7 +73,15 @@ def sky_params(sun: np.ndarray, turbidity: float = 3.0) -> np.ndarray:
     sun_n = np.array([sun[0], sun[1], sun_z])
     sun_n /= np.linalg.norm(sun_n)
     f0 = np.array([_perez(c, 0.0, ts) for c in coef])
-    return np.concatenate([coef.ravel(), [max(Yz, 0.0), xz, yz], sun_n, f0]).astype(np.float64)
+    p = np.concatenate([coef.ravel(), [max(Yz, 0.0), xz, yz], sun_n, f0, [1.0, 1.0, 1.0]]).astype(np.float64)
+    # White balance: the model's horizon away from the sun comes out mauve in sRGB; pull it
+    # most of the way to neutral (the zenith stays blue, the sun's side stays warm).
+    az = math.atan2(sun_n[0], sun_n[1]) + math.pi / 2.0
+    e = math.radians(3.0)
+    c = np.array(sky_radiance(p, math.sin(az) * math.cos(e), math.cos(az) * math.cos(e), math.sin(e)))
+    if np.all(c > 0):
+        p[24:27] = 1.0 + 0.8 * (c.mean() / c - 1.0)
+    return p
 
 
 def _perez(c, theta, gamma):
@@ -116,7 +124,7 @@ def sky_radiance(p, dx, dy, dz):
     r = 3.2404542 * X - 1.5371385 * Y - 0.4985314 * Z
     g = -0.9692660 * X + 1.8760108 * Y + 0.0415560 * Z
     bl = 0.0556434 * X - 0.2040259 * Y + 1.0572252 * Z
-    return max(r, 0.0), max(g, 0.0), max(bl, 0.0)
+    return max(r, 0.0) * p[24], max(g, 0.0) * p[25], max(bl, 0.0) * p[26]
 
 
 @nb.njit(cache=True, error_model="numpy")
