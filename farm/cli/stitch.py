@@ -26,6 +26,10 @@ from .errors import EXIT_FAILED, EXIT_INPUT, handle_errors
 @click.option("--eyes", metavar="PATTERN", help="with --stereo: eye files, e.g. 'renders/x.%04d.{eye}.exr' (eye: L R)")
 @click.option("--width", type=click.IntRange(min=1), help="with --eyes: final width of each eye")
 @click.option("--crop", type=click.IntRange(min=0), help="with --eyes: columns to drop from each eye")
+@click.option("--fov", type=click.FloatRange(0, 180, min_open=True, max_open=True),
+              help="with --eyes --width: final horizontal field of view, to compute the crop")
+@click.option("--eye-separation", type=click.FloatRange(min=0), help="with --fov: metres between the eyes")
+@click.option("--zero-parallax", type=click.FloatRange(min=0, min_open=True), help="with --fov: metres to the screen plane")
 @click.option("--out", metavar="PATTERN", required=True, help="output files, e.g. 'dome.%04d.exr' ({eye} for stereo)")
 @click.option("--delete-inputs", is_flag=True, help="delete the faces or wide eyes once their frame is written")
 @click.option("--workers", type=click.IntRange(min=1), help="local dask worker processes")
@@ -34,7 +38,7 @@ from .errors import EXIT_FAILED, EXIT_INPUT, handle_errors
 @click.option("--no-progress", is_flag=True, help="no progress bar")
 @handle_errors
 def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sidecar, images, ext, eyes, width, crop,
-            out, delete_inputs, workers, threads, scheduler, no_progress):
+            fov, eye_separation, zero_parallax, out, delete_inputs, workers, threads, scheduler, no_progress):
     """Assemble frames rendered elsewhere: cube faces into dome masters (--to fisheye) or panoramas
     (--to equirect), or, with --stereo, widened eyes into a cropped pair.
 
@@ -42,6 +46,8 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
       farm stitch --faces 'renders/x.%04d.{face}.exr' --frames 0-99 --to fisheye --size 2048 --out 'dome.%04d.exr'
       farm stitch --stereo --sidecar scripts/flight.views.json --images renders --out 'pair.%04d.{eye}.png'
       farm stitch --stereo --eyes 'w/x.%04d.{eye}.exr' --frames 1-24 --width 1920 --out 'x.%04d.{eye}.exr'
+      farm stitch --stereo --eyes 'w/x.%04d.{eye}.exr' --frames 1-24 --width 1920 --fov 60 \\
+                  --eye-separation 0.5 --zero-parallax 20 --out 'x.%04d.{eye}.exr'
     """
     from jobs.frames import parse_frames
 
@@ -53,16 +59,24 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     try:
         if stereo:
             _refuse(faces=faces, to=to, size=size)
+            numbers = {"fov": fov, "eye_separation": eye_separation, "zero_parallax": zero_parallax}
             if sidecar:
-                _refuse(eyes=eyes, width=width, crop=crop)
+                _refuse(eyes=eyes, width=width, crop=crop, **numbers)
                 plan = plan_stereo_sidecar(sidecar, out, images=images, ext=ext, frames=frame_list, keep_eyes=keep)
             else:
                 _require(eyes=eyes, frames=frames)
+                if any(v is not None for v in numbers.values()):
+                    _require(width=width, **numbers)
+                    _refuse(crop=crop)
+                    from projections import stereo_widen
+
+                    crop = stereo_widen(width, fov, eye_separation, zero_parallax).crop
                 if width is None and crop is None:
                     raise click.UsageError("--stereo --eyes needs --width or --crop (or use --sidecar)")
                 plan = plan_stereo(eyes, frame_list, out, width=width, crop=crop, keep_eyes=keep)
         else:
-            _refuse(sidecar=sidecar, eyes=eyes, width=width, crop=crop)
+            _refuse(sidecar=sidecar, eyes=eyes, width=width, crop=crop, fov=fov, eye_separation=eye_separation,
+                    zero_parallax=zero_parallax)
             _require(faces=faces, frames=frames, to=to, size=size)
             plan = plan_faces(faces, frame_list, to, size, out, aperture=aperture, tilt=tilt,
                               supersample=supersample, keep_faces=keep)
@@ -86,10 +100,10 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
 def _require(**options) -> None:
     missing = [k for k, v in options.items() if v is None]
     if missing:
-        raise click.UsageError(", ".join("--" + m for m in missing) + " required here")
+        raise click.UsageError(", ".join("--" + m.replace("_", "-") for m in missing) + " required here")
 
 
 def _refuse(**options) -> None:
     given = [k for k, v in options.items() if v is not None]
     if given:
-        raise click.UsageError(", ".join("--" + g for g in given) + " does not go with the options given")
+        raise click.UsageError(", ".join("--" + g.replace("_", "-") for g in given) + " does not go with the options given")

@@ -118,3 +118,24 @@ def test_plans_check_geometry_and_patterns(tmp_path):
     assert expand_pattern("a/####.{face}", 3, face="t") == "a/0003.t"
     with pytest.raises(TaskInputError, match="unknown field"):
         expand_pattern("a.{fce}.exr", 1, face="f")
+
+
+def test_stereo_from_explicit_numbers(tmp_path):
+    from projections import stereo_widen
+
+    w = stereo_widen(40, 60.0, 0.5, 4.0)
+    rng = np.random.default_rng(4)
+    eyes = {e: rng.random((10, w.width, 3), dtype=np.float32) for e in "LR"}
+    for e, a in eyes.items():
+        write_image(tmp_path / f"wide/x.0001.{e}.exr", a)
+    args = ["stitch", "--stereo", "--eyes", "wide/x.%04d.{eye}.exr", "--frames", "1", "--width", "40", "--fov", "60",
+            "--eye-separation", "0.5", "--zero-parallax", "4", "--out", "p/x.%04d.{eye}.exr", "--workers", "1",
+            "--no-progress"]
+    r = _run(args, tmp_path)
+    assert r.exit_code == 0, r.output
+    np.testing.assert_array_equal(read_image(tmp_path / "p/x.0001.L.exr").pixels, eyes["L"][:, w.crop:])
+    np.testing.assert_array_equal(read_image(tmp_path / "p/x.0001.R.exr").pixels, eyes["R"][:, :40])
+    # numbers that do not match the files: the rendered width is named
+    bad = [a if a != "0.5" else "0.9" for a in args]
+    r = _run(bad, tmp_path)
+    assert r.exit_code == 2 and "x.0001.L.exr: eye is" in r.output
