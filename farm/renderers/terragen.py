@@ -58,8 +58,8 @@ class TerragenRenderer:
 
     Example
     -------
-    >>> TerragenRenderer(world="w.tgw").validate()
-    []
+    >>> TerragenRenderer(template="tg4", world="missing.tgd").validate()
+    [('world', 'no such file: missing.tgd')]
     """
 
     template: Literal["classic", "tg4"] = field(default="classic", metadata={"doc": "command-line template: 'classic' (Terragen 0.9 Terragen.exe) or 'tg4' (Terragen 4 tgdcli)"})

@@ -218,9 +218,9 @@ def render_heightfield(
     Example
     -------
     >>> hf = Heightfield(np.zeros((17, 17), np.float32), spacing=10.0)
-    >>> cam = Camera((80.0, 80.0, 50.0), pitch=-90.0, fov=60.0, width=8, height=8)
+    >>> cam = Camera((80.0, 80.0, 50.0), pitch=-90.0, fov=60.0, width=9, height=9)
     >>> p = render_heightfield(hf, cam)
-    >>> round(float(p["depth"][4, 4]), 3)
+    >>> round(float(p["depth"][4, 4]), 3)  # the centre pixel looks straight down
     50.0
     """
     settings = settings or BuiltinRenderer()
