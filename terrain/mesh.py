@@ -256,15 +256,17 @@ def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
     m = _prepare(mesh, exaggeration, path)
     if m.n_faces >= 2**32:
         raise TerrainError(f"{m.n_faces} triangles exceed binary STL's uint32 count")
-    facets = np.zeros(m.n_faces, _STL_FACET)
-    facets["normal"] = m.face_normals()
-    facets["v"] = m.vertices[m.faces]
     # The header must not start with "solid", or readers take the file for ASCII STL.
     header = f"tgs-farm terrain mesh, z exaggeration {exaggeration:g}".encode("ascii")[:80].ljust(80, b" ")
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.write(header)
         fh.write(np.uint32(m.n_faces).tobytes())
-        fh.write(facets.tobytes())
+        for k in range(0, m.n_faces, 1 << 20):  # in blocks: a 2048² grid has 8 M facets
+            part = Mesh(m.vertices, m.faces[k:k + (1 << 20)])
+            facets = np.zeros(part.n_faces, _STL_FACET)
+            facets["normal"] = part.face_normals()
+            facets["v"] = part.vertices[part.faces]
+            fh.write(facets.tobytes())
 
 
 MESH_WRITERS: dict[str, Callable[..., None]] = {".obj": write_obj, ".ply": write_ply, ".stl": write_stl}
