@@ -97,43 +97,69 @@ _DI = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
 _DJ = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
 
 
-@numba.njit(cache=True, parallel=True)
-def _thermal_step(h, out, flow, talus, rate):
-    """Two passes so the result does not depend on the order cells are visited: outflows, then gathers."""
+@numba.njit(cache=True, inline="always")
+def _shed_row(h, flow, j, talus, rate):
     ny, nx = h.shape
     diag = talus * 1.4142135623730951
-    for j in numba.prange(ny):
-        for i in range(nx):
-            hc = h[j, i]
-            total = 0.0
-            big = 0.0
+    for i in range(nx):
+        hc = h[j, i]
+        total = 0.0
+        big = 0.0
+        for k in range(8):
+            jj = j + _DJ[k]
+            ii = i + _DI[k]
+            e = 0.0
+            if 0 <= jj < ny and 0 <= ii < nx:
+                e = hc - h[jj, ii] - (diag if (k == 0 or k == 2 or k == 5 or k == 7) else talus)
+                if e > 0.0:
+                    total += e
+                    big = max(big, e)
+                else:
+                    e = 0.0
+            flow[j, i, k] = e
+        if total > 0.0:
+            # move half the largest excess (times rate) so two cells never swap places
+            scale = rate * 0.5 * big / total
             for k in range(8):
-                jj = j + _DJ[k]
-                ii = i + _DI[k]
-                e = 0.0
-                if 0 <= jj < ny and 0 <= ii < nx:
-                    e = hc - h[jj, ii] - (diag if (k == 0 or k == 2 or k == 5 or k == 7) else talus)
-                    if e > 0.0:
-                        total += e
-                        big = max(big, e)
-                    else:
-                        e = 0.0
-                flow[j, i, k] = e
-            if total > 0.0:
-                # move half the largest excess (times rate) so two cells never swap places
-                scale = rate * 0.5 * big / total
-                for k in range(8):
-                    flow[j, i, k] *= scale
-    for j in numba.prange(ny):
-        for i in range(nx):
-            acc = h[j, i]
-            for k in range(8):
-                acc -= flow[j, i, k]
-                jj = j - _DJ[k]
-                ii = i - _DI[k]
-                if 0 <= jj < ny and 0 <= ii < nx:
-                    acc += flow[jj, ii, k]  # the neighbour whose direction k points here
-            out[j, i] = acc
+                flow[j, i, k] *= scale
+
+
+@numba.njit(cache=True, inline="always")
+def _gather_row(h, out, flow, j):
+    ny, nx = h.shape
+    for i in range(nx):
+        acc = h[j, i]
+        for k in range(8):
+            acc -= flow[j, i, k]
+            jj = j - _DJ[k]
+            ii = i - _DI[k]
+            if 0 <= jj < ny and 0 <= ii < nx:
+                acc += flow[jj, ii, k]  # the neighbour whose direction k points here
+        out[j, i] = acc
+
+
+@numba.njit(cache=True, parallel=True)
+def _thermal_step_parallel(h, out, flow, talus, rate):
+    """Two passes so the result does not depend on the order cells are visited: outflows, then gathers."""
+    for j in numba.prange(h.shape[0]):
+        _shed_row(h, flow, j, talus, rate)
+    for j in numba.prange(h.shape[0]):
+        _gather_row(h, out, flow, j)
+
+
+@numba.njit(cache=True)
+def _thermal_serial(h, out, flow, talus, rate, iterations):
+    """All iterations in one call: small grids, where waking threads twice per step costs more than it saves."""
+    for _ in range(iterations):
+        for j in range(h.shape[0]):
+            _shed_row(h, flow, j, talus, rate)
+        for j in range(h.shape[0]):
+            _gather_row(h, out, flow, j)
+        h, out = out, h
+    return h
+
+
+_PARALLEL_CELLS = 1 << 18  # from 512² up, threads pay for themselves
 
 
 def _thermal_checks(iterations, talus_angle, rate, spacing) -> None:
@@ -178,9 +204,12 @@ def thermal_erosion(surface, iterations: int = 50, talus_angle: float = 35.0, ra
     nxt = np.empty_like(cur)
     flow = np.empty(cur.shape + (8,))
     talus = math.tan(math.radians(talus_angle)) * spacing
-    for _ in range(int(iterations)):
-        _thermal_step(cur, nxt, flow, talus, float(rate))
-        cur, nxt = nxt, cur
+    if cur.size < _PARALLEL_CELLS:
+        cur = _thermal_serial(cur, nxt, flow, talus, float(rate), int(iterations))
+    else:
+        for _ in range(int(iterations)):
+            _thermal_step_parallel(cur, nxt, flow, talus, float(rate))
+            cur, nxt = nxt, cur
     out = cur.astype(np.result_type(h.dtype, np.float32), copy=False)
     report = _volumes(h0, out, spacing, 0.0, "thermal", int(iterations))
     return (_wrap(hf, out, report), report)

@@ -92,3 +92,16 @@ def test_bad_parameters_raise_erosion_errors_that_pickle():
         hydraulic_erosion(np.zeros(5))
     with pytest.raises(ErosionError, match="droplets"):
         hydraulic_erosion(np.zeros((4, 4)), droplets=-1)
+
+
+def test_thermal_parallel_and_serial_kernels_agree_exactly():
+    from terrain import erosion
+
+    rng = np.random.default_rng(9)
+    h = rng.random((520, 510)) * 200.0
+    assert h.size >= erosion._PARALLEL_CELLS  # the public call takes the threaded path
+    out, rep = thermal_erosion(h, iterations=3, talus_angle=20.0, spacing=10.0)
+    talus = math.tan(math.radians(20.0)) * 10.0
+    serial = erosion._thermal_serial(h.copy(), np.empty_like(h), np.empty(h.shape + (8,)), talus, 0.5, 3)
+    np.testing.assert_array_equal(out, serial)
+    assert abs(rep.relative_drift) < 1e-12
