@@ -34,7 +34,7 @@ __all__ = [
 # Spot heights, Bourke's data reduction, gridding, TINs, grid meshes / LOD / export, contours.
 from .contours import (ContourSet, contour_levels, contour_lines, write_contour_map, write_contours_geojson,
                        write_contours_svg)
-from .gridding import GRIDDING_METHODS, grid_geometry, grid_spot_heights
+from .gridding import GRIDDING_METHODS, SpotHeightsSource, grid_geometry, grid_spot_heights
 from .mesh import MESH_WRITERS, Mesh, grid_mesh, pyramid, write_mesh, write_obj, write_ply, write_stl
 from .points import SpotHeights, read_spot_heights, write_spot_heights
 from .reduction import Reduction, thin, thin_adaptive
@@ -43,7 +43,7 @@ from .tin import DELAUNAY_ENGINES, Tin, delaunay_triangles, triangulate
 __all__ += [
     "SpotHeights", "read_spot_heights", "write_spot_heights",
     "Reduction", "thin", "thin_adaptive",
-    "GRIDDING_METHODS", "grid_geometry", "grid_spot_heights",
+    "GRIDDING_METHODS", "SpotHeightsSource", "grid_geometry", "grid_spot_heights",
     "DELAUNAY_ENGINES", "Tin", "delaunay_triangles", "triangulate",
     "MESH_WRITERS", "Mesh", "grid_mesh", "pyramid", "write_mesh", "write_obj", "write_ply", "write_stl",
     "ContourSet", "contour_levels", "contour_lines", "write_contour_map", "write_contours_geojson",

@@ -34,7 +34,9 @@ Example
 from __future__ import annotations
 
 import math
-from typing import Callable
+import os
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, Literal
 
 import numpy as np
 
@@ -42,7 +44,7 @@ from .errors import TerrainError, TerrainParameterError
 from .heightfield import Heightfield
 from .points import SpotHeights
 
-__all__ = ["grid_spot_heights", "GRIDDING_METHODS", "grid_geometry"]
+__all__ = ["grid_spot_heights", "GRIDDING_METHODS", "grid_geometry", "SpotHeightsSource", "register"]
 
 
 def _linear(tri, z):
@@ -161,3 +163,70 @@ def grid_spot_heights(points: SpotHeights, spacing: float | None = None, *,
     meta = {"gridding": method, "n_points": len(points)}
     return Heightfield(heights.astype(np.float32), spacing, (x0, y0),
                        nodata if nodata.any() else None, meta)
+
+
+@dataclass(frozen=True)
+class SpotHeightsSource:
+    """Job-spec terrain from scattered spot heights: an XYZ file, optionally thinned, then gridded.
+
+    ``terrain: {points: {path: survey.xyz, spacing: 30, method: cubic, thin: 100}}``.
+    Grid points outside the points' convex hull are no-data; their heights are
+    set to the lowest gridded height so renderers see a floor, not NaN.
+
+    Example
+    -------
+    >>> import tempfile
+    >>> from terrain.points import write_spot_heights
+    >>> p = os.path.join(tempfile.mkdtemp(), "s.xyz")
+    >>> write_spot_heights(p, SpotHeights.from_arrays([0, 90, 0, 90], [0, 0, 60, 60], [5, 6, 7, 8]))
+    >>> SpotHeightsSource(path=p, spacing=30.0).build().shape
+    (3, 4)
+    """
+
+    per_frame: ClassVar[bool] = False
+    path: str = field(metadata={"path": True, "doc": "XYZ spot-height file (x y z per line, metres)."})
+    spacing: float = field(default=30.0, metadata={"doc": "Grid spacing in metres."})
+    method: Literal["linear", "cubic"] = field(
+        default="linear", metadata={"doc": "linear (Delaunay barycentric) or cubic (Clough–Tocher, C1 smooth)."})
+    thin: float | None = field(
+        default=None, metadata={"doc": "Bourke's filter distance in metres applied before gridding (none if unset)."})
+
+    def validate(self) -> list[tuple[str, str]]:
+        out = []
+        if not self.path:
+            out.append(("path", "an XYZ spot-height file is required"))
+        elif not os.path.isfile(self.path):
+            out.append(("path", f"no such file: {self.path}"))
+        if not (isinstance(self.spacing, (int, float)) and math.isfinite(self.spacing) and self.spacing > 0):
+            out.append(("spacing", f"must be positive (metres), got {self.spacing}"))
+        if self.method not in GRIDDING_METHODS:
+            out.append(("method", f"expected one of {', '.join(sorted(GRIDDING_METHODS))}, got {self.method!r}"))
+        if self.thin is not None and not (math.isfinite(self.thin) and self.thin > 0):
+            out.append(("thin", f"must be positive (metres), got {self.thin}"))
+        return out
+
+    def inputs(self) -> tuple[str, ...]:
+        """The files the build reads (the planner makes them task inputs)."""
+        return (self.path,)
+
+    def spacing_hint(self) -> float:
+        return float(self.spacing)
+
+    def build(self, mu: float | None = None) -> Heightfield:
+        from .points import read_spot_heights
+        from .reduction import thin
+
+        pts = read_spot_heights(self.path)
+        if self.thin is not None:
+            pts = thin(pts, self.thin).points
+        hf = grid_spot_heights(pts, self.spacing, method=self.method)
+        if hf.nodata is None:
+            return hf
+        floor = float(np.min(hf.heights[~hf.nodata])) if (~hf.nodata).any() else 0.0
+        heights = np.where(hf.nodata, np.float32(floor), hf.heights)
+        return Heightfield(heights, hf.spacing, hf.origin, hf.nodata, {**hf.metadata, "source": "points"})
+
+
+def register(sources: dict) -> None:
+    """Add ``points`` (:class:`SpotHeightsSource`) to ``terrain.SOURCES``."""
+    sources.setdefault("points", SpotHeightsSource)

@@ -157,3 +157,31 @@ def test_cli_grid(tmp_path):
     res = runner.invoke(command, [str(src), str(tmp_path / "h.asc")])
     assert res.exit_code == 2 and "--spacing or --size" in res.output
     assert not (tmp_path / "h.asc").exists()
+
+
+def test_spot_heights_source_from_a_job_spec_mapping(tmp_path):
+    from jobs.schema import Builder
+    from jobs.yamlsource import load_located
+    from terrain.gridding import SpotHeightsSource, register
+    from terrain.points import write_spot_heights
+
+    rng = np.random.default_rng(12)
+    xy = rng.uniform(0, 600, (4000, 2))
+    write_spot_heights(tmp_path / "survey.xyz", SpotHeights.from_arrays(xy[:, 0], xy[:, 1], wave(xy[:, 0], xy[:, 1])))
+    spec = tmp_path / "job.yaml"
+    spec.write_text("points: {path: survey.xyz, spacing: 20, method: cubic, thin: 8}\n")
+    b = Builder(load_located(spec.read_text(), str(spec)), str(tmp_path))
+    src = b.build(SpotHeightsSource, load_located(spec.read_text(), str(spec)).data["points"], "terrain.points")
+    assert not b.problems and src.path == str(tmp_path / "survey.xyz") and src.validate() == []
+    hf = src.build()
+    assert hf.spacing == 20.0 and hf.metadata["gridding"] == "cubic"
+    X, Y = grid_xy(hf)
+    ok = ~hf.nodata
+    assert np.isfinite(hf.heights).all()  # no-data holds the floor height, not NaN
+    assert np.abs(hf.heights - wave(X, Y))[ok].max() < 1.0
+    assert SpotHeightsSource(path=str(tmp_path / "x.xyz"), spacing=-1, thin=0.0).validate() == [
+        ("path", f"no such file: {tmp_path / 'x.xyz'}"), ("spacing", "must be positive (metres), got -1"),
+        ("thin", "must be positive (metres), got 0.0")]
+    registry: dict = {}
+    register(registry)
+    assert registry == {"points": SpotHeightsSource}
