@@ -221,3 +221,33 @@ def test_docstring_examples(module):
 
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_property_endpoints_and_identity_for_any_lines():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    rng = np.random.default_rng(11)
+    h, g = rng.random((23, 31)), rng.random((23, 31))
+    coord = st.floats(-5.0, 35.0, allow_nan=False)
+    line = st.tuples(st.tuples(coord, coord), st.tuples(coord, coord)).filter(
+        lambda ln: math.hypot(ln[1][0] - ln[0][0], ln[1][1] - ln[0][1]) > 0.5)
+
+    @settings(max_examples=25, deadline=None)
+    @given(st.lists(st.tuples(line, line), min_size=1, max_size=4), st.floats(0.0, 1.0))
+    def check(pairs, mu):
+        ls = np.array([p[0] for p in pairs])
+        lt = np.array([p[1] for p in pairs])
+        np.testing.assert_allclose(morph(h, g, ls, ls, mu), blend(h, g, mu), atol=1e-9)
+        np.testing.assert_allclose(morph(h, g, ls, lt, 0.0), h, atol=1e-9)
+        np.testing.assert_allclose(morph(h, g, ls, lt, 1.0), g, atol=1e-9)
+        try:
+            out = morph(h, g, ls, lt, mu)
+        except MorphLineError as exc:  # only when an intermediate line really collapses
+            assert exc.which.startswith("intermediate")
+            return
+        assert np.isfinite(out).all()
+        lo, hi = min(h.min(), g.min()), max(h.max(), g.max())
+        assert lo - 1e-9 <= out.min() and out.max() <= hi + 1e-9  # bilinear samples and a convex blend
+
+    check()
