@@ -388,3 +388,29 @@ def test_docstring_examples(module):
 
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_the_project_renderer_sees_the_same_skyline(base, base_silhouette):
+    """Cross-check with farm's built-in renderer (an independent ray caster): its top-most terrain pixel
+    per column agrees with the sketch's ray-march to a pixel, and so with the stroke."""
+    renderers = pytest.importorskip("farm.renderers")
+    stroke = STROKES["range"]
+    sk = Sketch(base, CAM)
+    sk.draw(stroke)
+    hf = sk.heightfield()
+    depth = renderers.render_heightfield(hf, CAM)["depth"]
+    hit = np.isfinite(depth)
+    seen = hit.any(axis=0)
+    first = np.argmax(hit, axis=0).astype(float)       # the renderer's top-most terrain pixel (row)
+    mine = np.ceil(silhouette(hf, CAM) - 0.5)           # the first pixel centre below the sketch's edge
+    both = seen & np.isfinite(mine)
+    assert both.sum() > 300
+    assert np.abs(first - mine)[both].max() <= 1.0
+    cols = np.arange(CAM.width) + 0.5
+    xy = stroke.xy
+    order = np.argsort(xy[:, 0])
+    stroke_y = np.interp(cols, xy[order, 0], xy[order, 1])
+    drawn = both & (cols > xy[:, 0].min() + 2) & (cols < xy[:, 0].max() - 2) & (stroke_y < base_silhouette - 3)
+    edge = first[drawn]  # the boundary lies within the pixel above the first hit: y in [row, row + 1)
+    err = distance_to_polyline(np.c_[cols[drawn], edge + 0.5], xy)
+    assert err.max() < 3.5
