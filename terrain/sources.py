@@ -236,3 +236,4 @@ SOURCES: dict[str, type] = {
 ERODERS: dict[str, type] = {}
 
 from .morph_sources import register as _register_morph; _register_morph(SOURCES, ERODERS)  # noqa: E402,E702
+from .gridding import register as _register_points; _register_points(SOURCES)  # noqa: E402,E702
