@@ -251,3 +251,54 @@ def test_property_endpoints_and_identity_for_any_lines():
         assert lo - 1e-9 <= out.min() and out.max() <= hi + 1e-9  # bilinear samples and a convex blend
 
     check()
+
+
+MORPH_SPEC = """
+name: drift
+output: out
+frames: 1-5
+terrain:
+  morph:
+    from: 3
+    to: 4
+    size: 33
+    lines:
+      - [[[4, 4], [20, 4]], [[6, 8], [22, 8]]]
+  erode: {thermal: {iterations: 2}}
+camera:
+  keyframes:
+    - {frame: 1, position: [300, 100, 900], heading: 40, pitch: -30, fov: 70}
+view:
+  mono: {width: 32, height: 18}
+render:
+  engine: builtin
+  format: png
+"""
+
+
+def test_a_morph_job_plans_one_terrain_per_frame_and_renders_depend_on_their_own(tmp_path):
+    renderers = pytest.importorskip("farm.renderers")
+    from jobs import plan
+    from jobs.spec import parse_spec
+
+    spec = parse_spec(MORPH_SPEC, str(tmp_path / "drift.yaml"), renderers.RENDERERS)
+    graph = plan(spec)
+    tasks = list(graph.tasks.values()) if isinstance(graph.tasks, dict) else list(graph.tasks)
+    terrain_tasks = {t.id: t for t in tasks if t.kind == "terrain"}
+    assert [t.params["mu"] for t in terrain_tasks.values()] == [0.0, 0.25, 0.5, 0.75, 1.0]
+    for t in tasks:
+        if t.kind == "render":
+            deps = [d for d in t.deps if d in terrain_tasks]
+            assert len(deps) == 1 and terrain_tasks[deps[0]].frame == t.frame
+    first = next(iter(terrain_tasks.values()))
+    src = first.params["source"]
+    hf = src.build(first.params["mu"])
+    for _name, eroder in first.params["erode"]:
+        hf = eroder.apply(hf)
+    np.testing.assert_allclose(hf.heights, _thermal_of(src.endpoints()[0], 2), atol=1e-3)
+
+
+def _thermal_of(hf, iterations):
+    from terrain.erosion import thermal_erosion
+
+    return thermal_erosion(hf, iterations=iterations)[0].heights
