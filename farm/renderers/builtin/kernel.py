@@ -34,7 +34,9 @@ SUN_COS = 21
 SUN_DISC = 22
 HAS_CMAP = 23
 CMAP_SX, CMAP_SY = 24, 25
-NPARAMS = 26
+HAS_WMASK = 26
+WM_SX, WM_SY = 27, 28
+NPARAMS = 29
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -86,6 +88,19 @@ def _bilinear3(A, gx, gy):
     r1 = A[iy, ix, 1] * w00 + A[iy, ix + 1, 1] * w10 + A[iy + 1, ix, 1] * w01 + A[iy + 1, ix + 1, 1] * w11
     r2 = A[iy, ix, 2] * w00 + A[iy, ix + 1, 2] * w10 + A[iy + 1, ix, 2] * w01 + A[iy + 1, ix + 1, 2] * w11
     return r0, r1, r2
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bilinear1(A, gx, gy):
+    ny, nx = A.shape
+    gx = min(max(gx, 0.0), nx - 1.0)
+    gy = min(max(gy, 0.0), ny - 1.0)
+    ix = min(int(gx), nx - 2)
+    iy = min(int(gy), ny - 2)
+    fx = gx - ix
+    fy = gy - iy
+    return ((A[iy, ix] * (1 - fx) + A[iy, ix + 1] * fx) * (1 - fy)
+            + (A[iy + 1, ix] * (1 - fx) + A[iy + 1, ix + 1] * fx) * fy)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -194,7 +209,7 @@ def _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
+def _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
     """Radiance leaving the ground at (px, py, pz) toward the viewer; also its normal.
 
     The terrain is a solid: a hit below the surface's edge is on a side wall.
@@ -245,7 +260,24 @@ def _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
+def _water(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb):
+    """A level water surface at (wx, wy, wz) seen along d: Schlick Fresnel (n = 1.33) between the
+    reflection (a traced ray: terrain or sky) and the water body's colour (br, bg, bb)."""
+    c = min(max(-dz, 0.0), 1.0)
+    F = 0.02 + 0.98 * (1.0 - c) ** 5
+    rdz = abs(dz)
+    tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp, wx, wy, wz + 1e-3 + 0.01 * sp, dx, dy, rdz, 1e30, False)
+    if tr_ < np.inf:
+        rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                                         wx + tr_ * dx, wy + tr_ * dy, wz + tr_ * rdz, rgx, rgy)
+        rr, rg, rb = _aerial(P, SKY, SKYT, rr, rg, rb, wz, dx, dy, rdz, tr_)
+    else:
+        rr, rg, rb = _sky(P, SKYT, dx, dy, rdz, True)
+    return F * rr + (1 - F) * br, F * rg + (1 - F) * bg, F * rb + (1 - F) * bb
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _shade(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
     """(r, g, b, alpha, distance, nx, ny, nz) for one ray."""
     inv = 1.0 / sp
     t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
@@ -258,17 +290,6 @@ def _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox,
             wgx = (wx - x0) * inv
             wgy = (wy - y0) * inv
             if 0.0 <= wgx <= H.shape[1] - 1 and 0.0 <= wgy <= H.shape[0] - 1:
-                # Fresnel (Schlick, n = 1.33) between the reflection and the water body
-                c = -dz
-                F = 0.02 + 0.98 * (1.0 - c) ** 5
-                rdz = -dz
-                tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, wx, wy, wl + 1e-3, dx, dy, rdz, 1e30, False)
-                if tr_ < np.inf:
-                    rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                                                     wx + tr_ * dx, wy + tr_ * dy, wl + tr_ * rdz, rgx, rgy)
-                    rr, rg, rb = _aerial(P, SKY, SKYT, rr, rg, rb, wl, dx, dy, rdz, tr_)
-                else:
-                    rr, rg, rb = _sky(P, SKYT, dx, dy, rdz, True)
                 # the water body: the bed seen through absorbing water, tending to deep water's colour
                 depth_t = (t - tw) if t < np.inf else 1e9
                 att = math.exp(-depth_t / 6.0)
@@ -276,14 +297,13 @@ def _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox,
                 bg = 0.012
                 bb = 0.016
                 if att > 1e-4:
-                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                      ox + t * dx, oy + t * dy, oz + t * dz, gx, gy)
                     br = gr * att + br * (1 - att)
                     bg = gg * att * 1.05 + bg * (1 - att)
                     bb = gb * att * 1.1 + bb * (1 - att)
-                r = F * rr + (1 - F) * br
-                g = F * rg + (1 - F) * bg
-                b = F * rb + (1 - F) * bb
+                r, g, b = _water(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                                 wx, wy, wl, dx, dy, dz, br, bg, bb)
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tw)
                 return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
     if t == np.inf:
@@ -292,13 +312,23 @@ def _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox,
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
-    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
+    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
+    if P[HAS_WMASK] > 0.5 and nz_ > 0.0:
+        # a river or lake from the water mask: water lying on the ground where the mask says so
+        m = _bilinear1(WM, gx * P[WM_SX], gy * P[WM_SY])
+        wgt = _smooth(0.3, 0.7, m)
+        if wgt > 0.0:
+            wr, wg, wb = _water(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, dx, dy, dz,
+                                0.3 * r + 0.7 * 0.006, 0.3 * g + 0.7 * 0.016, 0.3 * b + 0.7 * 0.02)
+            r = r * (1 - wgt) + wr * wgt
+            g = g * (1 - wgt) + wg * wgt
+            b = b * (1 - wgt) + wb * wgt
     r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t)
     return r, g, b, 1.0, t, nx_, ny_, nz_
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+def _sample(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
             pos, R, tan_half, shift_x, shift_y, w, h, i, j, ox_, oy_):
     """Shade the ray through (column j + 0.5 + ox_, row i + 0.5 + oy_), exactly as Camera.ray_directions."""
     a = 2.0 * (j + 0.5 + ox_) / w - 1.0
@@ -309,7 +339,7 @@ def _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
     dy = R[1, 0] * lx + R[1, 1] * ly + R[1, 2]
     dz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2]
     n = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return _shade(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+    return _shade(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                   pos[0], pos[1], pos[2], dx / n, dy / n, dz / n)
 
 
@@ -320,7 +350,7 @@ def _tone(rgb, i, j):
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def render_pixels(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+def render_pixels(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                   pos, R, tan_half, shift_x, shift_y, offsets, contrast, rgb, alpha, depth, normal):
     """Fill the passes for an (h, w) image; ``offsets`` (S, 2) sub-pixel sample positions, the first (0, 0).
 
@@ -337,7 +367,7 @@ def render_pixels(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SK
     exposure = P[EXPOSURE]
     for i in nb.prange(h):
         for j in range(w):
-            r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+            r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                     pos, R, tan_half, shift_x, shift_y, w, h, i, j,
                                                     offsets[0, 0], offsets[0, 1])
             rgb[i, j, 0] = r * exposure
@@ -374,7 +404,7 @@ def render_pixels(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY, SK
             sb = rgb[i, j, 2] / exposure if exposure > 0.0 else 0.0
             sa = alpha[i, j]
             for k in range(1, ns):
-                r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY,
                                                         SKYT, pos, R, tan_half, shift_x, shift_y, w, h, i, j,
                                                         offsets[k, 0], offsets[k, 1])
                 sr += r

@@ -18,7 +18,7 @@ from . import kernel as K
 from .scene import Prepared, cached_terrain, prepare
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
 
-__all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets"]
+__all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets", "warm_up"]
 
 # One parallel kernel at a time per process: numba's workqueue threading layer (used where
 # neither OpenMP nor TBB is present) aborts on concurrent launches, and each launch already
@@ -53,6 +53,7 @@ class BuiltinRenderer:
     rock_slope: float = field(default=38.0, metadata={"doc": "slope in degrees above which ground is bare rock"})
     beach: float = field(default=6.0, metadata={"doc": "height in metres of the sandy shore above the water level"})
     colormap: str | None = field(default=None, metadata={"doc": "image draped over the whole terrain (north at the top) instead of the materials", "path": True})
+    water_mask: str | None = field(default=None, metadata={"doc": "image over the whole terrain (north at the top), white where rivers and lakes lie on the ground; they reflect like the water plane", "path": True})
     exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
     half: bool = field(default=False, metadata={"doc": "write EXR colour as half floats"})
     alpha: bool = field(default=False, metadata={"doc": "add an alpha channel (0 for sky) to PNG and TIFF output (EXR always has one)"})
@@ -78,8 +79,10 @@ class BuiltinRenderer:
             problems.append(("haze_height", f"expected a positive height in metres, got {self.haze_height}"))
         if not 0.0 < self.rock_slope < 90.0:
             problems.append(("rock_slope", f"expected 0 to 90 degrees, got {self.rock_slope}"))
-        if self.colormap is not None and not os.path.exists(self.colormap):
-            problems.append(("colormap", f"no such file: {self.colormap}"))
+        for name in ("colormap", "water_mask"):
+            value = getattr(self, name)
+            if value is not None and not os.path.exists(value):
+                problems.append((name, f"no such file: {value}"))
         return problems
 
     def render(self, request: RenderRequest) -> None:
@@ -113,7 +116,7 @@ def _ambient(sky: np.ndarray) -> np.ndarray:
     return acc / n
 
 
-_CMAPS: dict[tuple[str, int], np.ndarray] = {}
+_CMAPS: dict[tuple, np.ndarray] = {}
 
 
 _ALBEDO: "weakref.WeakKeyDictionary[Prepared, tuple[bytes, np.ndarray]]" = weakref.WeakKeyDictionary()
@@ -145,23 +148,45 @@ def _sky_table(sky: np.ndarray) -> np.ndarray:
     return got
 
 
+def _mask(path: str) -> np.ndarray:
+    """A water mask image as (rows from south, columns) float32 in [0, 1] (its first channel)."""
+    from projections.imageio import read_image
+
+    key = ("mask", path, os.stat(path).st_mtime_ns)
+    got = _CMAPS.get(key)
+    if got is None:
+        try:
+            img = read_image(path)
+        except Exception as exc:
+            raise RenderError(f"cannot read the water mask: {exc}", path=path) from exc
+        got = np.ascontiguousarray(np.clip(img.pixels[::-1, :, 0], 0.0, 1.0), dtype=np.float32)
+        if min(got.shape) < 2:
+            raise RenderError("the water mask must be at least 2×2 pixels", path=path)
+        _CMAPS[key] = got
+    return got
+
+
 def _colormap(path: str) -> np.ndarray:
     from projections.imageio import read_image, srgb_to_linear
 
     key = (path, os.stat(path).st_mtime_ns)
     got = _CMAPS.get(key)
     if got is None:
-        img = read_image(path)
+        try:
+            img = read_image(path)
+        except Exception as exc:
+            raise RenderError(f"cannot read the colour map: {exc}", path=path) from exc
         px = img.pixels[..., :3] if img.pixels.shape[2] >= 3 else np.repeat(img.pixels[..., :1], 3, axis=2)
         if os.path.splitext(path)[1].lower() not in (".exr", ".hdr"):
             px = srgb_to_linear(px)
         got = np.ascontiguousarray(px[::-1], dtype=np.float32)
-        _CMAPS.clear()
+        if len(_CMAPS) > 4:
+            _CMAPS.clear()
         _CMAPS[key] = got
     return got
 
 
-def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     heading, elevation = sun if sun is not None else (settings.sun_heading, settings.sun_elevation)
     sdir = sun_direction(heading, elevation)
     sky = sky_params(sdir, settings.turbidity)
@@ -195,7 +220,14 @@ def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float]
         P[K.HAS_CMAP] = 1.0
         P[K.CMAP_SX] = (cmap.shape[1] - 1) / (nx - 1)
         P[K.CMAP_SY] = (cmap.shape[0] - 1) / (ny - 1)
-    return P, sky, cmap
+    wmask = np.zeros((2, 2), np.float32)
+    if settings.water_mask:
+        wmask = _mask(settings.water_mask)
+        ny, nx = hf.shape
+        P[K.HAS_WMASK] = 1.0
+        P[K.WM_SX] = (wmask.shape[1] - 1) / (nx - 1)
+        P[K.WM_SY] = (wmask.shape[0] - 1) / (ny - 1)
+    return P, sky, cmap, wmask
 
 
 def render_heightfield(
@@ -225,7 +257,7 @@ def render_heightfield(
     """
     settings = settings or BuiltinRenderer()
     prep = hf if isinstance(hf, Prepared) else prepare(hf)
-    P, sky, cmap = _params(settings, prep.hf, sun)
+    P, sky, cmap, wmask = _params(settings, prep.hf, sun)
     acc = prep.accel
     offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
     w, h = camera.width, camera.height
@@ -235,7 +267,7 @@ def render_heightfield(
     normal = np.empty((h, w, 3), np.float32)
     with _KERNEL_LOCK:
         K.render_pixels(
-            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), acc.mip, acc.offsets, acc.widths, acc.top,
+            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, acc.mip, acc.offsets, acc.widths, acc.top,
             float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky, _sky_table(sky),
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
             math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
@@ -271,3 +303,19 @@ def write_passes(path: str, passes: dict[str, np.ndarray], settings: BuiltinRend
         raise
     except Exception as exc:
         raise RenderError(f"cannot write the image: {exc}", path=path) from exc
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel by rendering a tiny scene.
+
+    A fresh checkout compiles for about 20 CPU-seconds; call this once in the
+    client before starting workers so that they all load the cached code
+    instead of compiling it side by side.
+
+    Example
+    -------
+    >>> warm_up()
+    """
+    hf = Heightfield(np.array([[0.0, 1.0], [2.0, 3.0]], np.float32), spacing=1.0)
+    cam = Camera((0.5, -2.0, 4.0), pitch=-45.0, fov=60.0, width=4, height=3)
+    render_heightfield(hf, cam, BuiltinRenderer(samples=2, water_level=1.0))

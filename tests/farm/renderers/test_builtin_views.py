@@ -166,3 +166,30 @@ def test_adaptive_antialiasing_matches_full_supersampling(rough_hf):
     assert partial.sum() > 20
     np.testing.assert_array_equal(fast["alpha"][partial], full["alpha"][partial])
     np.testing.assert_array_equal(fast["depth"], one["depth"])  # depth stays the centre ray's
+
+
+def test_water_mask_makes_reflective_rivers(tmp_path):
+    from projections.imageio import write_image
+
+    # a sloping valley; the mask marks a band running north–south down the middle
+    n = 41
+    x = np.arange(n) * 10.0
+    h = np.tile(np.abs(x - 200.0) * 0.3, (n, 1)).astype(np.float32)
+    hf = Heightfield(h, spacing=10.0)
+    mask = np.zeros((n, n), np.float32)
+    mask[:, 18:23] = 1.0
+    path = str(tmp_path / "rivers.png")
+    write_image(path, mask)
+    cam = Camera((200.0, -150.0, 40.0), pitch=-10.0, fov=50.0, width=64, height=48)
+    plain = render_heightfield(hf, cam, BuiltinRenderer(haze_distance=None, shadows=False))
+    wet = render_heightfield(hf, cam, BuiltinRenderer(haze_distance=None, shadows=False, water_mask=path))
+    pts = np.asarray(cam.position) + wet["depth"][..., None] * cam.ray_directions()
+    top = (wet["alpha"] > 0) & (pts[..., 1] > 1.0)  # not the terrain's south wall, which faces the camera
+    river = top & (np.abs(pts[..., 0] - 200.0) < 15.0)
+    dry = top & (np.abs(pts[..., 0] - 200.0) > 40.0)
+    assert river.sum() > 30 and dry.sum() > 30
+    np.testing.assert_array_equal(wet["rgb"][dry], plain["rgb"][dry])
+    # at a grazing angle the water mirrors the bright sky: brighter and bluer than the ground was
+    assert wet["rgb"][river].mean() > 1.5 * plain["rgb"][river].mean()
+    assert (wet["rgb"][river][:, 2] > wet["rgb"][river][:, 0]).mean() > 0.9
+    assert BuiltinRenderer(water_mask=str(tmp_path / "none.png")).validate()[0][0] == "water_mask"
