@@ -88,6 +88,16 @@ def best(fn, repeats: int) -> float:
     return min(times)
 
 
+def best_cpu(fn, repeats: int) -> float:
+    """Least process CPU time (all threads) of one call: steadier than wall time on a shared machine."""
+    out = []
+    for _ in range(repeats):
+        t = time.process_time()
+        fn()
+        out.append(time.process_time() - t)
+    return min(out)
+
+
 def copy_bandwidth(nbytes: int, repeats: int) -> float:
     a = np.ones(nbytes // 4, np.float32)
     b = np.empty_like(a)
@@ -139,6 +149,7 @@ def main(argv=None) -> None:
     ours = best(lambda: cube_to_equirect(faces, width), reps)
     buf = np.empty((width // 2, width, 3), np.float32)
     ours_buf = best(lambda: cube_to_equirect(faces, width, out=buf), reps)
+    cpu = best_cpu(lambda: cube_to_equirect(faces, width, out=buf), reps)
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
     one = best(lambda: cube_to_equirect(faces, width, out=buf), max(2, reps // 2))
@@ -148,7 +159,7 @@ def main(argv=None) -> None:
     err = angular_error(cube_to_equirect(faces, width), equirect_truth(width), n)
     print(f"\nequirect: remap built in {build:.2f} s ({m.nbytes / 1e6:.0f} MB, {len(m.ex_ptr) - 1} edge samples)")
     print(f"  ours            {ours * 1e3:8.1f} ms/frame   ({ours_buf * 1e3:.1f} ms reusing the output buffer, "
-          f"{one * 1e3:.1f} ms on 1 thread)   error mean {err[0]:.4f} max {err[1]:.4f} local px, "
+          f"{one * 1e3:.1f} ms on 1 thread, {cpu * 1e3:.1f} ms of CPU)   error mean {err[0]:.4f} max {err[1]:.4f} local px, "
           f"mean {err[2]:.4f} centre px")
     rows.append(("equirect", ours, ours_buf, bound))
     try:
