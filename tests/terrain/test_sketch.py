@@ -9,7 +9,7 @@ import pytest
 from projections.camera import Camera
 from terrain import Heightfield, TerrainError
 from terrain.sketch import (Sketch, SketchError, Stroke, add_noise, ground_points, load_strokes,
-                            neighbour_average, parse_path_data, parse_strokes_yaml, parse_svg,
+                            neighbour_average, parse_path_data, parse_strokes_yaml, parse_svg, pixel_rays,
                             resample_polyline, silhouette, sketch_terrain)
 from terrain.sketch.mountains import _bilinear
 
@@ -399,7 +399,13 @@ def test_the_project_renderer_sees_the_same_skyline(base, base_silhouette):
     sk.draw(stroke)
     hf = sk.heightfield()
     depth = renderers.render_heightfield(hf, CAM)["depth"]
-    hit = np.isfinite(depth)
+    # only hits on the heightfield count (a renderer may put ground or water beyond its edges)
+    gx, gy = np.meshgrid(np.arange(CAM.width) + 0.5, np.arange(CAM.height) + 0.5)
+    rays = pixel_rays(CAM, np.c_[gx.ravel(), gy.ravel()]).reshape(CAM.height, CAM.width, 3)
+    where = np.asarray(CAM.position) + np.where(np.isfinite(depth), depth, 0.0)[..., None] * rays
+    x0, y0, x1, y1 = hf.extent
+    hit = np.isfinite(depth) & (where[..., 0] >= x0) & (where[..., 0] <= x1) & (where[..., 1] >= y0) \
+        & (where[..., 1] <= y1)
     seen = hit.any(axis=0)
     first = np.argmax(hit, axis=0).astype(float)       # the renderer's top-most terrain pixel (row)
     mine = np.ceil(silhouette(hf, CAM) - 0.5)           # the first pixel centre below the sketch's edge
