@@ -51,7 +51,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     """
     from jobs.frames import parse_frames
 
-    from ..errors import TaskInputError
+    from ..errors import FarmError
     from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch
 
     frame_list = parse_frames(frames) if frames is not None else None
@@ -82,7 +82,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
                               supersample=supersample, keep_faces=keep)
         result = run_stitch(plan, workers=workers, threads=threads, scheduler=scheduler,
                             progress=not no_progress and sys.stderr.isatty())
-    except TaskInputError as exc:
+    except FarmError as exc:  # a bad input file, or a cluster that cannot be started or reached
         click.echo(f"error: {exc}", err=True)
         sys.exit(EXIT_INPUT)
     n = len(plan.graph)
