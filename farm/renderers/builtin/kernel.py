@@ -36,7 +36,8 @@ HAS_CMAP = 23
 CMAP_SX, CMAP_SY = 24, 25
 HAS_WMASK = 26
 WM_SX, WM_SY = 27, 28
-NPARAMS = 29
+SURROUND = 29
+NPARAMS = 30
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -260,6 +261,21 @@ def _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
+    """Level ground outside the terrain, coloured like the terrain's nearest edge, lit (and shadowed) by the sun."""
+    ar, ag, ab = _bilinear3(ALB, gx, gy)
+    v = 0.82 + 0.36 * _noise(gx * 0.5, gy * 0.5, 3)
+    sz = P[SUN_Z]
+    lit = max(sz, 0.0)
+    if lit > 0.0 and P[SHADOWS] > 0.5:
+        th = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp, px, py, pz + 0.02 * sp, P[SUN_X], P[SUN_Y], sz, 1e30, True)[0]
+        if th < np.inf:
+            lit = 0.0
+    return (ar * v * (P[SUN_R] * lit + P[AMB_R]), ag * v * (P[SUN_G] * lit + P[AMB_G]),
+            ab * v * (P[SUN_B] * lit + P[AMB_B]))
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _water(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb):
     """A level water surface at (wx, wy, wz) seen along d: Schlick Fresnel (n = 1.33) between the
     reflection (a traced ray: terrain or sky) and the water body's colour (br, bg, bb)."""
@@ -307,6 +323,22 @@ def _shade(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tw)
                 return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
     if t == np.inf:
+        if P[SURROUND] > 0.5 and dz < 0.0:
+            # beyond the terrain: level ground at its lowest point (or the sea at the water level)
+            zp = wl if P[HAS_WATER] > 0.5 else P[HMIN]
+            if oz > zp:
+                tp = (zp - oz) / dz
+                px = ox + tp * dx
+                py = oy + tp * dy
+                gx = (px - x0) * inv
+                gy = (py - y0) * inv
+                if P[HAS_WATER] > 0.5:
+                    r, g, b = _water(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                                     px, py, zp, dx, dy, dz, 0.004, 0.012, 0.016)
+                else:
+                    r, g, b = _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, zp, gx, gy)
+                r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tp)
+                return r, g, b, 1.0, tp, 0.0, 0.0, 1.0
         r, g, b = _sky(P, SKYT, dx, dy, dz, True)
         return r, g, b, 0.0, np.inf, 0.0, 0.0, 0.0
     px = ox + t * dx

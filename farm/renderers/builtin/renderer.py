@@ -6,6 +6,7 @@ import os
 import threading
 import weakref
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -54,6 +55,7 @@ class BuiltinRenderer:
     beach: float = field(default=6.0, metadata={"doc": "height in metres of the sandy shore above the water level"})
     colormap: str | None = field(default=None, metadata={"doc": "image draped over the whole terrain (north at the top) instead of the materials", "path": True})
     water_mask: str | None = field(default=None, metadata={"doc": "image over the whole terrain (north at the top), white where rivers and lakes lie on the ground; they reflect like the water plane", "path": True})
+    surroundings: Literal["ground", "sky"] = field(default="ground", metadata={"doc": "what lies beyond the terrain's edges: 'ground' (level ground at its lowest point, or the sea at water_level) or 'sky'"})
     exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
     half: bool = field(default=False, metadata={"doc": "write EXR colour as half floats"})
     alpha: bool = field(default=False, metadata={"doc": "add an alpha channel (0 for sky) to PNG and TIFF output (EXR always has one)"})
@@ -207,6 +209,7 @@ def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float]
         P[K.SNOW_LINE] = hmin + 0.85 * (hmax - hmin) if hmax - hmin > 1e-3 else 1e30
     P[K.ROCK_COS] = math.cos(math.radians(settings.rock_slope))
     P[K.BEACH] = settings.beach
+    P[K.SURROUND] = float(settings.surroundings == "ground")
     P[K.EXPOSURE] = settings.exposure
     P[K.AMB_R : K.AMB_B + 1] = _ambient(sky)
     P[K.SUN_COS] = math.cos(math.radians(settings.sun_size / 2.0))

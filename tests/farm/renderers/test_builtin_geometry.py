@@ -10,7 +10,7 @@ from farm.renderers import BuiltinRenderer, render_heightfield
 from projections.camera import Camera
 from terrain.heightfield import Heightfield
 
-FAST = BuiltinRenderer(shadows=False, haze_distance=None)
+FAST = BuiltinRenderer(shadows=False, haze_distance=None, surroundings="sky")
 
 
 def test_flat_ground_straight_down_depth_is_height_over_cosine():

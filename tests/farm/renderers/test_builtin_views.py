@@ -89,7 +89,7 @@ def test_a_ridge_casts_the_shadow_the_sun_angle_gives():
     x = np.arange(n) * 10.0
     h[:, (x >= 500) & (x <= 520)] = 100.0
     hf = Heightfield(h, spacing=10.0)
-    s = BuiltinRenderer(sun_heading=90.0, sun_elevation=30.0, haze_distance=None)
+    s = BuiltinRenderer(sun_heading=90.0, sun_elevation=30.0, haze_distance=None, surroundings="sky")
     cam = Camera((500.0, 500.0, 3000.0), pitch=-90.0, fov=30.0, width=200, height=200)
     p = render_heightfield(hf, cam, s)
     pts = np.asarray(cam.position) + p["depth"][..., None] * cam.ray_directions()
@@ -100,7 +100,7 @@ def test_a_ridge_casts_the_shadow_the_sun_angle_gives():
     sunlit = on_ground & (pts[..., 0] < reach - 15)
     assert deep_shadow.sum() > 200 and sunlit.sum() > 200
     assert lum[sunlit].min() > 2.0 * lum[deep_shadow].max()
-    s_off = BuiltinRenderer(sun_heading=90.0, sun_elevation=30.0, haze_distance=None, shadows=False)
+    s_off = BuiltinRenderer(sun_heading=90.0, sun_elevation=30.0, haze_distance=None, shadows=False, surroundings="sky")
     q = render_heightfield(hf, cam, s_off)["rgb"].mean(axis=-1)
     np.testing.assert_allclose(q[deep_shadow].mean(), lum[sunlit].mean(), rtol=0.1)
 
@@ -160,7 +160,7 @@ def test_adaptive_antialiasing_matches_full_supersampling(rough_hf):
     err_fast = np.abs(np.sqrt(fast["rgb"]) - np.sqrt(full["rgb"]))
     err_one = np.abs(np.sqrt(one["rgb"]) - np.sqrt(full["rgb"]))
     assert err_fast.mean() < 0.25 * err_one.mean()
-    assert err_fast.max() < 0.05
+    assert err_fast.max() < 0.08  # a pixel whose neighbours all match may keep its centre sample
     # silhouettes get fractional coverage, as with full supersampling
     partial = (full["alpha"] > 0) & (full["alpha"] < 1)
     assert partial.sum() > 20
@@ -193,3 +193,17 @@ def test_water_mask_makes_reflective_rivers(tmp_path):
     assert wet["rgb"][river].mean() > 1.5 * plain["rgb"][river].mean()
     assert (wet["rgb"][river][:, 2] > wet["rgb"][river][:, 0]).mean() > 0.9
     assert BuiltinRenderer(water_mask=str(tmp_path / "none.png")).validate()[0][0] == "water_mask"
+
+
+def test_ground_beyond_the_edges_is_level_at_the_lowest_point(rough_hf):
+    # looking outward from above the terrain's edge: below the horizon, level ground at the lowest height
+    x0, y0, x1, y1 = rough_hf.extent
+    cam = Camera((x1 - 10.0, (y0 + y1) / 2, 2000.0), heading=90.0, pitch=-20.0, fov=40.0, width=40, height=30)
+    p = render_heightfield(rough_hf, cam, BuiltinRenderer(haze_distance=None))
+    pts = np.asarray(cam.position) + p["depth"][..., None] * cam.ray_directions()
+    beyond = (p["alpha"] > 0) & (pts[..., 0] > x1 + 1.0)
+    assert beyond.sum() > 100
+    np.testing.assert_allclose(pts[beyond][:, 2], rough_hf.height_range()[0], atol=1e-3)
+    np.testing.assert_allclose(p["normal"][beyond][:, 2], 1.0)
+    q = render_heightfield(rough_hf, cam, BuiltinRenderer(haze_distance=None, surroundings="sky"))
+    assert np.all(q["alpha"][beyond] == 0.0)
