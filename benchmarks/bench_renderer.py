@@ -79,6 +79,7 @@ def rate(rays: int, wall: float, cpu: float, threads: int) -> str:
 
 
 def main(argv=None) -> int:
+    sys.stdout.reconfigure(line_buffering=True)  # figures appear as they are measured
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="256² views of a 257² terrain")
     ap.add_argument("--repeat", type=int, default=3)
