@@ -273,3 +273,26 @@ def test_infinite_depth_stays_infinite_and_never_nan():
         assert np.isinf(img).sum() > 0 and np.isfinite(img).sum() > 0
     zen = cube_to_equirect(faces, 64)
     assert np.all(np.isinf(zen[0]))  # the zenith row sees only the sky face
+
+
+def test_accuracy_over_random_geometries():
+    """Any size, aperture, tilt and face size: the direction error stays far below the limits."""
+    hypothesis = pytest.importorskip("hypothesis")
+    from hypothesis import strategies as st
+
+    @hypothesis.settings(max_examples=12, deadline=None, derandomize=True)
+    @hypothesis.given(n=st.integers(3, 40), size=st.integers(5, 90), aperture=st.floats(10.0, 360.0),
+                      tilt=st.floats(-180.0, 180.0), ss=st.integers(1, 2))
+    def check(n, size, aperture, tilt, ss):
+        img = cube_to_fisheye(scene(n), size, aperture, tilt, ss, alpha=None)
+        want, inside = fisheye_truth(size, aperture, tilt)
+        if ss == 1:
+            err = angular_error_px(img[inside], want[inside], n)
+            assert err.mean() < 0.05 and err.max() < 0.5
+        else:  # averaged directions: compare away from the rim, where every sample is inside
+            r = np.hypot(*np.meshgrid(np.arange(size) + 0.5 - size / 2, np.arange(size) + 0.5 - size / 2))
+            deep = r < size / 2 - 1
+            if deep.any():
+                err = angular_error_px(img[deep], want[deep], n)
+                assert err.max() < 0.5
+    check()
