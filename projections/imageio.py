@@ -26,7 +26,7 @@ import OpenImageIO as oiio
 
 from .errors import ImageIOError
 
-__all__ = ["Image", "read_image", "write_image", "image_spec", "linear_to_srgb", "srgb_to_linear"]
+__all__ = ["Image", "read_image", "write_image", "image_spec", "image_format", "linear_to_srgb", "srgb_to_linear"]
 
 _INTEGER_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm"}
 
@@ -78,6 +78,17 @@ def image_spec(path: str | os.PathLike) -> tuple[int, int, tuple[str, ...]]:
     try:
         spec = inp.spec()
         return spec.width, spec.height, tuple(spec.channelnames)
+    finally:
+        inp.close()
+
+
+def image_format(path: str | os.PathLike) -> str:
+    """The stored pixel type of an image file ('half', 'float', 'uint8', 'uint16', ...) without reading pixels."""
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ImageIOError(str(path), f"cannot open image ({oiio.geterror() or 'unreadable'})")
+    try:
+        return str(inp.spec().format)
     finally:
         inp.close()
 

@@ -16,7 +16,9 @@ from typing import Mapping
 
 import numpy as np
 
-from projections import Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, read_image, write_image
+from projections import (
+    Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, image_format, read_image, write_image,
+)
 from projections.errors import ProjectionError
 from projections.imageio import Image
 
@@ -160,13 +162,15 @@ def run_assemble(task, root: str) -> dict:
     source_ext = os.path.splitext(paths[views[0]])[1].lower()
     meta = {"tgs:assembly": assembly.kind, **{f"tgs:{k}": v for k, v in assembly.params
                                               if isinstance(v, (int, float)) and not isinstance(v, bool)}}
+    # half-float views (the renderer's half: true) give a half-float result: no precision is invented
+    half = source_ext == ".exr" and all(image_format(p) == "half" for p in paths.values())
     written: list[str] = []
     try:
         for out, (pixels, channels) in zip(outs, results):
             ext = os.path.splitext(out)[1].lower()
             # linear float renders going to an 8/16-bit file get the sRGB transfer, as renderers do
             encode = ext in _INTEGER_EXTS and source_ext in _FLOAT_EXTS
-            write_image(out, pixels, channels, meta, encode_srgb=encode)
+            write_image(out, pixels, channels, meta, encode_srgb=encode, half=half and ext == ".exr")
             written.append(out)
     except BaseException:
         for w in written:  # a pair is written whole or not at all

@@ -121,3 +121,18 @@ def test_stereo_eyes_of_different_sizes(tmp_path):
     with pytest.raises(TaskInputError, match=r"R\.exr: right eye is 33x10"):
         run_assemble(_task(a, ("L.exr", "R.exr"), ("a.exr", "b.exr")), str(tmp_path))
     assert not (tmp_path / "a.exr").exists()
+
+
+def test_half_float_views_give_a_half_float_result(tmp_path):
+    from projections import image_format
+
+    rel = []
+    for f in "frblt":
+        write_image(tmp_path / f"{f}.exr", np.full((8, 8, 3), 0.3, np.float32), half=True)
+        rel.append(f"{f}.exr")
+    a = FisheyeRig(size=16, face_size=8, keep_faces=True).assembly()
+    run_assemble(_task(a, tuple(rel), ("d.exr", )), str(tmp_path))
+    assert image_format(tmp_path / "d.exr") == "half"
+    write_image(tmp_path / "f.exr", np.full((8, 8, 3), 0.3, np.float32))  # one full-float face: float out
+    run_assemble(_task(a, tuple(rel), ("e.exr", )), str(tmp_path))
+    assert image_format(tmp_path / "e.exr") == "float"
