@@ -167,11 +167,14 @@ def main(argv=None) -> None:
 
         cube = {"F": faces["f"], "R": faces["r"], "B": faces["b"], "L": faces["l"], "U": faces["t"], "D": faces["d"]}
         p360 = best(lambda: py360convert.c2e(cube, width // 2, width, mode="bilinear", cube_format="dict"),
-                    max(1, reps // 2))
+                    max(1, reps // 3))
+        p360_cpu = best_cpu(lambda: py360convert.c2e(cube, width // 2, width, mode="bilinear", cube_format="dict"),
+                            max(1, reps // 3))
         perr = angular_error(py360convert.c2e(cube, width // 2, width, mode="bilinear", cube_format="dict"),
                              equirect_truth(width), n)
-        print(f"  py360convert    {p360 * 1e3:8.1f} ms/frame   error mean {perr[0]:.4f} max {perr[1]:.4f} local px, "
-              f"mean {perr[2]:.4f} centre px   -> ours is {p360 / ours:.1f}x faster")
+        print(f"  py360convert    {p360 * 1e3:8.1f} ms/frame ({p360_cpu * 1e3:.1f} ms of CPU)   error mean {perr[0]:.4f} "
+              f"max {perr[1]:.4f} local px, mean {perr[2]:.4f} centre px   -> ours is {p360 / ours:.1f}x faster "
+              f"({p360_cpu / cpu:.1f}x less CPU)")
     except ImportError:
         print("  py360convert    not installed")
     ff = ffmpeg_v360(faces, width, max(1, reps // 2))
