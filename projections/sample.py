@@ -48,10 +48,11 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
-def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q):
+def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q, one):
     # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
     # length, part of its type, is the channel count: a constant trip count LLVM unrolls (25% faster).
-    # ``inv_q`` (1/65536) has the data's float type, so float64 data gets float64 weights.
+    # ``inv_q`` (1/65536) and ``one`` have the data's float type, so float32 data is blended in float32
+    # (a bare 1 or a uint16 would promote it to float64, 25% slower) and float64 data in float64.
     nc = len(chans)
     for i in numba.prange(out_h):
         for j in range(out_w):
@@ -60,11 +61,11 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
             if b >= 0:
                 face = faces[b >> SLOT_SHIFT]
                 p = b & OFFSET_MASK
-                tx = fx[k] * inv_q
-                ty = fy[k] * inv_q
-                w00 = (1 - tx) * (1 - ty)
-                w01 = tx * (1 - ty)
-                w10 = (1 - tx) * ty
+                tx = np.float32(fx[k]) * inv_q
+                ty = np.float32(fy[k]) * inv_q
+                w00 = (one - tx) * (one - ty)
+                w01 = tx * (one - ty)
+                w10 = (one - tx) * ty
                 w11 = tx * ty
                 for c in range(nc):
                     out[i, j, c] = _bilerp(face, p, n, c, w00, w01, w10, w11)
@@ -81,7 +82,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
-def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q):
+def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q, one):
     nc = len(chans)
     inv = 1.0 / spp
     for i in numba.prange(out_h):
@@ -94,11 +95,11 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                 if b >= 0:
                     face = faces[b >> SLOT_SHIFT]
                     p = b & OFFSET_MASK
-                    tx = fx[q] * inv_q
-                    ty = fy[q] * inv_q
-                    w00 = (1 - tx) * (1 - ty)
-                    w01 = tx * (1 - ty)
-                    w10 = (1 - tx) * ty
+                    tx = np.float32(fx[q]) * inv_q
+                    ty = np.float32(fy[q]) * inv_q
+                    w00 = (one - tx) * (one - ty)
+                    w01 = tx * (one - ty)
+                    w10 = (one - tx) * ty
                     w11 = tx * ty
                     for c in range(nc):
                         out[i, j, c] += _bilerp(face, p, n, c, w00, w01, w10, w11)
@@ -156,7 +157,7 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     elif out.shape != shape or out.dtype != work or not out.flags.c_contiguous:
         raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
     cov_ch = nc if coverage else -1
-    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), work.type(1.0 / 65536.0))
+    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), work.type(1.0 / 65536.0), work.type(1.0))
     if remap.samples_per_pixel == 1:
         _sample1(tuple(flat), n, h, w, *args)
     else:
