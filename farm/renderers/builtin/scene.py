@@ -73,7 +73,7 @@ def load_terrain(path: str) -> Heightfield:
     return Heightfield(np.ascontiguousarray(img.pixels[::-1, :, 0]), spacing, origin)
 
 
-@functools.lru_cache(maxsize=3)
+@functools.lru_cache(maxsize=2)
 def _cached(path: str, mtime_ns: int, size: int) -> Prepared:
     return prepare(load_terrain(path))
 
