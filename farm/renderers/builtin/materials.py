@@ -107,9 +107,9 @@ def _albedo(P, CMAP, gx, gy, z, nz):
     rc = P[ROCK_COS]
     wr = _smooth(rc + 0.07, rc - 0.07, nz + 0.06 * (n1 - 0.5))
     rv = 0.85 + 0.3 * n1
-    r = r * (1 - wr) + 0.20 * rv * wr
-    g = g * (1 - wr) + 0.185 * rv * wr
-    b = b * (1 - wr) + 0.165 * rv * wr
+    r = r * (1 - wr) + 0.23 * rv * wr
+    g = g * (1 - wr) + 0.19 * rv * wr
+    b = b * (1 - wr) + 0.15 * rv * wr
     # snow above the snow line where it can lie
     sl = (P[SNOW_LINE] - hmin) / rng
     ws = _smooth(sl - 0.03, sl + 0.03, f + 0.05 * (n1 - 0.5)) * _smooth(0.55, 0.72, nz)
