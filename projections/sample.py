@@ -1,7 +1,9 @@
 """Apply a :class:`~projections.remap.Remap` to one frame's faces (numba, parallel over rows).
 
 Data stays in its own type: float32 in, float32 out (float64 likewise), never
-clamped; integer data is blended in float32 and rounded back to its type.
+clamped; blends are computed in float64 and rounded once into the output, so
+flat regions stay exactly flat; integer data is blended the same way and
+rounded back to its type.
 Infinities propagate (a sky's infinite depth stays infinite, and never turns
 into NaN at its edge); NaN in a tap with weight > 0 gives NaN.
 
@@ -51,8 +53,9 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
 def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q, one):
     # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
     # length, part of its type, is the channel count: a constant trip count LLVM unrolls (25% faster).
-    # ``inv_q`` (1/65536) and ``one`` have the data's float type, so float32 data is blended in float32
-    # (a bare 1 or a uint16 would promote it to float64, 25% slower) and float64 data in float64.
+    # ``inv_q`` (1/65536) and ``one`` are float64: every blend is computed in float64 and rounded once
+    # into the output, so a flat region stays exactly flat (float32 weights: 16% less CPU, but a
+    # constant 5 comes out as 5.0000005).
     nc = len(chans)
     for i in numba.prange(out_h):
         for j in range(out_w):
@@ -61,8 +64,8 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
             if b >= 0:
                 face = faces[b >> SLOT_SHIFT]
                 p = b & OFFSET_MASK
-                tx = np.float32(fx[k]) * inv_q
-                ty = np.float32(fy[k]) * inv_q
+                tx = fx[k] * inv_q
+                ty = fy[k] * inv_q
                 w00 = (one - tx) * (one - ty)
                 w01 = tx * (one - ty)
                 w10 = (one - tx) * ty
@@ -95,8 +98,8 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                 if b >= 0:
                     face = faces[b >> SLOT_SHIFT]
                     p = b & OFFSET_MASK
-                    tx = np.float32(fx[q]) * inv_q
-                    ty = np.float32(fy[q]) * inv_q
+                    tx = fx[q] * inv_q
+                    ty = fy[q] * inv_q
                     w00 = (one - tx) * (one - ty)
                     w01 = tx * (one - ty)
                     w10 = (one - tx) * ty
@@ -138,7 +141,10 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     dtype = first.dtype
     if dtype.kind not in "fui":
         raise ProjectionError(f"face pixels must be numbers, got dtype {dtype}")
-    work = dtype if dtype in (np.float32, np.float64) else np.dtype(np.float32)
+    if dtype in (np.float32, np.float64):
+        work = dtype
+    else:  # 8/16-bit integers and half floats fit float32 exactly; wider integers need float64
+        work = np.dtype(np.float64 if dtype.kind in "ui" and dtype.itemsize >= 4 else np.float32)
     flat = []
     for letter, f in zip(remap.faces, faces):
         f = np.asarray(f)
@@ -157,7 +163,7 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     elif out.shape != shape or out.dtype != work or not out.flags.c_contiguous:
         raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
     cov_ch = nc if coverage else -1
-    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), work.type(1.0 / 65536.0), work.type(1.0))
+    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), 1.0 / 65536.0, 1.0)
     if remap.samples_per_pixel == 1:
         _sample1(tuple(flat), n, h, w, *args)
     else:
