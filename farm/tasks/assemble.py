@@ -17,7 +17,7 @@ from typing import Mapping
 import numpy as np
 
 from projections import (
-    Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, image_format, read_image, write_image,
+    Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, image_format, read_image, stereo_crop, write_image,
 )
 from projections.errors import ProjectionError
 from projections.imageio import Image
@@ -117,8 +117,6 @@ def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str,
                                          f"(final width {width} + crop {crop})")
     if not 0 <= crop < lw:
         raise TaskInputError(paths["L"], f"eye is {lw} pixels wide, narrower than the final width {width}")
-    from projections import stereo_crop
-
     lc, rc = stereo_crop(left.pixels, right.pixels, int(crop))
     return [(np.ascontiguousarray(lc), left.channels), (np.ascontiguousarray(rc), right.channels)]
 
