@@ -116,6 +116,8 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
         raise TaskInputError(faces, "no frames to stitch")
     if to not in ("fisheye", "equirect"):
         raise TaskInputError(to, "expected 'fisheye' or 'equirect'")
+    if int(size) < 2 or (to == "equirect" and int(size) % 2):
+        raise TaskInputError("--size", f"{'a panorama width must be even' if to == 'equirect' else 'too small'}: {size}")
     _check_pattern(faces, "the faces", frames, "face")
     _check_pattern(out, "the output", frames, None)
     first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
