@@ -117,8 +117,11 @@ def _ground(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT
 
 @nb.njit(cache=True, error_model="numpy")
 def _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
-    """Level ground outside the terrain, coloured like the terrain's nearest edge, lit (and shadowed) by the sun."""
-    ar, ag, ab = _bilinear3(ALB, gx, gy)
+    """Level ground outside the terrain (grassland with the same noise), lit and shadowed by the sun."""
+    wd = _smooth(0.3, 0.7, _noise(gx * 0.0625, gy * 0.0625, 2))
+    ar = 0.055 * (1 - wd) + 0.12 * wd
+    ag = 0.090 * (1 - wd) + 0.11 * wd
+    ab = 0.030 * (1 - wd) + 0.06 * wd
     v = 0.82 + 0.36 * _noise(gx * 0.5, gy * 0.5, 3)
     sz = P[SUN_Z]
     lit = max(sz, 0.0)
