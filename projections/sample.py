@@ -28,17 +28,17 @@ from .remap import OFFSET_MASK, SLOT_SHIFT, Remap
 
 __all__ = ["apply_remap"]
 
-_FM = {"nnan", "ninf"}
+_FM = {"contract"}  # fused multiply-add only: no assumptions about NaN/inf, so float data passes untouched
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", fastmath=_FM)
 def _bilerp(face, p, n, c, w00, w01, w10, w11):
     # A weighted sum, not nested lerps: a + t·(b − a) turns inf next to inf (a sky's depth) into NaN.
     # The remap keeps every weight > 0, so 0·inf never happens either: inf taps give inf.
     return w00 * face[p, c] + w01 * face[p + 1, c] + w10 * face[p + n, c] + w11 * face[p + n + 1, c]
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", fastmath=_FM)
 def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
     for t in range(t0, t1):
         g = ex_idx[t]
