@@ -44,12 +44,14 @@ def cube_faces(count: int, tilt: float = 0.0) -> tuple[str, ...]:
     >>> cube_faces(5), cube_faces(5, tilt=60.0)
     (('f', 'r', 'b', 'l', 't'), ('f', 'r', 'l', 't', 'd'))
     """
-    if count == 6:
-        return CUBE_ORDER
-    if count == 5:
-        drop = "d" if tilt <= 45.0 else "b"
-        return tuple(f for f in CUBE_ORDER if f != drop)
-    raise TgsError(f"cube views must be 5 or 6, got {count}")
+    from projections.rigs import fisheye_faces  # one rule for every package (CONVENTIONS.md)
+
+    if count not in (5, 6):
+        raise TgsError(f"cube views must be 5 or 6, got {count}")
+    try:
+        return fisheye_faces(180.0, tilt, count)
+    except ValueError as exc:
+        raise TgsError(f"-c 5 with pitch offset {tilt:g}: {exc}; use -c 6") from None
 
 
 def rig_basis(heading: float, pitch: float, bank: float, pitch_offset: float = 0.0) -> np.ndarray:
