@@ -24,8 +24,11 @@ __all__ = ["march", "reference_depth"]
 
 
 @nb.njit(cache=True)
-def march(H, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, tmax):
-    """Distance to the first point where the ray is at or below the bilinear surface (inf if none)."""
+def march(H, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, tmax, hmax=np.inf):
+    """Distance to the first point where the ray is at or below the bilinear surface (inf if none).
+
+    ``hmax`` (the highest height; computed when not given) ends rays that rise above everything.
+    """
     ny, nx = H.shape
     gx0 = (ox - x0) * inv_s
     gy0 = (oy - y0) * inv_s
@@ -41,7 +44,8 @@ def march(H, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, tmax):
             t1 = min(t1, max(ta, tb))
         elif g0 < 0.0 or g0 > hi:
             return np.inf
-    hmax = H.max()
+    if hmax == np.inf:
+        hmax = H.max()
     if dz > 0.0:
         t1 = min(t1, (hmax - oz) / dz)
     elif dz < 0.0:
@@ -77,9 +81,10 @@ def reference_depth(H, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth,
     h = dirs.shape[0]
     w = dirs.shape[1]
     inv = 1.0 / sp
+    hmax = H.max()
     for i in nb.prange(h):
         for j in range(w):
-            t = march(H, x0, y0, inv, pos[0], pos[1], pos[2], dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30)
+            t = march(H, x0, y0, inv, pos[0], pos[1], pos[2], dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30, hmax)
             depth[i, j] = t
             lit[i, j] = False
             if shadows and t < np.inf:
@@ -94,5 +99,5 @@ def reference_depth(H, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth,
                 nx_ = normals_grid[iy, ix, 0]
                 ny_ = normals_grid[iy, ix, 1]
                 nz_ = normals_grid[iy, ix, 2]
-                ts = march(H, x0, y0, inv, px + nx_ * off, py + ny_ * off, pz + nz_ * off, sun[0], sun[1], sun[2], 1e30)
+                ts = march(H, x0, y0, inv, px + nx_ * off, py + ny_ * off, pz + nz_ * off, sun[0], sun[1], sun[2], 1e30, hmax)
                 lit[i, j] = ts == np.inf

@@ -73,7 +73,7 @@ def test_trace_agrees_with_the_plain_march(rough_hf):
         d[2] = -abs(d[2])
         d /= np.linalg.norm(d)
         t = trace(acc.heights, acc.mip, acc.offsets, acc.widths, acc.top, x0, y0, 1 / rough_hf.spacing, *o, *d, 1e30, False)[0]
-        r = march(acc.heights, x0, y0, 1 / rough_hf.spacing, *o, *d, 1e30)
+        r = march(acc.heights, x0, y0, 1 / rough_hf.spacing, *o, *d, 1e30, acc.hmax)
         if np.isfinite(t) != np.isfinite(r) or (np.isfinite(t) and abs(t - r) > 0.01 * r):
             n_diff += 1
         elif np.isfinite(t):
