@@ -44,3 +44,17 @@ def handle_errors(fn):
             sys.exit(EXIT_INPUT)
 
     return wrapper
+
+
+EXIT_INTERRUPTED = 130
+
+
+def exit_for(result) -> None:
+    """After a run: list the failures, then exit 130 if interrupted, 1 if anything did not finish."""
+    for tid, message in sorted(result.errors.items()):
+        click.echo(f"failed: {tid}: {message}", err=True)
+    if result.interrupted:
+        click.echo("interrupted: run the same command again to resume", err=True)
+        sys.exit(EXIT_INTERRUPTED)
+    if not result.ok:
+        sys.exit(EXIT_FAILED)

@@ -5,7 +5,7 @@ import sys
 
 import click
 
-from .errors import EXIT_FAILED, handle_errors
+from .errors import exit_for, handle_errors
 
 
 @click.command("run")
@@ -31,13 +31,7 @@ def command(spec, scheduler, workers, threads, retries, preview_every, no_progre
                      preview_every=ex.preview_every if preview_every is None else preview_every, timeout=ex.timeout,
                      progress=not no_progress and sys.stderr.isatty())
     click.echo(_summary(result, job.output))
-    for tid, message in sorted(result.errors.items()):
-        click.echo(f"failed: {tid}: {message}", err=True)
-    if result.interrupted:
-        click.echo("interrupted: run the same command again to resume", err=True)
-        sys.exit(130)
-    if not result.ok:
-        sys.exit(EXIT_FAILED)
+    exit_for(result)
 
 
 def _summary(result, output: str) -> str:

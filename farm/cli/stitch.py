@@ -5,7 +5,7 @@ import sys
 
 import click
 
-from .errors import EXIT_FAILED, EXIT_INPUT, handle_errors
+from .errors import EXIT_INPUT, exit_for, handle_errors
 
 
 @click.command("stitch")
@@ -88,13 +88,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     n = len(plan.graph)
     click.echo(f"{len(result.done)} of {n} frames stitched ({result.skipped} already done) in "
                f"{result.seconds:.1f} s → {plan.root}")
-    for tid, message in sorted(result.errors.items()):
-        click.echo(f"failed: {tid}: {message}", err=True)
-    if result.interrupted:
-        click.echo("interrupted: run the same command again to resume", err=True)
-        sys.exit(130)
-    if not result.ok:
-        sys.exit(EXIT_FAILED)
+    exit_for(result)
 
 
 def _require(**options) -> None:
