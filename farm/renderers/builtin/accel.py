@@ -108,6 +108,14 @@ def _cell_hit(H, cx, cy, gxa, gya, a, b, za, dz, length):
     return length if fl <= 0.0 else -1.0
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def spread_row(k, h):
+    """Row for the k-th iteration of a parallel loop: consecutive k land far apart, so each
+    thread's static share of rows mixes sky and ground (a horizon view is not split in halves)."""
+    p = 7919 if h % 7919 != 0 else 7907
+    return (k * p) % h
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, tmax, any_hit):
     """First hit of the ray o + t·d (metres, d unit) with the surface, t ≤ tmax.
@@ -244,7 +252,8 @@ def trace_depth(H, mip, offsets, widths, top, x0, y0, sp, dirs, pos, sun, normal
     h = dirs.shape[0]
     w = dirs.shape[1]
     inv = 1.0 / sp
-    for i in nb.prange(h):
+    for k in nb.prange(h):
+        i = spread_row(k, h)
         for j in range(w):
             t = trace(H, mip, offsets, widths, top, x0, y0, inv, pos[0], pos[1], pos[2],
                       dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30, False)[0]

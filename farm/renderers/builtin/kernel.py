@@ -12,7 +12,7 @@ import math
 import numba as nb
 import numpy as np
 
-from .accel import trace
+from .accel import spread_row, trace
 from .materials import _albedo, _bilinear1, _bilinear3, _height, _noise, _smooth, albedo_grid  # noqa: F401
 from .params import (  # noqa: F401
     SUN_X, SUN_Y, SUN_Z, SUN_R, SUN_G, SUN_B, SHADOWS, WATER_LEVEL, HAS_WATER, HAZE_DENSITY,
@@ -255,7 +255,8 @@ def render_pixels(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY
     w = rgb.shape[1]
     ns = offsets.shape[0]
     exposure = P[EXPOSURE]
-    for i in nb.prange(h):
+    for k in nb.prange(h):
+        i = spread_row(k, h)
         for j in range(w):
             r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                     pos, R, tan_half, shift_x, shift_y, w, h, i, j,
@@ -271,7 +272,8 @@ def render_pixels(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY
     if ns == 1:
         return
     need = np.empty((h, w), np.bool_)
-    for i in nb.prange(h):
+    for k in nb.prange(h):
+        i = spread_row(k, h)
         for j in range(w):
             if contrast < 0.0:
                 need[i, j] = True
@@ -285,7 +287,8 @@ def render_pixels(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY
                     if alpha[ii, jj] != alpha[i, j] or abs(_tone(rgb, ii, jj) - c) > contrast:
                         differs = True
             need[i, j] = differs
-    for i in nb.prange(h):
+    for k in nb.prange(h):
+        i = spread_row(k, h)
         for j in range(w):
             if not need[i, j]:
                 continue
@@ -293,10 +296,10 @@ def render_pixels(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY
             sg = rgb[i, j, 1] / exposure if exposure > 0.0 else 0.0
             sb = rgb[i, j, 2] / exposure if exposure > 0.0 else 0.0
             sa = alpha[i, j]
-            for k in range(1, ns):
+            for q in range(1, ns):
                 r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, mip, offs, wid, top, x0, y0, sp, P, SKY,
                                                         SKYT, pos, R, tan_half, shift_x, shift_y, w, h, i, j,
-                                                        offsets[k, 0], offsets[k, 1])
+                                                        offsets[q, 0], offsets[q, 1])
                 sr += r
                 sg += g
                 sb += b

@@ -18,7 +18,8 @@ import math
 import numba as nb
 import numpy as np
 
-from .kernel import _height
+from .accel import spread_row
+from .materials import _height
 
 __all__ = ["march", "reference_depth"]
 
@@ -82,7 +83,8 @@ def reference_depth(H, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth,
     w = dirs.shape[1]
     inv = 1.0 / sp
     hmax = H.max()
-    for i in nb.prange(h):
+    for k in nb.prange(h):
+        i = spread_row(k, h)
         for j in range(w):
             t = march(H, x0, y0, inv, pos[0], pos[1], pos[2], dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30, hmax)
             depth[i, j] = t
