@@ -185,34 +185,40 @@ def _order(graph: TaskGraph, every: int) -> dict[str, int]:
 
 
 def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constant, timeout, done, errors, bar) -> bool:
-    from distributed import wait
+    from distributed import as_completed
     from distributed.client import FutureCancelledError
 
     from .worker import run_task
 
     token = uuid.uuid4().hex[:8]
     live: dict = {}  # future → task id
+    pending = as_completed()
     failures_by_worker: dict[str, set[str]] = {}
     avoid: set[str] = set()
 
     def submit_ready() -> None:
-        for task in sched.pop_ready():
-            attempt = sched.attempts[task.id]
-            journal.append("submit", task=task.id, attempt=attempt)
+        ready = sched.pop_ready()
+        if ready:
             allowed = _allowed_workers(client, avoid)
             where = {"workers": allowed, "allow_other_workers": False} if allowed else {}
-            fut = client.submit(run_task, task, root, allow_constant, timeout, key=f"{task.id}#{attempt}-{token}",
-                                pure=False, priority=task.priority, **where)
-            live[fut] = task.id
+            # One client.map per priority: a batch costs one message, not one per task.
+            for priority in sorted({t.priority for t in ready}, reverse=True):
+                batch = [t for t in ready if t.priority == priority]
+                for t in batch:
+                    journal.append("submit", task=t.id, attempt=sched.attempts[t.id])
+                keys = [f"{t.id}#{sched.attempts[t.id]}-{token}" for t in batch]
+                futures = client.map(run_task, batch, root=root, allow_constant=allow_constant, timeout=timeout,
+                                     key=keys, pure=False, priority=priority, **where)
+                for t, fut in zip(batch, futures):
+                    live[fut] = t.id
+                pending.update(futures)
         bar.update(len(done), len(sched.failed), len(sched.running))
 
     try:
         submit_ready()
         while live:
-            try:
-                finished, _ = wait(list(live), timeout=0.5, return_when="FIRST_COMPLETED")
-            except TimeoutError:  # nothing finished in this slice; look again
-                continue
+            # Everything that has finished by now, at least one: O(1) per completion, however many are live.
+            finished = pending.next_batch(block=True)
             finished = list(finished)
             ok = [f for f in finished if f.status == "finished"]
             # One round trip for every result of this batch, not one per task.
