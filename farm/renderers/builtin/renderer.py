@@ -57,7 +57,7 @@ class BuiltinRenderer:
     water_mask: str | None = field(default=None, metadata={"doc": "image over the whole terrain (north at the top), white where rivers and lakes lie on the ground; they reflect like the water plane", "path": True})
     surroundings: Literal["ground", "sky"] = field(default="ground", metadata={"doc": "what lies beyond the terrain's edges: 'ground' (level ground at its lowest point, or the sea at water_level) or 'sky'"})
     exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
-    half: bool = field(default=False, metadata={"doc": "write EXR colour as half floats"})
+    half: bool = field(default=False, metadata={"doc": "write the EXR as half floats (half the size; depth then keeps only about 3 significant digits)"})
     alpha: bool = field(default=False, metadata={"doc": "add an alpha channel (0 for sky) to PNG and TIFF output (EXR always has one)"})
 
     def validate(self) -> list[tuple[str, str]]:
@@ -89,9 +89,25 @@ class BuiltinRenderer:
 
     def render(self, request: RenderRequest) -> None:
         """Render ``request`` and write ``request.output`` atomically (EXR passes or sRGB PNG/TIFF)."""
+        import time
+
+        start = time.perf_counter()
         prepared = cached_terrain(request.terrain)
+        loaded = time.perf_counter()
         passes = render_heightfield(prepared, request.camera, self, sun=request.sun)
+        rendered = time.perf_counter()
         write_passes(request.output, passes, self, request)
+        if request.log:
+            cam = request.camera
+            line = (f"builtin: frame {request.frame} view {request.view} {cam.width}x{cam.height} "
+                    f"{self.samples} spp: terrain {loaded - start:.2f} s, render {rendered - loaded:.2f} s, "
+                    f"write {time.perf_counter() - rendered:.2f} s -> {request.output}\n")
+            try:
+                os.makedirs(os.path.dirname(os.path.abspath(request.log)), exist_ok=True)
+                with open(request.log, "a") as f:
+                    f.write(line)
+            except OSError:
+                pass  # the log is a courtesy; the image is what the task promised
 
     def __call__(self, request: RenderRequest) -> None:
         self.render(request)

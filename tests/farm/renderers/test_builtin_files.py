@@ -26,7 +26,9 @@ def terrain_file(tmp_path, rough_hf):
 def test_exr_has_colour_alpha_depth_and_normals(tmp_path, terrain_file, rough_hf):
     out = str(tmp_path / "f" / "frame.0003.exr")
     r = BuiltinRenderer(samples=2)
-    r.render(RenderRequest(terrain_file, CAM, 3, "main", out))
+    log = str(tmp_path / "logs" / "t.log")
+    r.render(RenderRequest(terrain_file, CAM, 3, "main", out, log=log))
+    assert "builtin: frame 3 view main 48x32 2 spp" in open(log).read()
     img = read_image(out)
     assert img.channels == ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z")
     expect = render_heightfield(read_heightfield(terrain_file), CAM, r)
