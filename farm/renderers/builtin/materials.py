@@ -138,3 +138,38 @@ def albedo_grid(H, NRM, P, CMAP):
             out[j, i, 1] = g
             out[j, i, 2] = b
     return out
+
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def sky_visibility(H, spacing):
+    """(ny, nx) share of the cosine-weighted sky each grid point sees past the terrain around it.
+
+    Horizon-based: in 8 directions the highest elevation angle a of the ground
+    within 64 cells (geometric steps); a vertical slice of sky above a is cos² a
+    of the unoccluded slice. Valleys and gullies come out darker under skylight.
+    """
+    ny, nx = H.shape
+    out = np.empty((ny, nx), np.float32)
+    for j in nb.prange(ny):
+        for i in range(nx):
+            h0 = H[j, i]
+            acc = 0.0
+            for k in range(8):
+                ang = k * (math.pi / 4.0)
+                cx = math.cos(ang)
+                cy = math.sin(ang)
+                best = 0.0  # tan of the horizon's elevation
+                r = 1.0
+                while r <= 64.0:
+                    x = i + cx * r
+                    y = j + cy * r
+                    if x < 0.0 or y < 0.0 or x > nx - 1 or y > ny - 1:
+                        break
+                    s = (_height(H, x, y) - h0) / (r * spacing)
+                    if s > best:
+                        best = s
+                    r *= 1.5
+                acc += 1.0 / (1.0 + best * best)
+            out[j, i] = acc / 8.0
+    return out

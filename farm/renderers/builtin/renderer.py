@@ -286,7 +286,7 @@ def render_heightfield(
     normal = np.empty((h, w, 3), np.float32)
     with _KERNEL_LOCK:
         K.render_pixels(
-            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, acc.mip, acc.offsets, acc.widths, acc.top,
+            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, prep.sky_vis, acc.mip, acc.offsets, acc.widths, acc.top,
             float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky, _sky_table(sky),
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
             math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),

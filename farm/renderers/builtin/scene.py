@@ -12,17 +12,19 @@ from terrain.heightfield import Heightfield
 
 from ..errors import RenderError
 from .accel import Accel, build_accel
+from .materials import sky_visibility
 
 __all__ = ["Prepared", "prepare", "load_terrain", "cached_terrain"]
 
 
 @dataclass(frozen=True, eq=False)
 class Prepared:
-    """A heightfield ready to render: its acceleration structure and per-grid-point normals."""
+    """A heightfield ready to render: its acceleration structure, per-grid-point normals and sky visibility."""
 
     hf: Heightfield
     accel: Accel
     normals: np.ndarray  # (ny, nx, 3) float32, unit
+    sky_vis: np.ndarray  # (ny, nx) float32: share of the sky each grid point sees
 
 
 _PREPARED: "weakref.WeakKeyDictionary[Heightfield, Prepared]" = weakref.WeakKeyDictionary()
@@ -41,7 +43,7 @@ def prepare(hf: Heightfield) -> Prepared:
         gy, gx = np.gradient(h.astype(np.float64), hf.spacing)
         n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
         n /= np.linalg.norm(n, axis=-1, keepdims=True)
-        got = Prepared(hf, build_accel(h), n.astype(np.float32))
+        got = Prepared(hf, build_accel(h), n.astype(np.float32), sky_visibility(h, float(hf.spacing)))
         _PREPARED[hf] = got
     return got
 
