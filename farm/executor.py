@@ -162,6 +162,8 @@ def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, 
         if client is not None:
             interrupted = _drive(client, graph, root, sched, journal, allow_constant, timeout, done, errors, bar)
         else:
+            if not (scheduler or (cluster is not None and (cluster.address or cluster.jobqueue))):
+                _prepare_renderers(sched)
             with open_client(cluster, scheduler=scheduler, workers=workers, threads=threads) as c:
                 bar.dashboard(c)
                 _check_shared_output(c, root, cluster, scheduler)
@@ -176,6 +178,17 @@ def execute(graph: TaskGraph, root: str, cluster: ClusterSection | None = None, 
         journal.close()
     return RunResult(len(graph), len(already), tuple(done), tuple(sorted(sched.failed)), tuple(sorted(sched.blocked)),
                      interrupted, time.time() - t0, errors)
+
+
+def _prepare_renderers(sched: Schedule) -> None:
+    """Let each renderer class the remaining tasks use get ready once (e.g. fill numba's cache),
+    so local workers load compiled code instead of each compiling it side by side."""
+    kinds = {type(t.params["renderer"]) for tid, t in sched.tasks.items()
+             if t.kind == "render" and tid not in sched.done and "renderer" in t.params}
+    for cls in kinds:
+        prepare = getattr(cls, "prepare", None)
+        if callable(prepare):
+            prepare()
 
 
 def _order(graph: TaskGraph, every: int) -> dict[str, int]:

@@ -87,6 +87,11 @@ class BuiltinRenderer:
                 problems.append((name, f"no such file: {value}"))
         return problems
 
+    @staticmethod
+    def prepare() -> None:
+        """Called once by the farm before it starts local workers: compile the kernels into numba's cache."""
+        warm_up()
+
     def render(self, request: RenderRequest) -> None:
         """Render ``request`` and write ``request.output`` atomically (EXR passes or sRGB PNG/TIFF)."""
         import time
