@@ -20,7 +20,7 @@ view:
 render:
   engine: builtin
   format: png
-  samples: 1
+  samples: 2
 
 cluster:
   local: {workers: 2, threads: 1}
