@@ -65,3 +65,8 @@ __all__ += [
     "thermal_erosion", "hydraulic_erosion", "ThermalErosion", "HydraulicErosion", "ErosionReport", "ErosionError",
     "MorphSource", "SketchSource", "SketchCamera", "SketchNoise",
 ]
+
+# Virtual-pipe (shallow-water) hydraulic erosion.
+from .pipe_erosion import PipeErosion, PipeErosionState, pipe_erosion, pipe_erosion_state  # noqa: E402
+
+__all__ += ["PipeErosion", "PipeErosionState", "pipe_erosion", "pipe_erosion_state"]

@@ -251,3 +251,5 @@ def register(sources: dict, eroders: dict) -> None:
     sources.setdefault("sketch", SketchSource)
     eroders.setdefault("thermal", ThermalErosion)
     eroders.setdefault("hydraulic", HydraulicErosion)
+    from .pipe_erosion import PipeErosion  # the virtual-pipe model
+    eroders.setdefault("pipe", PipeErosion)
