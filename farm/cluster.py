@@ -60,16 +60,20 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     cores = os.cpu_count() or 1
     # Each worker runs numba-parallel kernels; share the cores instead of oversubscribing them.
     per_worker = str(max(1, cores // max(1, n * t)))
-    env = {"NUMBA_NUM_THREADS": per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
+    # Set before the worker process starts: numba reads its thread count at import and refuses
+    # to compile later if the environment then disagrees with it.
+    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}),
+               "NUMBA_NUM_THREADS": per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     kwargs = dict(n_workers=n, threads_per_worker=t, processes=True, dashboard_address=dashboard,
-                  env=env, silence_logs=40 if quiet else 30)
+                  silence_logs=40 if quiet else 30)
     if section is not None and section.memory_limit:
         kwargs["memory_limit"] = section.memory_limit
     try:
         # A task whose worker dies comes back to the driver as a failed attempt at once, so the
         # journal counts every attempt and the farm's retry limit is the only one.
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                              "distributed.nanny.pre-spawn-environ": environ}):
             lc = LocalCluster(**kwargs)
     except Exception as exc:  # dask raises many kinds here; the user needs the message
         raise ClusterError(f"cannot start a local dask cluster: {exc}") from None

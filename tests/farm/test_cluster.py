@@ -33,3 +33,22 @@ def test_slurm_job_script():
         cluster.close()
     assert "#SBATCH -p render" in script and "#SBATCH -t 02:00:00" in script and "#SBATCH -A dome" in script
     assert "--nthreads 4" in script or "--nworkers 1" in script
+
+
+def test_local_workers_get_their_numba_thread_count_before_numba_starts():
+    """numba reads NUMBA_NUM_THREADS at import and refuses to compile if the environment later differs."""
+    import os
+
+    from farm.cluster import open_client
+
+    def probe():
+        import numba
+        from numba.core import config
+
+        config.reload_config()  # what every new compile does; raised when the env was set too late
+        return os.environ["NUMBA_NUM_THREADS"], numba.config.NUMBA_NUM_THREADS
+
+    with open_client(None, workers=2) as client:
+        got = client.run(probe)
+    cores = os.cpu_count() or 1
+    assert set(got.values()) == {(str(max(1, cores // 2)), max(1, cores // 2))}
