@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from farm.renderers.builtin import BuiltinRenderer, prepare, render_heightfield  # noqa: E402
-from farm.renderers.builtin.accel import trace_depth  # noqa: E402
+from farm.renderers.builtin.sunmap import NO_BOUNDS, build_sun_bounds, trace_depth  # noqa: E402
 from farm.renderers.builtin.reference import reference_depth  # noqa: E402
 from farm.renderers.builtin.sky import sun_direction  # noqa: E402
 from projections.camera import Camera  # noqa: E402

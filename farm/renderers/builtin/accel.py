@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["Accel", "build_accel", "trace", "trace_depth"]
+__all__ = ["Accel", "build_accel", "trace"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,29 +244,3 @@ def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, t
                     level = up
                 else:
                     break
-
-
-@nb.njit(cache=True, parallel=True, error_model="numpy")
-def trace_depth(H, mip, offsets, widths, top, x0, y0, sp, dirs, pos, sun, normals_grid, shadows, depth, lit):
-    """Depth and sun visibility for (h, w, 3) unit ray directions (the benchmark's bare ray-casting cost)."""
-    h = dirs.shape[0]
-    w = dirs.shape[1]
-    inv = 1.0 / sp
-    for k in nb.prange(h):
-        i = spread_row(k, h)
-        for j in range(w):
-            t = trace(H, mip, offsets, widths, top, x0, y0, inv, pos[0], pos[1], pos[2],
-                      dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2], 1e30, False)[0]
-            depth[i, j] = t
-            lit[i, j] = False
-            if shadows and t < np.inf:
-                px = pos[0] + t * dirs[i, j, 0]
-                py = pos[1] + t * dirs[i, j, 1]
-                pz = pos[2] + t * dirs[i, j, 2]
-                ix = min(max(int((px - x0) * inv + 0.5), 0), H.shape[1] - 1)
-                iy = min(max(int((py - y0) * inv + 0.5), 0), H.shape[0] - 1)
-                off = 0.02 * sp
-                ts = trace(H, mip, offsets, widths, top, x0, y0, inv,
-                           px + normals_grid[iy, ix, 0] * off, py + normals_grid[iy, ix, 1] * off,
-                           pz + normals_grid[iy, ix, 2] * off, sun[0], sun[1], sun[2], 1e30, True)[0]
-                lit[i, j] = ts == np.inf

@@ -20,6 +20,7 @@ from .params import (  # noqa: F401
     SUN_COS, SUN_DISC, HAS_CMAP, CMAP_SX, CMAP_SY, HAS_WMASK, WM_SX, WM_SY, SURROUND, NPARAMS,
 )
 from .sky import sky_lookup
+from .sunmap import trace_shadow
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -65,7 +66,7 @@ def _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
+def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
     """Radiance leaving the ground at (px, py, pz) toward the viewer; also its normal.
 
     The terrain is a solid: a hit below the surface's edge is on a side wall.
@@ -103,9 +104,8 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY,
         lit = cos_i
         if P[SHADOWS] > 0.5:
             off = 0.02 * sp
-            th = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp,
-                       px + nx_ * off, py + ny_ * off, pz + nz_ * off, sx, sy, sz, 1e30, True)[0]
-            if th < np.inf:
+            if trace_shadow(H, mip, offs, wid, top, SB, x0, y0, 1.0 / sp,
+                            px + nx_ * off, py + ny_ * off, pz + nz_ * off, sx, sy, sz)[0]:
                 lit = 0.0
     if nz_ == 0.0:  # a side wall sees half the sky
         sky_w = 0.5
@@ -119,7 +119,7 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY,
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
+def _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
     """Level ground outside the terrain (grassland with the same noise), lit and shadowed by the sun."""
     wd = _smooth(0.3, 0.7, _noise(gx * 0.0625, gy * 0.0625, 2))
     ar = 0.055 * (1 - wd) + 0.12 * wd
@@ -129,15 +129,14 @@ def _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
     sz = P[SUN_Z]
     lit = max(sz, 0.0)
     if lit > 0.0 and P[SHADOWS] > 0.5:
-        th = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp, px, py, pz + 0.02 * sp, P[SUN_X], P[SUN_Y], sz, 1e30, True)[0]
-        if th < np.inf:
+        if trace_shadow(H, mip, offs, wid, top, SB, x0, y0, 1.0 / sp, px, py, pz + 0.02 * sp, P[SUN_X], P[SUN_Y], sz)[0]:
             lit = 0.0
     return (ar * v * (P[SUN_R] * lit + P[AMB_R]), ag * v * (P[SUN_G] * lit + P[AMB_G]),
             ab * v * (P[SUN_B] * lit + P[AMB_B]))
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb):
+def _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb):
     """A level water surface at (wx, wy, wz) seen along d: Schlick Fresnel (n = 1.33) between the
     reflection (a traced ray: terrain or sky) and the water body's colour (br, bg, bb)."""
     c = min(max(-dz, 0.0), 1.0)
@@ -145,7 +144,7 @@ def _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
     rdz = abs(dz)
     tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp, wx, wy, wz + 1e-3 + 0.01 * sp, dx, dy, rdz, 1e30, False)
     if tr_ < np.inf:
-        rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+        rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                          wx + tr_ * dx, wy + tr_ * dy, wz + tr_ * rdz, rgx, rgy)
         rr, rg, rb = _aerial(P, SKY, SKYT, rr, rg, rb, wz, dx, dy, rdz, tr_)
     else:
@@ -154,7 +153,7 @@ def _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
+def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
     """(r, g, b, alpha, distance, nx, ny, nz) for one ray."""
     inv = 1.0 / sp
     t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
@@ -174,12 +173,12 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
                 bg = 0.012
                 bb = 0.016
                 if att > 1e-4:
-                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                    gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                      ox + t * dx, oy + t * dy, oz + t * dz, gx, gy)
                     br = gr * att + br * (1 - att)
                     bg = gg * att * 1.05 + bg * (1 - att)
                     bb = gb * att * 1.1 + bb * (1 - att)
-                r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                  wx, wy, wl, dx, dy, dz, br, bg, bb)
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tw)
                 return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
@@ -194,10 +193,10 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
                 gx = (px - x0) * inv
                 gy = (py - y0) * inv
                 if P[HAS_WATER] > 0.5:
-                    r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+                    r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                      px, py, zp, dx, dy, dz, 0.004, 0.012, 0.016)
                 else:
-                    r, g, b = _plain(H, ALB, mip, offs, wid, top, x0, y0, sp, P, px, py, zp, gx, gy)
+                    r, g, b = _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, zp, gx, gy)
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tp)
                 return r, g, b, 1.0, tp, 0.0, 0.0, 1.0
         r, g, b = _sky(P, SKYT, dx, dy, dz, True)
@@ -205,13 +204,13 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
-    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
+    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
     if P[HAS_WMASK] > 0.5 and nz_ > 0.0:
         # a river or lake from the water mask: water lying on the ground where the mask says so
         m = _bilinear1(WM, gx * P[WM_SX], gy * P[WM_SY])
         wgt = _smooth(0.3, 0.7, m)
         if wgt > 0.0:
-            wr, wg, wb = _water(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, dx, dy, dz,
+            wr, wg, wb = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, dx, dy, dz,
                                 0.3 * r + 0.7 * 0.006, 0.3 * g + 0.7 * 0.016, 0.3 * b + 0.7 * 0.02)
             r = r * (1 - wgt) + wr * wgt
             g = g * (1 - wgt) + wg * wgt
@@ -221,7 +220,7 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, 
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _sample(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+def _sample(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
             pos, R, tan_half, shift_x, shift_y, w, h, i, j, ox_, oy_):
     """Shade the ray through (column j + 0.5 + ox_, row i + 0.5 + oy_), exactly as Camera.ray_directions."""
     a = 2.0 * (j + 0.5 + ox_) / w - 1.0
@@ -232,7 +231,7 @@ def _sample(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY,
     dy = R[1, 0] * lx + R[1, 1] * ly + R[1, 2]
     dz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2]
     n = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return _shade(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+    return _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                   pos[0], pos[1], pos[2], dx / n, dy / n, dz / n)
 
 
@@ -243,7 +242,7 @@ def _tone(rgb, i, j):
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def render_pixels(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+def render_pixels(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                   pos, R, tan_half, shift_x, shift_y, offsets, contrast, rgb, alpha, depth, normal):
     """Fill the passes for an (h, w) image; ``offsets`` (S, 2) sub-pixel sample positions, the first (0, 0).
 
@@ -261,7 +260,7 @@ def render_pixels(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P
     for k in nb.prange(h):
         i = spread_row(k, h)
         for j in range(w):
-            r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
+            r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
                                                     pos, R, tan_half, shift_x, shift_y, w, h, i, j,
                                                     offsets[0, 0], offsets[0, 1])
             rgb[i, j, 0] = r * exposure
@@ -300,7 +299,7 @@ def render_pixels(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P
             sb = rgb[i, j, 2] / exposure if exposure > 0.0 else 0.0
             sa = alpha[i, j]
             for q in range(1, ns):
-                r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, VIS, mip, offs, wid, top, x0, y0, sp, P, SKY,
+                r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY,
                                                         SKYT, pos, R, tan_half, shift_x, shift_y, w, h, i, j,
                                                         offsets[q, 0], offsets[q, 1])
                 sr += r

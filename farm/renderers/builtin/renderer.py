@@ -18,6 +18,7 @@ from ..request import RenderRequest
 from . import kernel as K
 from .scene import Prepared, cached_terrain, prepare
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
+from .sunmap import NO_BOUNDS, build_sun_bounds
 
 __all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets", "warm_up"]
 
@@ -49,6 +50,7 @@ class BuiltinRenderer:
     haze_distance: float | None = field(default=30000.0, metadata={"doc": "metres after which haze hides 95% of the ground at the terrain's lowest altitude; null for no haze"})
     haze_height: float = field(default=2000.0, metadata={"doc": "scale height of the haze in metres (it thins by e per this much altitude)"})
     shadows: bool = field(default=True, metadata={"doc": "cast shadows from the sun"})
+    shadow_bounds: bool = field(default=True, metadata={"doc": "end shadow rays early with per-terrain height bounds swept along the sun direction (built once per terrain and sun; the same shadows); false walks every shadow ray in full"})
     water_level: float | None = field(default=None, metadata={"doc": "altitude in metres of a water plane that reflects the sky and terrain; null for none"})
     snow_line: float | None = field(default=None, metadata={"doc": "altitude in metres above which flat ground is snow; null: 85% up the terrain's height range"})
     rock_slope: float = field(default=38.0, metadata={"doc": "slope in degrees above which ground is bare rock"})
@@ -155,6 +157,29 @@ def _albedo_table(prep: Prepared, P: np.ndarray, cmap: np.ndarray) -> np.ndarray
         got = (key, K.albedo_grid(prep.accel.heights, prep.normals, P, cmap))
         _ALBEDO[prep] = got
     return got[1]
+
+
+_SUN_BOUNDS: "weakref.WeakKeyDictionary[Prepared, dict[bytes, np.ndarray]]" = weakref.WeakKeyDictionary()
+
+
+def _sun_bounds(prep: Prepared, settings: BuiltinRenderer, P: np.ndarray, pixels: int) -> np.ndarray:
+    """The shadow rays' sun bounds for this terrain and sun, remembered per terrain (the last two suns).
+
+    Built only where it pays: when the frame traces at least a tenth as many
+    rays as the terrain has cells (the choice depends on the task alone, and
+    either way the shadows are the same).
+    """
+    if not (settings.shadows and settings.shadow_bounds) or pixels * 10 < prep.accel.heights.size:
+        return NO_BOUNDS
+    sun = P[K.SUN_X : K.SUN_Z + 1].copy()
+    key = sun.tobytes()
+    got = _SUN_BOUNDS.setdefault(prep, {})
+    sb = got.get(key)
+    if sb is None:
+        if len(got) >= 2:
+            got.clear()
+        sb = got[key] = build_sun_bounds(prep.accel.heights, float(prep.hf.spacing), tuple(sun))
+    return sb
 
 
 _SKY_TABLES: dict[bytes, np.ndarray] = {}
@@ -290,8 +315,9 @@ def render_heightfield(
     depth = np.empty((h, w), np.float32)
     normal = np.empty((h, w, 3), np.float32)
     with _KERNEL_LOCK:
+        sb = _sun_bounds(prep, settings, P, w * h)
         K.render_pixels(
-            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, prep.sky_vis, acc.mip, acc.offsets, acc.widths, acc.top,
+            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, prep.sky_vis, sb, acc.mip, acc.offsets, acc.widths, acc.top,
             float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky, _sky_table(sky),
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
             math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),

@@ -8,7 +8,7 @@ import pytest
 
 MODULES = [
     "farm.renderers", "farm.renderers.errors", "farm.renderers.request", "farm.renderers.terragen",
-    "farm.renderers.builtin.accel", "farm.renderers.builtin.sky", "farm.renderers.builtin.renderer",
+    "farm.renderers.builtin.accel", "farm.renderers.builtin.sunmap", "farm.renderers.builtin.sky", "farm.renderers.builtin.renderer",
     "farm.renderers.builtin.reference",
 ]
 
