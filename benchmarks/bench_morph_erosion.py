@@ -23,6 +23,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from terrain.erosion import hydraulic_erosion, thermal_erosion  # noqa: E402
 from terrain.generators import fbm  # noqa: E402
 from terrain.morph import _morph_numpy, morph  # noqa: E402
+from terrain.pipe_erosion import pipe_erosion_state  # noqa: E402
 
 
 CPU: dict[int, float] = {}
@@ -104,6 +105,16 @@ def main(argv=None) -> None:
     print(f"hydraulic {n_erode}², {droplets} droplets × ≤30 steps: {t_hy:.3f} s {cpu(res)} "
           f"({droplets / t_hy / 1e3:.0f} k droplets/s), outflow {rep.outflow / rep.volume_before:.1e} of the volume, "
           f"relative mass drift {rep.relative_drift:.1e}")
+    pipe_steps = 50 if args.quick else 200
+    pipe_erosion_state(h[:32, :32], steps=2, spacing=30.0)
+    t_pi, st = best(lambda: pipe_erosion_state(h, steps=pipe_steps, spacing=30.0, rain=0.002, capacity=0.05,
+                                               rain_variation=0.5, seed=1), repeat)
+    rep = st.report
+    print(f"pipe (virtual-pipe water) {n_erode}², {pipe_steps} steps of {st.dt:.3f} s: {t_pi:.3f} s {cpu(st)} "
+          f"({n_erode * n_erode * pipe_steps / t_pi / 1e6:.1f} M cell-steps/s), largest change "
+          f"{np.abs(st.heights - h).max():.2f} m, outflow {rep.outflow / rep.volume_before:.1e} of the volume, "
+          f"relative mass drift {rep.relative_drift:.1e}, mass fixer moved {st.mass_correction:.3g} m³, "
+          f"water budget drift {st.water_drift / st.rain:.1e}")
 
 
 if __name__ == "__main__":

@@ -8,15 +8,22 @@ neighbours. One step of ``dt`` seconds:
    ``u`` a counter-based hash of (seed, step, cell), so rain is seeded and the
    same on any number of threads;
 2. fluxes: ``f += dt·A·g·Δh / l`` (``Δh`` the drop of the water surface to the
-   neighbour, ``A`` the pipe cross-section, ``l`` the grid spacing), clipped at
-   0, then scaled by ``K = min(1, d·l² / (Σf·dt))`` so no cell gives more water
-   than it holds;
+   neighbour, ``A`` the pipe cross-section, ``l`` the grid spacing), divided by
+   ``1 + dt·c_f·|v| / d`` (Chézy bed friction), clipped at 0, then scaled by
+   ``K = min(1, d·l² / (Σf·dt))`` so no cell gives more water than it holds;
 3. water: ``d += dt·(Σ inflow − Σ outflow) / l²``;
 4. velocity from the mean flux through the cell over the mean depth;
 5. capacity ``C = Kc·max(sin(tilt), sin(min_tilt))·|v|``; where ``C > s`` the
    terrain gives ``Ks·dt·(C − s)``, else takes ``Kd·dt·(s − C)``;
 6. sediment is advected semi-Lagrangian (backtraced, bilinear);
 7. evaporation: ``d *= 1 − Ke·dt``.
+
+Mei et al. use a constant ``A`` and no friction: on a slope the sheet of rain
+then accelerates until every cell drains completely each step, so every speed
+is ``l / dt`` whatever the depth. Here ``A`` defaults to the wetted section
+``l·d`` (mean depth of the two cells) and ``friction`` to a Chézy ``c_f`` of
+0.01, which gives the shallow-water speed ``sqrt(g·d·S / c_f)``: deeper water
+runs faster. ``pipe_area=l**2, friction=0`` is the paper's model.
 
 Boundaries are ``closed`` (no pipe leaves the grid) or ``open`` (each edge cell
 drains into an outside cell of its own terrain height with no water); water
@@ -105,7 +112,8 @@ def _run(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, g
                 total = 0.0
                 damp = 1.0  # Chézy bed friction c_f·|v|·v / d, implicit so it only ever slows the flow
                 if friction > 0.0:
-                    damp = 1.0 / (1.0 + dt * friction * math.sqrt(u[j, i] ** 2 + v[j, i] ** 2) / max(d[j, i], _DRY))
+                    speed = math.sqrt(u[j, i] ** 2 + v[j, i] ** 2)
+                    damp = 1.0 / (1.0 + dt * friction * speed / max(d[j, i], _DRY))
                 for k in range(4):
                     jj = j + (k == 3) - (k == 2)
                     ii = i + (k == 1) - (k == 0)
@@ -116,8 +124,8 @@ def _run(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, g
                     else:
                         f[k, j, i] = 0.0
                         continue
-                    a = area if area > 0.0 else l * 0.5 * (d[j, i] + (d[jj, ii] if 0 <= jj < ny and 0 <= ii < nx
-                                                                  else 0.0))
+                    inside = 0 <= jj < ny and 0 <= ii < nx
+                    a = area if area > 0.0 else l * 0.5 * (d[j, i] + (d[jj, ii] if inside else 0.0))
                     q = (f[k, j, i] + dt * a * gravity * dh / l) * damp
                     q = q if q > 0.0 else 0.0
                     f[k, j, i] = q
@@ -262,6 +270,9 @@ class PipeErosionState:
 def auto_dt(spacing: float, pipe_area: float | None = None, gravity: float = 9.81) -> float:
     """Half the explicit pipe model's stability bound, ``0.5·sqrt(l³ / (4·A·g))`` seconds.
 
+    With the wetted section (``pipe_area`` None) ``A`` is taken as ``l²``: safe for water shallower than
+    the grid spacing.
+
     Example
     -------
     >>> round(auto_dt(30.0), 3)
@@ -288,8 +299,8 @@ def _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, er
     if pipe_area is not None:
         _check("pipe_area", pipe_area, 0.0, math.inf, lo_open=True, hi_open=True)
     _check("gravity", gravity, 0.0, math.inf, lo_open=True, hi_open=True)
-    for name, val in (("rain", rain), ("friction", friction), ("capacity", capacity), ("erode", erode), ("deposit", deposit),
-                      ("evaporate", evaporate)):
+    for name, val in (("rain", rain), ("friction", friction), ("capacity", capacity), ("erode", erode),
+                      ("deposit", deposit), ("evaporate", evaporate)):
         _check(name, val, 0.0, math.inf, hi_open=True)
     _check("rain_variation", rain_variation, 0.0, 1.0)
     _check("min_tilt", min_tilt, 0.0, 90.0, hi_open=True)
@@ -307,7 +318,8 @@ def _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, er
 def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain: float = 0.002,
                        rain_variation: float = 0.0, rain_steps: int | None = None, seed: int = 0,
                        capacity: float = 0.01, erode: float = 0.5, deposit: float = 0.5, evaporate: float = 0.01,
-                       min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None, gravity: float = 9.81,
+                       min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
+                       gravity: float = 9.81,
                        boundary: str = "open", conserve: bool = True, spacing: float = 30.0,
                        water: np.ndarray | None = None) -> PipeErosionState:
     """Run the virtual-pipe model and return everything it ends with (see :func:`pipe_erosion`).
@@ -357,7 +369,8 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
 def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float = 0.002,
                  rain_variation: float = 0.0, rain_steps: int | None = None, seed: int = 0,
                  capacity: float = 0.01, erode: float = 0.5, deposit: float = 0.5, evaporate: float = 0.01,
-                 min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None, gravity: float = 9.81,
+                 min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
+                 gravity: float = 9.81,
                  boundary: str = "open", conserve: bool = True, spacing: float = 30.0):
     """Virtual-pipe hydraulic erosion (Mei, Decaudin & Hu 2007): shallow water on the grid carries sediment.
 
@@ -381,8 +394,10 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
         Ks, Kd, Ke in 1/s (each times dt at most 1).
     min_tilt : float
         Degrees: the smallest tilt the capacity uses, so flat water still carries sediment.
+    friction : float
+        Chézy bed friction coefficient c_f (dimensionless; 0 is Mei et al.'s frictionless pipes).
     pipe_area : float or None
-        Pipe cross-section A in m² (default spacing²).
+        A constant pipe cross-section A in m² (Mei et al.); default the wetted section spacing × depth.
     gravity : float
         m/s².
     boundary : {"open", "closed"}
@@ -424,7 +439,7 @@ class PipeErosion:
     name: ClassVar[str] = "pipe"
     steps: int = field(default=400, metadata={"doc": "time steps"})
     dt: float | None = field(default=None, metadata={
-        "doc": "seconds per step; default half the flux update's stability bound 0.5·sqrt(l³ / (4·A·g))"})
+        "doc": "seconds per step; default 0.5·sqrt(l³ / (4·A·g)) with A = pipe_area or spacing²"})
     rain: float = field(default=0.002, metadata={"doc": "rain rate in metres per second on every cell"})
     rain_variation: float = field(default=0.0, metadata={
         "doc": "0..1: per cell and step the rain is times 1 ± this, seeded"})
@@ -447,8 +462,8 @@ class PipeErosion:
 
     def _args(self) -> tuple:
         return (self.steps, self.dt, self.rain, self.rain_variation, self.rain_steps, self.seed, self.capacity,
-                self.erode, self.deposit, self.evaporate, self.min_tilt, self.friction, self.pipe_area, self.gravity,
-                self.boundary)
+                self.erode, self.deposit, self.evaporate, self.min_tilt, self.friction, self.pipe_area,
+                self.gravity, self.boundary)
 
     def validate(self) -> list[tuple[str, str]]:
         # spacing unknown here: a dt of None is checked against the rates when applied
