@@ -6,7 +6,8 @@
 Two views: 2000 m above the ground pitched down 60°, and 20 m above the ground
 looking horizontally across it; the sun 12° high so that shadows are long.
 For each: the accelerated caster (maximum mip-map + closed-form bilinear hit)
-with shadow rays, alone and inside the full renderer (shading, sky, haze), and
+with shadow rays (ended early by the sun bounds, and walked in full), alone
+and inside the full renderer (shading, sky, haze), and
 the reference (half-cell steps, then bisection, with shadow rays marched the
 same way), with the share of pixels whose hit distance differs by more than 1%.
 Then a complete antialiased dome master: five 90° faces and the stitch.
@@ -60,8 +61,8 @@ def views(hf: Heightfield, size: int) -> dict[str, Camera]:
     }
 
 
-def best_of(fn, repeat: int) -> tuple[float, float]:
-    """(best wall seconds, best CPU seconds over all threads) of ``repeat`` runs."""
+def best_of(fn, repeat: int) -> tuple[list[float], list[float]]:
+    """(wall seconds, CPU seconds over all threads) of each of ``repeat`` runs."""
     walls, cpus = [], []
     for _ in range(repeat):
         c = time.process_time()
@@ -69,13 +70,15 @@ def best_of(fn, repeat: int) -> tuple[float, float]:
         fn()
         walls.append(time.perf_counter() - t)
         cpus.append(time.process_time() - c)
-    return min(walls), min(cpus)
+    return walls, cpus
 
 
-def rate(rays: int, wall: float, cpu: float, threads: int) -> str:
-    """Wall-clock rate, and the rate the CPU time implies on ``threads`` uncontended cores."""
-    return (f"{wall * 1000:8.1f} ms wall {rays / wall / 1e6:6.2f} M rays/s | {cpu * 1e9 / rays:6.0f} CPU-ns/ray"
-            f" = {rays / cpu * threads / 1e6:6.2f} M rays/s on {threads} free cores")
+def rate(rays: int, walls: list[float], cpus: list[float], threads: int) -> str:
+    """Wall-clock rate, and the rate the CPU time implies on ``threads`` uncontended cores (min and median run)."""
+    wall, cpu, cpu_med = min(walls), min(cpus), float(np.median(cpus))
+    return (f"{wall * 1000:8.1f} ms wall {rays / wall / 1e6:6.2f} M rays/s | {cpu * 1e9 / rays:5.0f} CPU-ns/ray"
+            f" (median {cpu_med * 1e9 / rays:5.0f}) = {rays / cpu * threads / 1e6:6.2f} M rays/s"
+            f" (median {rays / cpu_med * threads / 1e6:5.2f}) on {threads} free cores")
 
 
 def main(argv=None) -> int:
@@ -96,18 +99,27 @@ def main(argv=None) -> int:
     threads = numba.get_num_threads()
     print(f"numba threads: {threads}; load average {os.getloadavg()[0]:.1f} (wall-clock rates suffer when other work runs)")
     rays = size * size
+    build_sun_bounds(acc.heights, hf.spacing, sun)  # compile
+    w_sb, c_sb = best_of(lambda: build_sun_bounds(acc.heights, hf.spacing, sun), args.repeat)
+    sb = build_sun_bounds(acc.heights, hf.spacing, sun)
+    print(f"sun bounds for shadow rays (once per terrain and sun): {min(w_sb) * 1000:.0f} ms wall, {min(c_sb):.2f} CPU-s")
     for name, cam in views(hf, size).items():
         dirs = cam.ray_directions()
         pos = np.asarray(cam.position, np.float64)
         d_acc = np.empty(dirs.shape[:2], np.float64)
         l_acc = np.empty(dirs.shape[:2], np.bool_)
+        d_full = np.empty_like(d_acc)
+        l_full = np.empty_like(l_acc)
         d_ref = np.empty_like(d_acc)
         l_ref = np.empty_like(l_acc)
-        args_acc = (acc.heights, acc.mip, acc.offsets, acc.widths, acc.top, 0.0, 0.0, hf.spacing, dirs, pos, sun,
-                    prep.normals, True, d_acc, l_acc)
+        common = (acc.heights, acc.mip, acc.offsets, acc.widths, acc.top)
+        args_acc = (*common, sb, 0.0, 0.0, hf.spacing, dirs, pos, sun, prep.normals, True, d_acc, l_acc)
+        args_full = (*common, NO_BOUNDS, 0.0, 0.0, hf.spacing, dirs, pos, sun, prep.normals, True, d_full, l_full)
         trace_depth(*args_acc)  # compile / warm
         w_acc, c_acc = best_of(lambda: trace_depth(*args_acc), args.repeat)
+        w_fw, c_fw = best_of(lambda: trace_depth(*args_full), args.repeat)
         render_heightfield(prep, cam.replace(width=8, height=8), settings)
+        render_heightfield(prep, cam, settings)  # builds the sun bounds once (they are kept per terrain and sun)
         w_full, c_full = best_of(lambda: render_heightfield(prep, cam, settings), args.repeat)
         args_ref = (acc.heights, 0.0, 0.0, hf.spacing, dirs, pos, sun, prep.normals, True, d_ref, l_ref)
         reference_depth(*args_ref)
@@ -115,13 +127,16 @@ def main(argv=None) -> int:
         both = np.isfinite(d_acc) & np.isfinite(d_ref)
         differ = (np.isfinite(d_acc) != np.isfinite(d_ref))
         differ[both] = np.abs(d_acc[both] - d_ref[both]) > 0.01 * d_ref[both]
-        print(f"\n{name}: {np.isfinite(d_acc).mean() * 100:.1f}% ground, {l_acc[np.isfinite(d_acc)].mean() * 100:.1f}% of it sunlit")
-        print(f"  max-mipmap caster + shadow rays: {rate(rays, w_acc, c_acc, threads)}")
-        print(f"  full renderer (shading, sky)   : {rate(rays, w_full, c_full, threads)}")
-        print(f"  reference march + bisection   : {rate(rays, w_ref, c_ref, threads)}"
-              f"  (caster {c_ref / c_acc:.0f}x less CPU)")
+        ground = np.isfinite(d_acc)
+        print(f"\n{name}: {ground.mean() * 100:.1f}% ground, {l_acc[ground].mean() * 100:.1f}% of it sunlit")
+        print(f"  caster + shadow rays with sun bounds : {rate(rays, w_acc, c_acc, threads)}")
+        print(f"  caster + full shadow walks           : {rate(rays, w_fw, c_fw, threads)}")
+        print(f"  full renderer (shading, sky)         : {rate(rays, w_full, c_full, threads)}")
+        print(f"  reference march + bisection          : {rate(rays, w_ref, c_ref, threads)}"
+              f"  (caster {min(c_ref) / min(c_acc):.0f}x less CPU)")
         print(f"  hit distance differs > 1%: {differ.sum()} pixels ({differ.mean() * 100:.3f}%); "
-              f"shadow differs: {(l_acc != l_ref)[both].sum()} pixels")
+              f"shadow differs from the reference's: {(l_acc != l_ref)[both].sum()} pixels; "
+              f"sun bounds vs full walks: {(l_acc != l_full)[ground].sum()} pixels")
     dome(hf, prep, settings, 256 if args.quick else 1024, args.repeat)
     return 0
 

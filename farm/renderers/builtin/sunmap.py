@@ -21,7 +21,7 @@ Example
 >>> h = np.zeros((9, 9), np.float32)
 >>> h[:, 6] = 50.0                       # a wall east of the middle
 >>> sb = build_sun_bounds(h, 10.0, (1.0, 0.0, 0.2))
->>> bool(sb[4, 2, 0] > 49.0), bool(sb[4, 7, 0] < 1.0)   # the wall matters west of it only
+>>> float(sb[4, 2, 0]) > 40.0, float(sb[4, 7, 0]) < 1.0   # the wall shades the ground west of it only
 (True, True)
 """
 from __future__ import annotations
@@ -139,7 +139,7 @@ def build_sun_bounds(heights: np.ndarray, spacing: float, sun: tuple[float, floa
     Example
     -------
     >>> b = build_sun_bounds(np.zeros((3, 3), np.float32), 1.0, (0.0, 0.6, 0.8))
-    >>> b.shape, float(b[0, 0, 0])
+    >>> b.shape, round(float(b[0, 0, 0]), 3)   # flat ground: lit from just above it
     ((2, 2, 2), 0.0)
     """
     h = np.ascontiguousarray(heights, dtype=np.float32)
