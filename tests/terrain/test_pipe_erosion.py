@@ -33,6 +33,13 @@ def test_closed_boundary_conserves_terrain_plus_sediment_and_water():
     assert st.evaporated > 0.0 and st.water_left > 0.0
 
 
+def test_rain_on_a_flat_closed_basin_just_piles_up():
+    st = pipe_erosion_state(np.full((12, 10), 5.0), steps=50, dt=0.2, spacing=2.0, rain=0.01, evaporate=0.0,
+                            boundary="closed")
+    np.testing.assert_allclose(st.water, 50 * 0.2 * 0.01, rtol=1e-12)
+    assert not st.velocity.any() and (st.heights == 5.0).all() and st.report.drift == 0.0
+
+
 def test_water_never_goes_negative_with_large_steps_and_variable_rain():
     h = hills(seed=2) * 3.0  # steep: most cells drain completely every step, where K must cut the fluxes
     dt = 2.0 * auto_dt(10.0)
@@ -65,6 +72,22 @@ def test_rain_on_a_tilted_plane_runs_downhill_and_erodes_more_where_it_is_faster
     # without friction (Mei et al.'s pipes) the sheet accelerates until every cell drains each step: v = l / dt
     mei = pipe_erosion_state(h, steps=300, spacing=l, rain=0.002, capacity=0.05, friction=0.0)
     assert np.hypot(*mei.velocity)[core].mean() == pytest.approx(l / mei.dt, rel=1e-3)
+
+
+def test_steady_sheet_flow_matches_the_rain_balance_and_chezy():
+    """Analytic truth for steady rain on a plane: unit discharge = rain × upslope length, v = sqrt(g·d·S / c_f)."""
+    ny, nx, l, slope, rain, cf = 40, 16, 10.0, 0.1, 0.002, 0.01
+    y, _ = np.mgrid[0:ny, 0:nx].astype(float)
+    st = pipe_erosion_state(y * l * slope, steps=1500, spacing=l, rain=rain, capacity=0.0, evaporate=0.0,
+                            friction=cf, boundary="open")
+    assert np.array_equal(st.heights, y * l * slope)  # no capacity, no erosion
+    j = np.arange(ny - 14, ny - 3)  # rows 3..14 cells below the top edge, middle columns
+    depth = st.water[j, 6:10].mean(1)
+    speed = -st.velocity[1][j, 6:10].mean(1)
+    upslope = (ny - 1 - j + 0.5) * l  # the cell's own half plus every cell above it
+    np.testing.assert_allclose(speed * depth, rain * upslope, rtol=0.015)
+    np.testing.assert_allclose(speed, np.sqrt(9.81 * depth * slope / cf), rtol=0.025)
+    assert (np.diff(speed) < 0).all()  # deeper downhill, so faster downhill
 
 
 def test_a_closed_bowl_keeps_its_water_and_sediment():
