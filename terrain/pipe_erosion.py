@@ -60,6 +60,8 @@ from .heightfield import Heightfield
 __all__ = ["PipeErosion", "PipeErosionState", "pipe_erosion", "pipe_erosion_state"]
 
 BOUNDARIES = ("closed", "open")
+_PARALLEL_CELLS = 1 << 18  # from 512² up threads pay for themselves (as in terrain.erosion)
+_TINY = 1e-200  # metres or m³/s: flushed to zero so dry cells never compute with subnormal numbers
 _DRY = 1e-6  # metres: below this mean depth a cell has no velocity (a thin film's v = q / d is meaningless)
 
 
@@ -74,17 +76,154 @@ def _uniform(seed, step, cell):
     return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
-@numba.njit(cache=True, parallel=True)
-def _run(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd, ke,
-         min_sin, friction, open_edges, conserve, l, budget):
-    """All steps; returns the final terrain and sediment (``b`` and ``s`` serve as buffers), updates ``d`` in
-    place; ``f`` (4, ny, nx) and ``u``, ``v`` hold the last step's fluxes and velocity.
+@numba.njit(cache=True, inline="always")
+def _rain_row(d, rows, j, step, rains, dt, rain, variation, seed):
+    """Pass 1, one row: rain, seeded per cell and step."""
+    ny, nx = d.shape
+    acc = 0.0
+    if rains:
+        for i in range(nx):
+            r = rain * dt
+            if variation > 0.0:
+                r *= 1.0 + variation * (2.0 * _uniform(seed, step, j * nx + i) - 1.0)
+            d[j, i] += r
+            acc += r
+    rows[0, j] = acc
 
-    ``budget`` gets [rain in, water out, evaporated, sediment out, |fixer correction|, fixer correction,
-    lowest water depth seen] (volumes in metres × cells).
+
+@numba.njit(cache=True, inline="always")
+def _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l):
+    """Pass 2, one row: each cell updates only its own four pipes, then K so nothing drains below zero."""
+    ny, nx = d.shape
+    cell_area = l * l
+    bout = 0.0
+    for i in range(nx):
+        hc = b[j, i] + d[j, i]
+        total = 0.0
+        damp = 1.0  # Chézy bed friction c_f·|v|·v / d, implicit so it only ever slows the flow
+        if friction > 0.0:
+            speed = math.sqrt(u[j, i] ** 2 + v[j, i] ** 2)
+            damp = 1.0 / (1.0 + dt * friction * speed / max(d[j, i], _DRY))
+        for k in range(4):
+            jj = j + (k == 3) - (k == 2)
+            ii = i + (k == 1) - (k == 0)
+            if 0 <= jj < ny and 0 <= ii < nx:
+                dh = hc - b[jj, ii] - d[jj, ii]
+            elif open_edges:
+                dh = d[j, i]  # an outside cell at the edge's terrain height, dry
+            else:
+                f[k, j, i] = 0.0
+                continue
+            inside = 0 <= jj < ny and 0 <= ii < nx
+            a = area if area > 0.0 else l * 0.5 * (d[j, i] + (d[jj, ii] if inside else 0.0))
+            q = (f[k, j, i] + dt * a * gravity * dh / l) * damp
+            q = q if q > _TINY else 0.0
+            f[k, j, i] = q
+            total += q
+        if total > 0.0:
+            scale = d[j, i] * cell_area / (total * dt)
+            if scale < 1.0:
+                for k in range(4):
+                    f[k, j, i] *= scale
+        if open_edges:
+            bout += (f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0) \
+                + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0)
+    rows[1, j] = bout * dt / cell_area
+
+
+@numba.njit(cache=True, inline="always")
+def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l):
+    """Passes 3-5, one row: water, velocity, erosion or deposition, sediment leaving open edges."""
+    ny, nx = d.shape
+    cell_area = l * l
+    low = np.inf
+    sed_out = 0.0
+    mass = 0.0
+    for i in range(nx):
+        fin_w = f[1, j, i - 1] if i > 0 else 0.0
+        fin_e = f[0, j, i + 1] if i < nx - 1 else 0.0
+        fin_s = f[3, j - 1, i] if j > 0 else 0.0
+        fin_n = f[2, j + 1, i] if j < ny - 1 else 0.0
+        fout = f[0, j, i] + f[1, j, i] + f[2, j, i] + f[3, j, i]
+        dn = d[j, i] + dt * (fin_w + fin_e + fin_s + fin_n - fout) / cell_area
+        low = min(low, dn)
+        dn = max(dn, 0.0)
+        d2[j, i] = dn
+        mean = 0.5 * (d[j, i] + dn)
+        if mean > _DRY:
+            u[j, i] = 0.5 * (fin_w - f[0, j, i] + f[1, j, i] - fin_e) / (l * mean)
+            v[j, i] = 0.5 * (fin_s - f[2, j, i] + f[3, j, i] - fin_n) / (l * mean)
+        else:
+            u[j, i] = 0.0
+            v[j, i] = 0.0
+        gx = (b[j, min(i + 1, nx - 1)] - b[j, max(i - 1, 0)]) / (l * (min(i + 1, nx - 1) - max(i - 1, 0)))
+        gy = (b[min(j + 1, ny - 1), i] - b[max(j - 1, 0), i]) / (l * (min(j + 1, ny - 1) - max(j - 1, 0)))
+        g2 = gx * gx + gy * gy
+        tilt = max(math.sqrt(g2 / (1.0 + g2)), min_sin)
+        cap = capacity * tilt * math.sqrt(u[j, i] * u[j, i] + v[j, i] * v[j, i])
+        sc = s[j, i] * fix
+        if cap > sc:
+            amount = ks * dt * (cap - sc)
+            b2[j, i] = b[j, i] - amount
+            sc += amount
+        else:
+            amount = kd * dt * (sc - cap)
+            b2[j, i] = b[j, i] + amount
+            sc -= amount
+        if sc < _TINY:  # settles rather than decaying into subnormal numbers (very slow arithmetic)
+            b2[j, i] += sc
+            sc = 0.0
+        if open_edges and d[j, i] > 0.0:
+            edge = (f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0) \
+                + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0)
+            gone = sc * min(1.0, edge * dt / (d[j, i] * cell_area))  # the share of the water that left
+            sc -= gone
+            sed_out += gone
+        s[j, i] = sc
+        mass += sc
+    rows[2, j] = low
+    rows[3, j] = sed_out
+    rows[4, j] = mass
+
+
+@numba.njit(cache=True, inline="always")
+def _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l):
+    """Passes 6-7, one row: semi-Lagrangian (backtraced, bilinear) sediment advection, evaporation."""
+    ny, nx = d.shape
+    acc = 0.0
+    evap = 0.0
+    for i in range(nx):
+        x = min(max(i - u[j, i] * dt / l, 0.0), nx - 1.0)
+        y = min(max(j - v[j, i] * dt / l, 0.0), ny - 1.0)
+        i0 = min(int(x), nx - 2)
+        j0 = min(int(y), ny - 2)
+        fx = x - i0
+        fy = y - j0
+        val = (s[j0, i0] * (1 - fx) * (1 - fy) + s[j0, i0 + 1] * fx * (1 - fy)
+               + s[j0 + 1, i0] * (1 - fx) * fy + s[j0 + 1, i0 + 1] * fx * fy)
+        s2[j, i] = val
+        acc += val
+        gone = d2[j, i] * ke * dt
+        if d2[j, i] - gone < _TINY:  # the last film evaporates (no subnormal depths)
+            gone = d2[j, i]
+        d[j, i] = d2[j, i] - gone
+        evap += gone
+    rows[5, j] = acc
+    rows[6, j] = evap
+
+
+@numba.njit(cache=True, parallel=True)
+def _run_parallel(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd,
+                  ke, min_sin, friction, open_edges, conserve, l, budget):
+    """All steps on numba threads; returns the final terrain and sediment (``b`` and ``s`` serve as buffers),
+    updates ``d`` in place; ``f`` (4, ny, nx) and ``u``, ``v`` hold the last step's fluxes and velocity.
+
+    Every pass reads what the previous one wrote and writes other arrays (or only its own cell), so the
+    threads never race; ``budget`` gets [rain in, water out, evaporated, sediment out, |fixer
+    correction|, fixer correction, lowest water depth seen] (volumes in metres × cells), summed row by
+    row in a fixed order.
     """
     ny, nx = b.shape
-    cell_area = l * l
     b2 = np.empty_like(b)
     d2 = np.empty_like(d)
     s2 = np.empty_like(s)
@@ -92,120 +231,15 @@ def _run(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, g
     lowest = np.inf
     fix = 1.0  # the mass fixer's factor, applied when the sediment is next read
     for step in range(steps):
-        # 1 rain
         rains = step < rain_steps
         for j in numba.prange(ny):
-            acc = 0.0
-            if rains:
-                for i in range(nx):
-                    r = rain * dt
-                    if variation > 0.0:
-                        r *= 1.0 + variation * (2.0 * _uniform(seed, step, j * nx + i) - 1.0)
-                    d[j, i] += r
-                    acc += r
-            rows[0, j] = acc
-        # 2 fluxes (each cell writes only its own pipes), then K so nothing drains below zero
+            _rain_row(d, rows, j, step, rains, dt, rain, variation, seed)
         for j in numba.prange(ny):
-            bout = 0.0
-            for i in range(nx):
-                hc = b[j, i] + d[j, i]
-                total = 0.0
-                damp = 1.0  # Chézy bed friction c_f·|v|·v / d, implicit so it only ever slows the flow
-                if friction > 0.0:
-                    speed = math.sqrt(u[j, i] ** 2 + v[j, i] ** 2)
-                    damp = 1.0 / (1.0 + dt * friction * speed / max(d[j, i], _DRY))
-                for k in range(4):
-                    jj = j + (k == 3) - (k == 2)
-                    ii = i + (k == 1) - (k == 0)
-                    if 0 <= jj < ny and 0 <= ii < nx:
-                        dh = hc - b[jj, ii] - d[jj, ii]
-                    elif open_edges:
-                        dh = d[j, i]  # an outside cell at the edge's terrain height, dry
-                    else:
-                        f[k, j, i] = 0.0
-                        continue
-                    inside = 0 <= jj < ny and 0 <= ii < nx
-                    a = area if area > 0.0 else l * 0.5 * (d[j, i] + (d[jj, ii] if inside else 0.0))
-                    q = (f[k, j, i] + dt * a * gravity * dh / l) * damp
-                    q = q if q > 0.0 else 0.0
-                    f[k, j, i] = q
-                    total += q
-                if total > 0.0:
-                    scale = d[j, i] * cell_area / (total * dt)
-                    if scale < 1.0:
-                        for k in range(4):
-                            f[k, j, i] *= scale
-                if open_edges:
-                    bout += (f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0) \
-                        + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0)
-            rows[1, j] = bout * dt / cell_area
-        # 3 water, 4 velocity, 5 erosion / deposition, sediment leaving open edges
+            _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l)
         for j in numba.prange(ny):
-            low = np.inf
-            sed_out = 0.0
-            mass = 0.0
-            for i in range(nx):
-                fin_w = f[1, j, i - 1] if i > 0 else 0.0
-                fin_e = f[0, j, i + 1] if i < nx - 1 else 0.0
-                fin_s = f[3, j - 1, i] if j > 0 else 0.0
-                fin_n = f[2, j + 1, i] if j < ny - 1 else 0.0
-                fout = f[0, j, i] + f[1, j, i] + f[2, j, i] + f[3, j, i]
-                dn = d[j, i] + dt * (fin_w + fin_e + fin_s + fin_n - fout) / cell_area
-                low = min(low, dn)
-                dn = max(dn, 0.0)
-                d2[j, i] = dn
-                mean = 0.5 * (d[j, i] + dn)
-                if mean > _DRY:
-                    u[j, i] = 0.5 * (fin_w - f[0, j, i] + f[1, j, i] - fin_e) / (l * mean)
-                    v[j, i] = 0.5 * (fin_s - f[2, j, i] + f[3, j, i] - fin_n) / (l * mean)
-                else:
-                    u[j, i] = 0.0
-                    v[j, i] = 0.0
-                gx = (b[j, min(i + 1, nx - 1)] - b[j, max(i - 1, 0)]) / (l * (min(i + 1, nx - 1) - max(i - 1, 0)))
-                gy = (b[min(j + 1, ny - 1), i] - b[max(j - 1, 0), i]) / (l * (min(j + 1, ny - 1) - max(j - 1, 0)))
-                g2 = gx * gx + gy * gy
-                tilt = max(math.sqrt(g2 / (1.0 + g2)), min_sin)
-                cap = capacity * tilt * math.sqrt(u[j, i] * u[j, i] + v[j, i] * v[j, i])
-                sc = s[j, i] * fix
-                if cap > sc:
-                    amount = ks * dt * (cap - sc)
-                    b2[j, i] = b[j, i] - amount
-                    sc += amount
-                else:
-                    amount = kd * dt * (sc - cap)
-                    b2[j, i] = b[j, i] + amount
-                    sc -= amount
-                if open_edges and d[j, i] > 0.0:
-                    edge = (f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0) \
-                        + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0)
-                    gone = sc * min(1.0, edge * dt / (d[j, i] * cell_area))  # the share of the water that left
-                    sc -= gone
-                    sed_out += gone
-                s[j, i] = sc
-                mass += sc
-            rows[2, j] = low
-            rows[3, j] = sed_out
-            rows[4, j] = mass
-        # 6 semi-Lagrangian advection of the sediment, 7 evaporation
+            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l)
         for j in numba.prange(ny):
-            acc = 0.0
-            evap = 0.0
-            for i in range(nx):
-                x = min(max(i - u[j, i] * dt / l, 0.0), nx - 1.0)
-                y = min(max(j - v[j, i] * dt / l, 0.0), ny - 1.0)
-                i0 = min(int(x), nx - 2)
-                j0 = min(int(y), ny - 2)
-                fx = x - i0
-                fy = y - j0
-                val = (s[j0, i0] * (1 - fx) * (1 - fy) + s[j0, i0 + 1] * fx * (1 - fy)
-                       + s[j0 + 1, i0] * (1 - fx) * fy + s[j0 + 1, i0 + 1] * fx * fy)
-                s2[j, i] = val
-                acc += val
-                gone = d2[j, i] * ke * dt
-                d[j, i] = d2[j, i] - gone
-                evap += gone
-            rows[5, j] = acc
-            rows[6, j] = evap
+            _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l)
         before = 0.0
         after = 0.0
         for j in range(ny):  # fixed order: the same sums on any thread count
@@ -224,6 +258,51 @@ def _run(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, g
     budget[6] = lowest
     if fix != 1.0:
         for j in numba.prange(ny):
+            for i in range(nx):
+                s[j, i] *= fix
+    return b, s
+
+
+@numba.njit(cache=True)
+def _run_serial(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd,
+                ke, min_sin, friction, open_edges, conserve, l, budget):
+    """:func:`_run_parallel` on one thread, bit for bit: small grids, where waking threads four times a step
+    costs more than it saves."""
+    ny, nx = b.shape
+    b2 = np.empty_like(b)
+    d2 = np.empty_like(d)
+    s2 = np.empty_like(s)
+    rows = np.zeros((7, ny))
+    lowest = np.inf
+    fix = 1.0  # the mass fixer's factor, applied when the sediment is next read
+    for step in range(steps):
+        rains = step < rain_steps
+        for j in range(ny):
+            _rain_row(d, rows, j, step, rains, dt, rain, variation, seed)
+        for j in range(ny):
+            _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l)
+        for j in range(ny):
+            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l)
+        for j in range(ny):
+            _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l)
+        before = 0.0
+        after = 0.0
+        for j in range(ny):  # fixed order: the same sums on any thread count
+            before += rows[4, j]
+            after += rows[5, j]
+            budget[0] += rows[0, j]
+            budget[1] += rows[1, j]
+            budget[2] += rows[6, j]
+            budget[3] += rows[3, j]
+            lowest = min(lowest, rows[2, j])
+        fix = before / after if conserve and after > 0.0 else 1.0
+        budget[4] += abs(after - before) if conserve and after > 0.0 else 0.0
+        budget[5] += (after - before) if conserve and after > 0.0 else 0.0
+        b, b2 = b2, b
+        s, s2 = s2, s
+    budget[6] = lowest
+    if fix != 1.0:
+        for j in range(ny):
             for i in range(nx):
                 s[j, i] *= fix
     return b, s
@@ -352,7 +431,8 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
     u = np.zeros_like(h0)
     v = np.zeros_like(h0)
     budget = np.zeros(7)
-    b, s = _run(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
+    run = _run_parallel if h0.size >= _PARALLEL_CELLS else _run_serial
+    b, s = run(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
                 int(steps if rain_steps is None else rain_steps), step, float(rain), float(rain_variation),
                 int(seed), 0.0 if pipe_area is None else float(pipe_area), float(gravity), float(capacity),
                 float(erode), float(deposit), float(evaporate), math.sin(math.radians(float(min_tilt))),

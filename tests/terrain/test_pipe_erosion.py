@@ -104,7 +104,10 @@ def test_a_closed_bowl_keeps_its_water_and_sediment():
     assert op.water_outflow > 0.0
 
 
-def test_seeded_and_the_same_on_one_or_two_threads():
+def test_seeded_and_the_same_on_one_or_two_threads(monkeypatch):
+    import importlib
+
+    pipe = importlib.import_module("terrain.pipe_erosion")
     h = hills(40, 36, seed=5)
     kw = dict(steps=60, spacing=20.0, rain=0.004, rain_variation=0.8, capacity=0.05)
     a = pipe_erosion_state(h, seed=3, **kw)
@@ -112,6 +115,8 @@ def test_seeded_and_the_same_on_one_or_two_threads():
     c = pipe_erosion_state(h, seed=4, **kw)
     np.testing.assert_array_equal(a.heights, b.heights)
     assert a.report == b.report and not np.array_equal(a.heights, c.heights)
+    assert h.size < pipe._PARALLEL_CELLS  # that was the one-thread kernel; now the threaded one
+    monkeypatch.setattr(pipe, "_PARALLEL_CELLS", 0)
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("numba runs on one thread here")
     before = numba.get_num_threads()
@@ -124,6 +129,7 @@ def test_seeded_and_the_same_on_one_or_two_threads():
         numba.set_num_threads(before)
     for name in ("heights", "water", "sediment", "velocity"):
         np.testing.assert_array_equal(getattr(one, name), getattr(two, name))
+        np.testing.assert_array_equal(getattr(one, name), getattr(a, name))
     assert one.report == two.report == a.report
 
 
