@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import logging
 import os
 
 import dask
@@ -66,7 +67,7 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
                "NUMBA_NUM_THREADS": per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     kwargs = dict(n_workers=n, threads_per_worker=t, processes=True, dashboard_address=dashboard,
-                  silence_logs=40 if quiet else 30)
+                  silence_logs=logging.CRITICAL if quiet else logging.WARNING)
     if section is not None and section.memory_limit:
         kwargs["memory_limit"] = section.memory_limit
     try:

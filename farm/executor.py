@@ -27,7 +27,7 @@ from .verify import check_output
 from .schedule import Schedule
 from .tasks.paths import output_path
 
-__all__ = ["execute", "RunResult", "resume_state", "task_fingerprint"]
+__all__ = ["execute", "RunResult", "resume_state", "task_fingerprints"]
 
 
 @dataclass(frozen=True)
@@ -48,10 +48,27 @@ class RunResult:
         return not (self.failed or self.blocked or self.interrupted)
 
 
-def task_fingerprint(task: Task) -> str:
-    """Changes when what the task would produce changes (its kind, parameters, inputs, outputs)."""
-    text = repr((task.kind, sorted(task.params.items()), task.inputs, task.outputs, task.expect))
-    return hashlib.sha1(text.encode()).hexdigest()[:16]
+def task_fingerprints(graph: TaskGraph) -> dict[str, str]:
+    """For each task, a hash that changes when what it would produce changes.
+
+    It covers the task's kind, parameters and paths, the size and time of the
+    files from outside the job it reads (a .ter edited in place), and the
+    fingerprints of the tasks it depends on — so a new terrain seed also
+    re-renders every frame made from the old terrain.
+    """
+    out: dict[str, str] = {}
+    for t in graph.tasks:
+        files = []
+        for path in t.inputs:
+            if os.path.isabs(path):
+                try:
+                    st = os.stat(path)
+                    files.append((path, st.st_size, st.st_mtime_ns))
+                except OSError:
+                    files.append((path, None, None))
+        text = repr((t.kind, sorted(t.params.items()), t.inputs, t.outputs, t.expect, files, [out[d] for d in t.deps]))
+        out[t.id] = hashlib.sha1(text.encode()).hexdigest()[:16]
+    return out
 
 
 def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str, *, allow_constant: bool = False,
@@ -64,10 +81,11 @@ def resume_state(graph: TaskGraph, records: dict[str, TaskRecord], root: str, *,
     it is done; it is redone only when something downstream is not.
     """
     dependents = graph.dependents()
+    fingerprints = task_fingerprints(graph)
     done: set[str] = set()
     for task in reversed(graph.tasks):
         r = records.get(task.id)
-        if r is None or r.state != "done" or r.meta.get("fingerprint") != task_fingerprint(task):
+        if r is None or r.state != "done" or r.meta.get("fingerprint") != fingerprints[task.id]:
             continue
         reason = _output_problem(task, r, root, allow_constant)
         if reason is None or (task.intermediate and dependents[task.id] and all(d in done for d in dependents[task.id])):
@@ -204,6 +222,7 @@ def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constan
     from .worker import run_task
 
     token = uuid.uuid4().hex[:8]
+    fingerprints = task_fingerprints(graph)
     live: dict = {}  # future → task id
     pending = as_completed()
     failures_by_worker: dict[str, set[str]] = {}
@@ -241,7 +260,7 @@ def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constan
                 task = sched.tasks[tid]
                 if fut in results:
                     rec = results[fut]
-                    rec["meta"] = {**rec.get("meta", {}), "fingerprint": task_fingerprint(task)}
+                    rec["meta"] = {**rec.get("meta", {}), "fingerprint": fingerprints[tid]}
                     journal.append("done", task=tid, attempt=sched.attempts[tid], **rec)
                     sched.finished(tid)
                     done.append(tid)

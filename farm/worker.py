@@ -36,13 +36,25 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
     log = os.path.join(root, "logs", f"{task.id}.log")
     watchdog = _watchdog(task.id, log, timeout) if timeout else None
     try:
-        meta = task_kinds.run(task, root) or {}
+        meta = dict(task_kinds.run(task, root) or {})
         for rel in task.outputs:
-            reason = check_output(output_path(root, rel), task.expect,
-                                  allow_constant=allow_constant or task.kind == "terrain")
+            full = output_path(root, rel)
+            reason = check_output(full, task.expect, allow_constant=allow_constant or task.kind == "terrain")
             if reason:
+                if os.path.exists(full):  # never leave a bad file under a finished frame's name
+                    os.replace(full, full + ".bad")
                 raise OutputCheckError(rel, reason)
         records = [asdict(file_record(root, rel)) for rel in task.outputs]
+        # Inputs a task no longer needs (cube faces after assembly) go only after its outputs verify.
+        deleted = 0
+        for path in meta.pop("delete", ()):
+            try:
+                os.unlink(path)
+                deleted += 1
+            except FileNotFoundError:
+                pass
+        if deleted:
+            meta["deleted"] = deleted
     except BaseException as exc:
         os.makedirs(os.path.dirname(log), exist_ok=True)
         with open(log, "a", encoding="utf-8") as fh:

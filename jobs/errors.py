@@ -7,6 +7,9 @@ from dataclasses import dataclass
 class SpecError(Exception):
     """Root of every error about a job spec."""
 
+    #: Bad input: a farm task that raises it fails at once instead of being retried.
+    retryable = False
+
 
 @dataclass(frozen=True)
 class Problem:

@@ -5,6 +5,9 @@ from __future__ import annotations
 class ProjectionError(Exception):
     """Root of every error raised by ``projections``."""
 
+    #: Bad input: a farm task that raises it fails at once instead of being retried.
+    retryable = False
+
 
 class ImageIOError(ProjectionError):
     """An image could not be read or written; ``path`` names the file."""

@@ -11,6 +11,9 @@ __all__ = ["TerrainError", "TerrainFormatError", "TerrainParameterError"]
 class TerrainError(Exception):
     """Root of every error raised by ``terrain``."""
 
+    #: Bad input: a farm task that raises it fails at once instead of being retried.
+    retryable = False
+
 
 class TerrainFormatError(TerrainError):
     """A terrain file is truncated, foreign or cannot be written; ``path`` names it."""

@@ -39,6 +39,8 @@ def _normalise(z: np.ndarray, height: float, base: float) -> np.ndarray:
 
 def _grid_problems(src) -> list[tuple[str, str]]:
     out = []
+    if getattr(src, "seed", 0) < 0:
+        out.append(("seed", f"must be ≥ 0, got {src.seed}"))
     if src.size < 2 or src.size > 65536:
         out.append(("size", f"expected 2..65536 grid points, got {src.size}"))
     if src.rows is not None and (src.rows < 2 or src.rows > 65536):
@@ -221,7 +223,13 @@ class FileSource:
             options["spacing"] = self.spacing
         if self.height_range is not None and "height_range" in inspect.signature(format_for(self.path).read).parameters:
             options["height_range"] = tuple(self.height_range)
-        return read_heightfield(self.path, **options)
+        hf = read_heightfield(self.path, **options)
+        if hf.origin != (0.0, 0.0):
+            # Job positions are metres from grid point (0, 0) (CONVENTIONS.md), also for georeferenced
+            # files; the file's own origin is kept in the metadata.
+            hf = Heightfield(hf.heights, hf.spacing, (0.0, 0.0), hf.nodata,
+                             {**hf.metadata, "file_origin": list(hf.origin)})
+        return hf
 
 
 SOURCES: dict[str, type] = {

@@ -35,6 +35,9 @@ class TgsError(Exception):
         1-based line number in ``file``.
     """
 
+    #: Bad input: a farm task that raises it fails at once instead of being retried.
+    retryable = False
+
     def __init__(self, message: str, file: str | None = None, line: int | None = None):
         self.message = message
         self.file = None if file is None else str(file)

@@ -150,7 +150,9 @@ def _views(key, opts: InterpOptions, no_position: bool):
     rig = rig_basis(key.heading, key.pitch, key.bank, opts.pitch_offset)
     if opts.cube is not None:
         out = []
-        for face in cube_faces(opts.cube, opts.pitch_offset):
+        # With -p the rig itself is pitched: the dome's axis is the rig's own up, so the faces
+        # a 5-face rig keeps are those of an untilted dome in the rig's frame (d is dropped).
+        for face in cube_faces(opts.cube):
             h, p, b = face_angles(key.heading, key.pitch, key.bank, face, opts.pitch_offset)
             out.append((face, dict(base, position=pos, heading=h, pitch=p, bank=b, zoom=1.0), None, None, None))
         return out
@@ -285,6 +287,11 @@ def write_interp(result: InterpResult, outdir: str | os.PathLike = ".") -> list[
         raise TgsWriteError(f"cannot create the output directory: {e.strerror or e}", str(outdir)) from None
     if not outdir.is_dir():
         raise TgsWriteError("the output path is not a directory", str(outdir))
+    source = result.sidecar.get("source")
+    for name in result.scripts:
+        if source and (outdir / name).resolve() == Path(source).resolve():
+            raise TgsWriteError("would overwrite the input script with its interpolation; give another "
+                                "directory with -o", str(outdir / name))
     written = []
     for name, script in result.scripts.items():
         p = outdir / name

@@ -176,13 +176,6 @@ def run_assemble(task, root: str) -> dict:
                 os.unlink(w)
         raise
     keep = params.get("keep_inputs", assembly.get("keep_faces", True))
-    deleted = 0
-    if not keep:
-        for p in paths.values():
-            try:
-                os.unlink(p)
-                deleted += 1
-            except FileNotFoundError:
-                pass
     h, w = results[0][0].shape[:2]
-    return {"kind": assembly.kind, "size": [int(w), int(h)], "deleted": deleted}
+    # The faces go only once the output has passed the farm's checks (farm.worker deletes them).
+    return {"kind": assembly.kind, "size": [int(w), int(h)], "delete": [] if keep else list(paths.values())}

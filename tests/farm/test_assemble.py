@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from farm.errors import TaskInputError
+from farm.worker import run_task
 from farm.tasks.assemble import run_assemble
 from jobs.graph import Task
 from projections import (
@@ -40,7 +41,7 @@ def test_fisheye_task_as_the_planner_builds_it(tmp_path):
     views = tuple(v.name for v in rig.views(Camera()))
     data, rel = _faces(tmp_path, views)
     task = _task(rig.assembly(), rel, ("dome.0003.exr",), views, keep=rig.assembly()["keep_faces"])
-    meta = run_assemble(task, str(tmp_path))
+    meta = run_task(task, str(tmp_path))["meta"]  # the worker's path: assemble, verify, then delete the faces
     assert meta["size"] == [40, 40] and meta["deleted"] == 5
     img = read_image(tmp_path / "dome.0003.exr")
     assert img.channels == ("R", "G", "B", "A")
@@ -108,7 +109,7 @@ def test_stereo_crop_task(tmp_path):
     write_image(tmp_path / "views/s.L.exr", left)
     write_image(tmp_path / "views/s.R.exr", right)
     task = _task(rig.assembly(), ("views/s.L.exr", "views/s.R.exr"), ("s.L.exr", "s.R.exr"), ("L", "R"), keep=False)
-    meta = run_assemble(task, str(tmp_path))
+    meta = run_task(task, str(tmp_path))["meta"]
     assert meta["size"] == [30, 10] and meta["deleted"] == 2
     np.testing.assert_array_equal(read_image(tmp_path / "s.L.exr").pixels, left[:, d:])
     np.testing.assert_array_equal(read_image(tmp_path / "s.R.exr").pixels, right[:, :30])

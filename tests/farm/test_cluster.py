@@ -32,7 +32,7 @@ def test_slurm_job_script():
     finally:
         cluster.close()
     assert "#SBATCH -p render" in script and "#SBATCH -t 02:00:00" in script and "#SBATCH -A dome" in script
-    assert "--nthreads 4" in script or "--nworkers 1" in script
+    assert "--nthreads 4" in script and "--memory-limit 8.00GiB" in script and "#SBATCH --mem=8G" in script
 
 
 def test_local_workers_get_their_numba_thread_count_before_numba_starts():

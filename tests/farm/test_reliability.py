@@ -134,3 +134,32 @@ def test_interrupted_run_resumes(tmp_path):
     records = journal.replay()
     assert len(records) == 31 and all(r.state == "done" and r.runs == 1 for r in records.values())
     assert all(records[t].runs == 1 for t in first)
+
+
+def chain(text, source):
+    a = Task("a", "probe", 0, {"text": text}, inputs=(str(source),), outputs=("a.txt",))
+    b = Task("b", "probe", 0, {}, inputs=("a.txt",), outputs=("b.txt",), deps=("a",))
+    c = Task("c", "probe", 1, {}, outputs=("c.txt",))
+    return TaskGraph((a, b, c))
+
+
+def test_a_changed_task_redoes_what_depends_on_it(tmp_path):
+    source = tmp_path / "terrain.ter"
+    source.write_text("v1")
+    root = str(tmp_path / "out")
+    assert execute(chain("one", source), root, workers=1, progress=False).ok
+    # a new parameter upstream: the task and everything made from it run again, nothing else
+    assert sorted(execute(chain("two", source), root, workers=1, progress=False).done) == ["a", "b"]
+    # a file from outside the job edited in place: the same
+    time.sleep(0.01)
+    source.write_text("v2, longer")
+    assert sorted(execute(chain("two", source), root, workers=1, progress=False).done) == ["a", "b"]
+    assert execute(chain("two", source), root, workers=1, progress=False).done == ()
+
+
+def test_an_output_that_fails_its_check_never_keeps_the_final_name(tmp_path):
+    # The probe writes text where an image is expected: the check rejects it after it was written.
+    graph = TaskGraph((Task("bad", "probe", 0, {}, outputs=("frame.0000.png",)),))
+    result = execute(graph, str(tmp_path), workers=1, progress=False, retries=1)
+    assert result.failed == ("bad",) and "does not decode" in result.errors["bad"]
+    assert not (tmp_path / "frame.0000.png").exists() and (tmp_path / "frame.0000.png.bad").exists()

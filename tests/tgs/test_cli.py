@@ -94,9 +94,9 @@ def test_mode6_cube5_pitched(flight, tmp_path, capsys):
     out = tmp_path / "c"
     code, _, se = run([flight, "-n", 1, "-c", 5, "-p", 60, "-f", 6, "-o", out], capsys)
     assert code == 0, se
-    # tilt 60 > 45: the back face is dropped
+    # the rig itself is pitched, so its own up is the dome's axis: the down face is the one not needed
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [f"flight.{f}.tgs" for f in "frltd"] + ["flight.views.json"])
+        [f"flight.{f}.tgs" for f in "frblt"] + ["flight.views.json"])
     rig_up = camera_basis(90.0, -60.0, 0.0)[1]
     top = read_script(out / "flight.t.tgs").states()
     assert [x.frame for x in top] == [1, 2, 3] and top[0].base == "flight.t."
@@ -106,19 +106,20 @@ def test_mode6_cube5_pitched(flight, tmp_path, capsys):
     front = read_script(out / "flight.f.tgs").states()[0]
     assert (front.heading, front.pitch) == pytest.approx((90.0, -60.0))
     side = sidecar(out)
-    assert [im["view"] for im in side["images"][:5]] == ["f", "r", "l", "t", "d"]
-    assert side["images"][3]["image"] == "flight.t.0001"
+    assert [im["view"] for im in side["images"][:5]] == ["f", "r", "b", "l", "t"]
+    assert side["images"][4]["image"] == "flight.t.0001"
 
 
 def test_mode0_cube_numbers_images(flight, tmp_path, capsys):
-    code, _, se = run([flight, "-n", 0, "-c", 6, "-z", 2, "-o", tmp_path], capsys)
+    out = tmp_path / "out"
+    code, _, se = run([flight, "-n", 0, "-c", 6, "-z", 2, "-o", out], capsys)
     assert code == 0, se
-    s = read_script(tmp_path / "flight.tgs")
+    s = read_script(out / "flight.tgs")
     states = s.states()
     assert [x.frame for x in states] == list(range(1, 13))
     assert sum(1 for c in s.commands if c.name == "InitAnim") == 1
     assert all(x.position[2] == 7.0 for x in states)
-    side = sidecar(tmp_path)
+    side = sidecar(out)
     assert [(im["frame"], im["view"], im["script_frame"]) for im in side["images"][5:7]] == [(1, "d", 6), (2, "f", 7)]
 
 
@@ -206,3 +207,10 @@ def test_sidecar_matches_scripts(flight, tmp_path, capsys):
         assert st[0].frame == im["script_frame"] == im["frame"]
         assert (st[0].heading, st[0].pitch, st[0].bank) == pytest.approx((cam["heading"], cam["pitch"], cam["bank"]))
         assert st[0].zoom == pytest.approx(fov_to_zoom(cam["fov"])) and math.isclose(cam["fov"], 90.0)
+
+
+def test_never_overwrites_the_input_script(flight, tmp_path, capsys):
+    before = flight.read_bytes()
+    code, _, se = run([flight, "-n", 2, "-o", flight.parent], capsys)
+    assert code == 2 and "would overwrite the input script" in se
+    assert flight.read_bytes() == before
