@@ -96,6 +96,7 @@ def _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l
     """Pass 2, one row: each cell updates only its own four pipes, then K so nothing drains below zero."""
     ny, nx = d.shape
     cell_area = l * l
+    push = dt * gravity / l  # flux gained per m² of pipe per metre of drop
     bout = 0.0
     for i in range(nx):
         hc = b[j, i] + d[j, i]
@@ -116,7 +117,7 @@ def _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l
                 continue
             inside = 0 <= jj < ny and 0 <= ii < nx
             a = area if area > 0.0 else l * 0.5 * (d[j, i] + (d[jj, ii] if inside else 0.0))
-            q = (f[k, j, i] + dt * a * gravity * dh / l) * damp
+            q = (f[k, j, i] + push * a * dh) * damp
             q = q if q > _TINY else 0.0
             f[k, j, i] = q
             total += q
@@ -136,6 +137,8 @@ def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min
     """Passes 3-5, one row: water, velocity, erosion or deposition, sediment leaving open edges."""
     ny, nx = d.shape
     cell_area = l * l
+    per_area = dt / cell_area
+    inv_l = 1.0 / l
     low = np.inf
     sed_out = 0.0
     mass = 0.0
@@ -145,19 +148,21 @@ def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min
         fin_s = f[3, j - 1, i] if j > 0 else 0.0
         fin_n = f[2, j + 1, i] if j < ny - 1 else 0.0
         fout = f[0, j, i] + f[1, j, i] + f[2, j, i] + f[3, j, i]
-        dn = d[j, i] + dt * (fin_w + fin_e + fin_s + fin_n - fout) / cell_area
+        dn = d[j, i] + (fin_w + fin_e + fin_s + fin_n - fout) * per_area
         low = min(low, dn)
         dn = max(dn, 0.0)
         d2[j, i] = dn
         mean = 0.5 * (d[j, i] + dn)
         if mean > _DRY:
-            u[j, i] = 0.5 * (fin_w - f[0, j, i] + f[1, j, i] - fin_e) / (l * mean)
-            v[j, i] = 0.5 * (fin_s - f[2, j, i] + f[3, j, i] - fin_n) / (l * mean)
+            across = 0.5 / (l * mean)  # mean flux through the cell over its section
+            u[j, i] = (fin_w - f[0, j, i] + f[1, j, i] - fin_e) * across
+            v[j, i] = (fin_s - f[2, j, i] + f[3, j, i] - fin_n) * across
         else:
             u[j, i] = 0.0
             v[j, i] = 0.0
-        gx = (b[j, min(i + 1, nx - 1)] - b[j, max(i - 1, 0)]) / (l * (min(i + 1, nx - 1) - max(i - 1, 0)))
-        gy = (b[min(j + 1, ny - 1), i] - b[max(j - 1, 0), i]) / (l * (min(j + 1, ny - 1) - max(j - 1, 0)))
+        # central differences, one-sided on the edges
+        gx = (b[j, min(i + 1, nx - 1)] - b[j, max(i - 1, 0)]) * (0.5 * inv_l if 0 < i < nx - 1 else inv_l)
+        gy = (b[min(j + 1, ny - 1), i] - b[max(j - 1, 0), i]) * (0.5 * inv_l if 0 < j < ny - 1 else inv_l)
         g2 = gx * gx + gy * gy
         tilt = max(math.sqrt(g2 / (1.0 + g2)), min_sin)
         cap = capacity * tilt * math.sqrt(u[j, i] * u[j, i] + v[j, i] * v[j, i])
@@ -192,9 +197,10 @@ def _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l):
     ny, nx = d.shape
     acc = 0.0
     evap = 0.0
+    cells = dt / l  # m/s to cells per step
     for i in range(nx):
-        x = min(max(i - u[j, i] * dt / l, 0.0), nx - 1.0)
-        y = min(max(j - v[j, i] * dt / l, 0.0), ny - 1.0)
+        x = min(max(i - u[j, i] * cells, 0.0), nx - 1.0)
+        y = min(max(j - v[j, i] * cells, 0.0), ny - 1.0)
         i0 = min(int(x), nx - 2)
         j0 = min(int(y), ny - 2)
         fx = x - i0
