@@ -271,7 +271,7 @@ def _drive(client, graph, root, sched: Schedule, journal: Journal, allow_constan
                         exc = cancelled
                     message = _failure_message(exc, root, tid)
                     worker = getattr(exc, "worker", None)
-                    if worker:
+                    if worker and getattr(exc, "retryable", True):  # bad input says nothing about the worker
                         failures_by_worker.setdefault(worker, set()).add(tid)
                         if len(failures_by_worker[worker]) >= BAD_WORKER_FAILURES:
                             avoid.add(worker)
@@ -318,7 +318,7 @@ def _failure_message(exc: BaseException, root: str, tid: str) -> str:
         if log and "timed out after" in open(log, encoding="utf-8").read():
             return "timed out (the worker running it was stopped)"
         return "the worker running it died"
-    return str(exc) or type(exc).__name__
+    return getattr(exc, "message", None) or str(exc) or type(exc).__name__
 
 
 class _Progress:

@@ -1,4 +1,4 @@
-"""Generate the spec reference (docs/spec.md) from the spec's dataclasses: ``python -m jobs.docs``.
+"""The spec reference (docs/spec.md), generated from the spec's dataclasses (``python -m farm.docs docs/spec.md``).
 
 The reference is never written by hand: every key, type, default and
 description comes from the dataclasses and registries the loader uses.
@@ -6,7 +6,6 @@ description comes from the dataclasses and registries the loader uses.
 from __future__ import annotations
 
 import dataclasses
-import sys
 import typing
 
 from .schema import describe_type, field_doc, yaml_key
@@ -44,7 +43,7 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
     import terrain
 
     out = ["# Job spec reference", "",
-           "Generated from the code by `python -m jobs.docs` — do not edit by hand.", "",
+           "Generated from the code by `python -m farm.docs docs/spec.md` — do not edit by hand.", "",
            "## Sections", "", "| section | meaning |", "|---|---|"]
     out += [f"| `{k}` | {v} |" for k, v in TOP_LEVEL_KEYS.items()]
 
@@ -72,19 +71,3 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
         out.extend(["", f"### `cluster.{sub.name}`", "", _first_line(cls), ""] + _table(cls))
     out.extend(["", "## `execution`", "", _first_line(ExecutionSection), ""] + _table(ExecutionSection))
     return "\n".join(out) + "\n"
-
-
-def main(argv: list[str] | None = None) -> None:
-    from farm.renderers import RENDERERS  # the docs tool may look up; the library does not
-
-    text = spec_reference(RENDERERS)
-    argv = sys.argv[1:] if argv is None else argv
-    if argv:
-        with open(argv[0], "w", encoding="utf-8") as fh:
-            fh.write(text)
-    else:
-        sys.stdout.write(text)
-
-
-if __name__ == "__main__":
-    main()

@@ -74,7 +74,9 @@ def plan(spec: Spec) -> TaskGraph:
 
     def terrain_task(index: int | None, frame: int | None) -> Task:
         per_frame = index is not None
-        mu = (index / (len(frames) - 1) if len(frames) > 1 else 0.0) if per_frame else None
+        # mu follows the frame number, so '1,5,9-12' morphs at the pace of its frames
+        first, last = min(frames), max(frames)
+        mu = ((frame - first) / (last - first) if last > first else 0.0) if per_frame else None
         tid = f"terrain.{frame:04d}" if per_frame else "terrain"
         out = f"terrain/{name}.{frame:04d}.exr" if per_frame else f"terrain/{name}.exr"
         return Task(

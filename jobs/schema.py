@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import os
 import types
 import typing
@@ -144,6 +145,9 @@ class Builder:
             return self._bad(path, tp, value)
         if tp is float:
             if isinstance(value, (int, float)) and not isinstance(value, bool):
+                if not math.isfinite(value):
+                    self.fail(path, f"expected a finite number, got {value}")
+                    raise _Invalid
                 return float(value)
             return self._bad(path, tp, value)
         if tp is str:

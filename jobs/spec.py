@@ -47,6 +47,8 @@ class Keyframe:
             problems.append(("fov", f"expected a field of view between 0 and 180 degrees, got {self.fov}"))
         if self.zoom is not None and self.zoom <= 0:
             problems.append(("zoom", f"expected a positive zoom, got {self.zoom}"))
+        if not -90.0 <= self.pitch <= 90.0:
+            problems.append(("pitch", f"expected a pitch between -90 and 90 degrees, got {self.pitch}"))
         return problems
 
 
@@ -149,7 +151,6 @@ class ClusterSection:
     tls_ca: str | None = field(default=None, metadata={"path": True, "doc": "CA certificate for tls:// addresses"})
     tls_cert: str | None = field(default=None, metadata={"path": True, "doc": "client certificate for tls://"})
     tls_key: str | None = field(default=None, metadata={"path": True, "doc": "client key for tls://"})
-    shared_output: bool = field(default=False, metadata={"doc": "the output directory is on storage every worker can reach (required with address or jobqueue)"})
 
     def validate(self) -> list[tuple[str, str]]:
         given = [k for k in ("local", "address", "jobqueue") if getattr(self, k) is not None]
@@ -279,11 +280,19 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         return v
 
     def make_frames(v):
+        if isinstance(v, list) and v and all(isinstance(f, int) and not isinstance(f, bool) for f in v):
+            v = ",".join(str(f) for f in v)  # a YAML list of frame numbers
+        if not isinstance(v, (int, str)) or isinstance(v, bool):
+            b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12', got {v!r}")
+            raise _Invalid
         try:
-            frames = parse_frames(v if isinstance(v, (int, str)) and not isinstance(v, bool) else str(v))
+            frames = parse_frames(v)
         except FrameRangeError as exc:
             b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': {exc.message}")
             raise _Invalid from None
+        if min(frames) < 0:
+            b.fail("frames", f"expected frame numbers of 0 or more, got {min(frames)}")
+            raise _Invalid
         return frames
 
     def make_terrain(v):

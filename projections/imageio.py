@@ -52,16 +52,18 @@ def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def _umask() -> int:
+def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+# Read once: toggling the umask while other threads create files would be a race.
+_UMASK = _read_umask()
+
+
+def _umask() -> int:
+    return _UMASK
 
 
 def _default_channels(n: int) -> tuple[str, ...]:
@@ -185,7 +187,6 @@ def write_image(
         out.close()
         if not ok:
             raise ImageIOError(path, f"cannot write: {err}")
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a finished image gets the usual mode
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; frames are for everyone the umask allows
         os.replace(tmp, path)
     except BaseException:

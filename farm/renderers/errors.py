@@ -1,10 +1,12 @@
 """The renderers' error tree: one root, fields that survive pickling across dask workers."""
 from __future__ import annotations
 
+from ..errors import FarmError
+
 __all__ = ["RenderError", "RenderTimeout", "RendererNotFound"]
 
 
-class RenderError(Exception):
+class RenderError(FarmError):
     """A render task failed.
 
     ``path`` names the file involved (the output, the terrain or the program),

@@ -74,7 +74,7 @@ def test_spec_reference_is_generated_from_the_code():
     from jobs.docs import spec_reference
 
     committed = (HERE.parent.parent / "docs" / "spec.md").read_text()
-    assert committed == spec_reference(RENDERERS), "docs/spec.md is stale: run python -m jobs.docs docs/spec.md"
+    assert committed == spec_reference(RENDERERS), "docs/spec.md is stale: run python -m farm.docs docs/spec.md"
 
 
 MORPH = """\
