@@ -101,3 +101,22 @@ def test_missing_tgs_file(tmp_path):
 def test_duplicate_key(tmp_path):
     got = problems(GOOD + "frames: 1-2\n", tmp_path)
     assert got[0].startswith("frames: this key appears twice")
+
+
+def test_frames_as_a_yaml_list(tmp_path):
+    spec = parse_spec(GOOD.replace("frames: 0-3", "frames: [0, 2, 3]"), str(tmp_path / "job.yaml"), RENDERERS)
+    assert spec.frames == (0, 2, 3)
+
+
+@pytest.mark.parametrize("bad,message", [
+    ("frames: -2-3", "frames: expected frame numbers of 0 or more, got -2"),
+    ("frames: {a: 1}", "frames: expected a frame range such as '0-47', '0-100x4' or '1,5,9-12', got {'a': 1}"),
+])
+def test_bad_frames(tmp_path, bad, message):
+    assert problems(GOOD.replace("frames: 0-3", bad), tmp_path)[0].startswith(message)
+
+
+def test_pitch_and_finite_numbers(tmp_path):
+    got = problems(GOOD.replace("pitch: -20}", "pitch: -120}", 1).replace("heading: 50", "heading: .nan"), tmp_path)
+    assert any(g.startswith("camera.keyframes[0].pitch: expected a pitch between -90 and 90 degrees, got -120") for g in got)
+    assert any(g.startswith("camera.keyframes[1].heading: expected a finite number, got nan") for g in got)
