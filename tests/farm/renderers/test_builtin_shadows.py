@@ -47,9 +47,23 @@ def test_bounds_only_decide_what_the_full_walk_decides(rough_hf, sun):
     assert decided["lit"] > 500 and decided["dark"] > 50  # the bounds decide something
 
 
+@pytest.fixture(scope="module")
+def narrow_hf() -> Heightfield:
+    # not square, odd sizes, an origin away from zero: a sum of random ridges and bumps
+    rng = np.random.default_rng(5)
+    y, x = np.mgrid[0:97, 0:160].astype(np.float64)
+    h = np.zeros_like(x)
+    for _ in range(40):
+        kx, ky = rng.normal(size=2) * 0.15
+        h += rng.uniform(5.0, 40.0) * np.sin(kx * x + ky * y + rng.uniform(0.0, 6.3))
+    return Heightfield((h - h.min()).astype(np.float32), spacing=25.0, origin=(-3000.0, 1234.5))
+
+
 @pytest.mark.parametrize("sun", SUNS)
-def test_shadow_rays_with_bounds_agree_with_full_walks(rough_hf, sun):
+@pytest.mark.parametrize("terrain", ["rough_hf", "narrow_hf"])
+def test_shadow_rays_with_bounds_agree_with_full_walks(request, terrain, sun):
     # The renderer's shadow rays: from ground points, nudged along the normal.
+    rough_hf = request.getfixturevalue(terrain)
     prep = prepare(rough_hf)
     acc = prep.accel
     d = sun_direction(*sun)
