@@ -19,22 +19,16 @@ import math
 import numpy as np
 
 from projections.camera import basis_to_angles, camera_basis
+from projections.errors import ProjectionError
+from projections.rigs import face_basis
+from projections.stereo import exact_zero_parallax
+from projections.stereo import stereo_widen as _stereo_widen
 
 from .errors import TgsError
 
-__all__ = ["FACE_TURNS", "CUBE_ORDER", "cube_faces", "rig_basis", "view_angles", "face_angles",
+__all__ = ["CUBE_ORDER", "cube_faces", "rig_basis", "view_angles", "face_angles",
            "stereo_positions", "stereo_widen", "exact_zero_parallax"]
 
-# Face → (right, up, forward) in rig-local coordinates, read off CONVENTIONS.md's table:
-# a face pixel (a, b) looks along a·right + b·up + forward.
-FACE_TURNS: dict[str, tuple[tuple[int, int, int], tuple[int, int, int], tuple[int, int, int]]] = {
-    "f": ((1, 0, 0), (0, 1, 0), (0, 0, 1)),
-    "r": ((0, 0, -1), (0, 1, 0), (1, 0, 0)),
-    "b": ((-1, 0, 0), (0, 1, 0), (0, 0, -1)),
-    "l": ((0, 0, 1), (0, 1, 0), (-1, 0, 0)),
-    "t": ((1, 0, 0), (0, 0, -1), (0, 1, 0)),
-    "d": ((1, 0, 0), (0, 0, 1), (0, -1, 0)),
-}
 CUBE_ORDER = ("f", "r", "b", "l", "t", "d")
 
 
@@ -74,12 +68,10 @@ def rig_basis(heading: float, pitch: float, bank: float, pitch_offset: float = 0
 
 def view_angles(rig: np.ndarray, face: str = "f") -> tuple[float, float, float]:
     """(heading, pitch, bank) of a face of the rig with basis ``rig``."""
-    try:
-        turn = np.array(FACE_TURNS[face], dtype=float).T
-    except KeyError:
-        raise TgsError(f"unknown cube face {face!r}; expected one of {', '.join(CUBE_ORDER)}") from None
-    m = rig @ turn
-    h, p, b = basis_to_angles(m[:, 0], m[:, 1], m[:, 2])
+    if face not in CUBE_ORDER:
+        raise TgsError(f"unknown cube face {face!r}; expected one of {', '.join(CUBE_ORDER)}")
+    # The face table lives in projections (one copy of CONVENTIONS.md's faces for every package).
+    h, p, b = basis_to_angles(*face_basis(face, rig[:, 0], rig[:, 1], rig[:, 2]))
     # snap float noise (239.99999999999994, -0.0) so the scripts read cleanly; 1e-9° is far below a pixel
     return (round(h, 9) % 360.0) + 0.0, round(p, 9) + 0.0, round(b, 9) + 0.0
 
@@ -108,8 +100,7 @@ def stereo_positions(position, rig: np.ndarray, eye_separation: float):
 def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: float) -> tuple[int, float, int]:
     """(render width W + D, render fov θ', crop D) of CONVENTIONS.md's render-wider-then-crop route.
 
-    Written here rather than imported so that tgs depends on the committed
-    camera model only; it is the same formula as ``projections.stereo``.
+    ``projections.stereo_widen`` with tgs_interp's option names in its errors.
 
     >>> stereo_widen(1000, 90.0, 1.0, 50.0)[::2]
     (1010, 10)
@@ -118,17 +109,7 @@ def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: f
         raise TgsError(f"--width must be a positive number of pixels, got {width}")
     if not zero_parallax > 0:
         raise TgsError(f"--zero-parallax must be a positive distance, got {zero_parallax}")
-    t = math.tan(math.radians(fov) / 2.0)
-    d = int(round(width * eye_separation / (2.0 * zero_parallax * t)))
-    wide = math.degrees(2.0 * math.atan(t * (width + d) / width))
-    if wide >= 180.0:
-        raise TgsError(f"stereo widening needs a field of view of {wide:.1f}° (≥ 180°): "
-                       "use a smaller eye separation or a larger zero-parallax distance")
-    return width + d, wide, d
-
-
-def exact_zero_parallax(width: int, fov: float, crop: int, eye_separation: float) -> float:
-    """The zero-parallax distance W·e/(2·D·t) that the rounded crop D really gives (inf for D = 0)."""
-    if crop == 0:
-        return math.inf
-    return width * eye_separation / (2.0 * crop * math.tan(math.radians(fov) / 2.0))
+    try:
+        return tuple(_stereo_widen(width, fov, eye_separation, zero_parallax))
+    except ProjectionError as exc:
+        raise TgsError(str(exc)) from None
