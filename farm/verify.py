@@ -8,11 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from projections.errors import ImageIOError
-from projections.imageio import read_image
+from projections.imageio import is_image_path, read_image
 
-__all__ = ["FileRecord", "file_record", "check_output", "IMAGE_SUFFIXES"]
-
-IMAGE_SUFFIXES = (".exr", ".png", ".tif", ".tiff", ".bmp", ".tga", ".jpg")
+__all__ = ["FileRecord", "file_record", "check_output", "Finding", "verify_job"]
 
 
 @dataclass(frozen=True)
@@ -39,7 +37,7 @@ def check_output(full: str, expect: tuple[int, int] | None = None, allow_constan
         return "missing"
     if os.path.getsize(full) == 0:
         return "empty file"
-    if not full.lower().endswith(IMAGE_SUFFIXES):
+    if not is_image_path(full):
         return None
     try:
         image = read_image(full)

@@ -26,9 +26,17 @@ import OpenImageIO as oiio
 
 from .errors import ImageIOError
 
-__all__ = ["Image", "read_image", "write_image", "image_spec", "image_format", "linear_to_srgb", "srgb_to_linear"]
+__all__ = ["Image", "read_image", "write_image", "IMAGE_EXTENSIONS", "FLOAT_EXTENSIONS", "is_image_path", "image_spec", "image_format", "linear_to_srgb", "srgb_to_linear"]
 
 _INTEGER_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm"}
+#: Extensions of the image files the project reads and writes (through OpenImageIO).
+IMAGE_EXTENSIONS = (".exr", ".tif", ".tiff", ".png", ".bmp", ".tga", ".jpg", ".jpeg", ".hdr", ".ppm")
+#: Of those, the formats that hold floating-point (linear) data.
+FLOAT_EXTENSIONS = (".exr", ".hdr")
+
+
+def is_image_path(path: str | os.PathLike) -> bool:
+    return os.fspath(path).lower().endswith(IMAGE_EXTENSIONS)
 
 
 @dataclass(frozen=True, eq=False)

@@ -20,7 +20,7 @@ from projections import (
     Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, image_format, read_image, stereo_crop, write_image,
 )
 from projections.errors import ProjectionError
-from projections.imageio import Image
+from projections.imageio import FLOAT_EXTENSIONS, Image
 
 from ..errors import TaskInputError
 from .paths import input_path, output_path
@@ -28,7 +28,7 @@ from .paths import input_path, output_path
 __all__ = ["run_assemble", "assemble_images"]
 
 _INTEGER_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm", ".tif", ".tiff"}
-_FLOAT_EXTS = {".exr", ".hdr"}
+_FLOAT_EXTS = set(FLOAT_EXTENSIONS)
 
 
 def _assembly(params: Mapping) -> Assembly:
