@@ -38,7 +38,7 @@ from .errors import FarmError
 from .journal import STATE_DIR
 from .status import STATES, Execution, JobStatus, _natural, format_status, job_status
 from .tasks.paths import output_path
-from .verify import IMAGE_SUFFIXES
+from projections.imageio import is_image_path
 
 __all__ = ["write_report", "render_report", "thumbnail", "ReportInfo", "Thumb", "KIND_COLOURS", "THUMBS_DIR"]
 
@@ -140,7 +140,7 @@ def _final_outputs(st: JobStatus) -> list[tuple[int | None, str]]:
         if t.state != "done" or t.intermediate or t.kind == "terrain":
             continue
         for o in t.outputs:
-            if o.path.lower().endswith(IMAGE_SUFFIXES):
+            if is_image_path(o.path):
                 out.append((t.frame, o.path))
     return sorted(out, key=lambda fp: (fp[0] is None, fp[0] or 0, fp[1]))
 
