@@ -60,6 +60,7 @@ from .heightfield import Heightfield
 __all__ = ["PipeErosion", "PipeErosionState", "pipe_erosion", "pipe_erosion_state"]
 
 BOUNDARIES = ("closed", "open")
+ADVECTIONS = ("semi-lagrangian", "flux")
 _PARALLEL_CELLS = 1 << 18  # from 512² up threads pay for themselves (as in terrain.erosion)
 _TINY = 1e-200  # metres or m³/s: flushed to zero so dry cells never compute with subnormal numbers
 _DRY = 1e-6  # metres: below this mean depth a cell has no velocity (a thin film's v = q / d is meaningless)
@@ -133,7 +134,7 @@ def _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l
 
 
 @numba.njit(cache=True, inline="always")
-def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l):
+def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, flux_form, l):
     """Passes 3-5, one row: water, velocity, erosion or deposition, sediment leaving open edges."""
     ny, nx = d.shape
     cell_area = l * l
@@ -178,7 +179,7 @@ def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min
         if sc < _TINY:  # settles rather than decaying into subnormal numbers (very slow arithmetic)
             b2[j, i] += sc
             sc = 0.0
-        if open_edges and d[j, i] > 0.0:
+        if open_edges and not flux_form and d[j, i] > 0.0:
             edge = (f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0) \
                 + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0)
             gone = sc * min(1.0, edge * dt / (d[j, i] * cell_area))  # the share of the water that left
@@ -192,13 +193,41 @@ def _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min
 
 
 @numba.njit(cache=True, inline="always")
-def _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l):
-    """Passes 6-7, one row: semi-Lagrangian (backtraced, bilinear) sediment advection, evaporation."""
+def _advect_row(d, d2, s, s2, f, u, v, rows, j, dt, ke, flux_form, l):
+    """Passes 6-7, one row: sediment advection (semi-Lagrangian: backtraced, bilinear; or with the pipes'
+    water, each cell giving each pipe the share of its load that the pipe takes of its water), evaporation."""
     ny, nx = d.shape
     acc = 0.0
     evap = 0.0
     cells = dt / l  # m/s to cells per step
+    per_area = dt / (l * l)
+    edge_out = 0.0
     for i in range(nx):
+        if flux_form:
+            val = 0.0
+            if d[j, i] > 0.0:
+                fout = f[0, j, i] + f[1, j, i] + f[2, j, i] + f[3, j, i]
+                share = s[j, i] * per_area / d[j, i]  # load per m³ of water leaving
+                val = s[j, i] - share * fout
+                edge_out += share * ((f[0, j, i] if i == 0 else 0.0) + (f[1, j, i] if i == nx - 1 else 0.0)
+                                     + (f[2, j, i] if j == 0 else 0.0) + (f[3, j, i] if j == ny - 1 else 0.0))
+            if i > 0 and d[j, i - 1] > 0.0:
+                val += s[j, i - 1] * per_area / d[j, i - 1] * f[1, j, i - 1]
+            if i < nx - 1 and d[j, i + 1] > 0.0:
+                val += s[j, i + 1] * per_area / d[j, i + 1] * f[0, j, i + 1]
+            if j > 0 and d[j - 1, i] > 0.0:
+                val += s[j - 1, i] * per_area / d[j - 1, i] * f[3, j - 1, i]
+            if j < ny - 1 and d[j + 1, i] > 0.0:
+                val += s[j + 1, i] * per_area / d[j + 1, i] * f[2, j + 1, i]
+            val = max(val, 0.0)  # K keeps the shares ≤ 1: this only clips rounding
+            s2[j, i] = val
+            acc += val
+            gone = d2[j, i] * ke * dt
+            if d2[j, i] - gone < _TINY:
+                gone = d2[j, i]
+            d2[j, i] -= gone
+            evap += gone
+            continue
         x = min(max(i - u[j, i] * cells, 0.0), nx - 1.0)
         y = min(max(j - v[j, i] * cells, 0.0), ny - 1.0)
         i0 = min(int(x), nx - 2)
@@ -212,17 +241,19 @@ def _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l):
         gone = d2[j, i] * ke * dt
         if d2[j, i] - gone < _TINY:  # the last film evaporates (no subnormal depths)
             gone = d2[j, i]
-        d[j, i] = d2[j, i] - gone
+        d2[j, i] -= gone  # d (before this step's flow) is still read by the flux-form neighbours
         evap += gone
+    rows[3, j] += edge_out
+    rows[4, j] -= edge_out
     rows[5, j] = acc
     rows[6, j] = evap
 
 
 @numba.njit(cache=True, parallel=True)
 def _run_parallel(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd,
-                  ke, min_sin, friction, open_edges, conserve, l, budget):
-    """All steps on numba threads; returns the final terrain and sediment (``b`` and ``s`` serve as buffers),
-    updates ``d`` in place; ``f`` (4, ny, nx) and ``u``, ``v`` hold the last step's fluxes and velocity.
+                  ke, min_sin, friction, open_edges, flux_form, conserve, l, budget):
+    """All steps on numba threads; returns the final terrain, sediment and water (``b``, ``s``, ``d`` serve
+    as buffers); ``f`` (4, ny, nx) and ``u``, ``v`` hold the last step's fluxes and velocity.
 
     Every pass reads what the previous one wrote and writes other arrays (or only its own cell), so the
     threads never race; ``budget`` gets [rain in, water out, evaporated, sediment out, |fixer
@@ -243,9 +274,10 @@ def _run_parallel(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed
         for j in numba.prange(ny):
             _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l)
         for j in numba.prange(ny):
-            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l)
+            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges,
+                       flux_form, l)
         for j in numba.prange(ny):
-            _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l)
+            _advect_row(d, d2, s, s2, f, u, v, rows, j, dt, ke, flux_form, l)
         before = 0.0
         after = 0.0
         for j in range(ny):  # fixed order: the same sums on any thread count
@@ -261,17 +293,18 @@ def _run_parallel(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed
         budget[5] += (after - before) if conserve and after > 0.0 else 0.0
         b, b2 = b2, b
         s, s2 = s2, s
+        d, d2 = d2, d
     budget[6] = lowest
     if fix != 1.0:
         for j in numba.prange(ny):
             for i in range(nx):
                 s[j, i] *= fix
-    return b, s
+    return b, s, d
 
 
 @numba.njit(cache=True)
 def _run_serial(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd,
-                ke, min_sin, friction, open_edges, conserve, l, budget):
+                ke, min_sin, friction, open_edges, flux_form, conserve, l, budget):
     """:func:`_run_parallel` on one thread, bit for bit: small grids, where waking threads four times a step
     costs more than it saves."""
     ny, nx = b.shape
@@ -288,9 +321,10 @@ def _run_serial(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, 
         for j in range(ny):
             _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l)
         for j in range(ny):
-            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges, l)
+            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges,
+                       flux_form, l)
         for j in range(ny):
-            _advect_row(d, d2, s, s2, u, v, rows, j, dt, ke, l)
+            _advect_row(d, d2, s, s2, f, u, v, rows, j, dt, ke, flux_form, l)
         before = 0.0
         after = 0.0
         for j in range(ny):  # fixed order: the same sums on any thread count
@@ -306,12 +340,13 @@ def _run_serial(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, 
         budget[5] += (after - before) if conserve and after > 0.0 else 0.0
         b, b2 = b2, b
         s, s2 = s2, s
+        d, d2 = d2, d
     budget[6] = lowest
     if fix != 1.0:
         for j in range(ny):
             for i in range(nx):
                 s[j, i] *= fix
-    return b, s
+    return b, s, d
 
 
 # ---------------------------------------------------------------- the public function
@@ -368,7 +403,8 @@ def auto_dt(spacing: float, pipe_area: float | None = None, gravity: float = 9.8
 
 
 def _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, erode, deposit, evaporate,
-                 min_tilt, friction, pipe_area, gravity, boundary, spacing, check_rates: bool = True) -> None:
+                 min_tilt, friction, pipe_area, gravity, boundary, spacing, check_rates: bool = True,
+                 advection: str = "semi-lagrangian") -> None:
     for name, val in (("steps", steps), ("rain_steps", rain_steps), ("seed", seed)):
         if val is None and name == "rain_steps":
             continue
@@ -391,6 +427,8 @@ def _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, er
     _check("min_tilt", min_tilt, 0.0, 90.0, hi_open=True)
     if boundary not in BOUNDARIES:
         raise ErosionError("boundary", f"expected one of {', '.join(BOUNDARIES)}, got {boundary!r}")
+    if advection not in ADVECTIONS:
+        raise ErosionError("advection", f"expected one of {', '.join(ADVECTIONS)}, got {advection!r}")
     if not check_rates:
         return
     step = auto_dt(float(spacing), pipe_area, float(gravity)) if dt is None else float(dt)
@@ -406,7 +444,7 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
                        min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
                        gravity: float = 9.81,
                        boundary: str = "open", conserve: bool = True, spacing: float = 30.0,
-                       water: np.ndarray | None = None) -> PipeErosionState:
+                       water: np.ndarray | None = None, advection: str = "semi-lagrangian") -> PipeErosionState:
     """Run the virtual-pipe model and return everything it ends with (see :func:`pipe_erosion`).
 
     ``water`` is an optional starting water depth in metres (default dry).
@@ -419,7 +457,7 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
     """
     h, spacing, _ = _unwrap(surface, spacing)
     _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, erode, deposit, evaporate,
-                 min_tilt, friction, pipe_area, gravity, boundary, spacing)
+                 min_tilt, friction, pipe_area, gravity, boundary, spacing, advection=advection)
     h0 = np.ascontiguousarray(h, dtype=np.float64)
     if not np.isfinite(h0).all():
         raise ErosionError("heights", "contains NaN or infinite heights (fill no-data first)")
@@ -438,11 +476,11 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
     v = np.zeros_like(h0)
     budget = np.zeros(7)
     run = _run_parallel if h0.size >= _PARALLEL_CELLS else _run_serial
-    b, s = run(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
+    b, s, d = run(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
                 int(steps if rain_steps is None else rain_steps), step, float(rain), float(rain_variation),
                 int(seed), 0.0 if pipe_area is None else float(pipe_area), float(gravity), float(capacity),
                 float(erode), float(deposit), float(evaporate), math.sin(math.radians(float(min_tilt))),
-                float(friction), boundary == "open", bool(conserve), l, budget)
+                float(friction), boundary == "open", advection == "flux", bool(conserve), l, budget)
     out64 = b + s  # what is still suspended settles where it is
     out = out64.astype(np.result_type(h.dtype, np.float32), copy=False)
     report = _volumes(h0, out, l, float(budget[3]), "pipe", int(steps))
@@ -457,7 +495,8 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
                  capacity: float = 0.01, erode: float = 0.5, deposit: float = 0.5, evaporate: float = 0.01,
                  min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
                  gravity: float = 9.81,
-                 boundary: str = "open", conserve: bool = True, spacing: float = 30.0):
+                 boundary: str = "open", conserve: bool = True, spacing: float = 30.0,
+                 advection: str = "semi-lagrangian"):
     """Virtual-pipe hydraulic erosion (Mei, Decaudin & Hu 2007): shallow water on the grid carries sediment.
 
     Parameters
@@ -490,6 +529,9 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
         ``open``: water and its sediment drain off the edges (reported as outflow); ``closed``: nothing leaves.
     conserve : bool
         Apply the global mass fixer after each semi-Lagrangian advection (see the module docstring).
+    advection : {"semi-lagrangian", "flux"}
+        How the suspended sediment moves: backtraced and sampled bilinearly (Mei et al.), or with the
+        pipes' water (each pipe takes the share of the load that it takes of the water: conservative).
     spacing : float
         Grid spacing in metres, for arrays.
 
@@ -508,7 +550,8 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
     """
     h, spacing, hf = _unwrap(surface, spacing)
     st = pipe_erosion_state(h, steps, dt, rain, rain_variation, rain_steps, seed, capacity, erode, deposit,
-                            evaporate, min_tilt, friction, pipe_area, gravity, boundary, conserve, spacing)
+                            evaporate, min_tilt, friction, pipe_area, gravity, boundary, conserve, spacing,
+                            advection=advection)
     if hf is None:
         return st.heights, st.report
     meta = dict(hf.metadata)
@@ -545,6 +588,8 @@ class PipeErosion:
         "doc": "open: water and its sediment drain off the edges (outflow); closed: nothing leaves"})
     conserve: bool = field(default=True, metadata={
         "doc": "rescale the suspended sediment after each semi-Lagrangian advection so no mass drifts"})
+    advection: Literal["semi-lagrangian", "flux"] = field(default="semi-lagrangian", metadata={
+        "doc": "semi-lagrangian: backtraced, bilinear (Mei et al.); flux: with the pipes' water, conservative"})
 
     def _args(self) -> tuple:
         return (self.steps, self.dt, self.rain, self.rain_variation, self.rain_steps, self.seed, self.capacity,
@@ -553,7 +598,8 @@ class PipeErosion:
 
     def validate(self) -> list[tuple[str, str]]:
         # spacing unknown here: a dt of None is checked against the rates when applied
-        return _problems(lambda: _pipe_checks(*self._args(), 1.0, check_rates=self.dt is not None))
+        return _problems(lambda: _pipe_checks(*self._args(), 1.0, check_rates=self.dt is not None,
+                                              advection=self.advection))
 
     def apply(self, hf: Heightfield) -> Heightfield:
-        return pipe_erosion(hf, *self._args(), conserve=self.conserve)[0]
+        return pipe_erosion(hf, *self._args(), conserve=self.conserve, advection=self.advection)[0]

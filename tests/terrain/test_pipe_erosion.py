@@ -142,6 +142,14 @@ def test_without_the_mass_fixer_the_drift_is_reported_not_hidden():
     r = raw.report
     assert r.drift != 0.0 and r.volume_after + r.outflow - r.drift == pytest.approx(r.volume_before, rel=1e-12)
     assert abs(fixed.report.drift) < 1e-6 * abs(r.drift)
+    # sediment carried with the pipes' water needs no fixer: conservative by construction
+    flux = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, boundary="closed",
+                              conserve=False, advection="flux")
+    assert abs(flux.report.relative_drift) < 1e-12 and (flux.sediment >= 0.0).all()
+    assert np.abs(flux.heights - h).max() > 0.1
+    opened = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, conserve=False,
+                                advection="flux")
+    assert opened.report.outflow > 0.0 and abs(opened.report.relative_drift) < 1e-12
 
 
 def test_bad_parameters_name_the_field():
@@ -149,7 +157,8 @@ def test_bad_parameters_name_the_field():
     cases = [(dict(erode=5.0, dt=1.0), "erode"), (dict(boundary="leaky"), "boundary"), (dict(rain=-1.0), "rain"),
              (dict(steps=1.5), "steps"), (dict(min_tilt=90.0), "min_tilt"), (dict(rain_variation=2.0),
                                                                             "rain_variation"),
-             (dict(dt=0.0), "dt"), (dict(seed=-1), "seed"), (dict(evaporate=1.0, dt=2.0), "evaporate")]
+             (dict(dt=0.0), "dt"), (dict(seed=-1), "seed"), (dict(advection="upwind"), "advection"),
+             (dict(evaporate=1.0, dt=2.0), "evaporate")]
     for kw, name in cases:
         with pytest.raises(ErosionError) as err:
             pipe_erosion(z, **kw)
@@ -161,6 +170,7 @@ def test_bad_parameters_name_the_field():
         pipe_erosion(np.array([[0.0, np.nan], [1.0, 2.0]]))
     assert PipeErosion().validate() == []
     assert PipeErosion(boundary="leaky").validate()[0][0] == "boundary"
+    assert PipeErosion(advection="upwind").validate()[0][0] == "advection"
     assert PipeErosion(deposit=3.0, dt=0.5).validate()[0][0] == "deposit"
     assert PipeErosion(deposit=3.0).validate() == []  # the automatic dt is only known with the spacing
 
