@@ -113,8 +113,14 @@ def main(argv=None) -> None:
     print(f"pipe (virtual-pipe water) {n_erode}², {pipe_steps} steps of {st.dt:.3f} s: {t_pi:.3f} s {cpu(st)} "
           f"({n_erode * n_erode * pipe_steps / t_pi / 1e6:.1f} M cell-steps/s), largest change "
           f"{np.abs(st.heights - h).max():.2f} m, outflow {rep.outflow / rep.volume_before:.1e} of the volume, "
-          f"relative mass drift {rep.relative_drift:.1e}, mass fixer moved {st.mass_correction:.3g} m³, "
+          f"relative mass drift {rep.relative_drift:.1e}, mass fixer moved {st.mass_correction:.3g} m³ "
+          f"({st.mass_correction / max(np.abs(st.heights - h).sum() * 900.0, 1e-30):.2f}× the volume displaced), "
           f"water budget drift {st.water_drift / st.rain:.1e}")
+    t_pf, st = best(lambda: pipe_erosion_state(h, steps=pipe_steps, spacing=30.0, rain=0.002, capacity=0.05,
+                                               rain_variation=0.5, seed=1, advection="flux", conserve=False),
+                    repeat)
+    print(f"pipe, flux-form advection, no fixer: {t_pf:.3f} s {cpu(st)} ({t_pf / t_pi:.2f}× the semi-Lagrangian), "
+          f"relative mass drift {st.report.relative_drift:.1e}")
 
 
 if __name__ == "__main__":

@@ -32,8 +32,10 @@ outflow. Semi-Lagrangian advection does not conserve mass by itself; with
 ``conserve`` (default) a global mass fixer rescales the suspended sediment
 after each advection to what it was before it (Priestley 1993's idea for
 semi-Lagrangian transport), so the report's drift is float rounding only; the
-correction it applied is reported. Suspended sediment left at the end is
-deposited where it is.
+correction it applied is reported. ``advection="flux"`` instead moves the load
+with the pipes' water (each pipe takes the share of a cell's load that it takes
+of its water): conservative by construction, no fixer needed. Suspended
+sediment left at the end is deposited where it is.
 
 Every pass reads one buffer and writes another and sums go row by row in a
 fixed order, so a run is the same bit for bit on any number of numba threads.
