@@ -318,7 +318,11 @@ def _failure_message(exc: BaseException, root: str, tid: str) -> str:
         if log and "timed out after" in open(log, encoding="utf-8").read():
             return "timed out (the worker running it was stopped)"
         return "the worker running it died"
-    return getattr(exc, "message", None) or str(exc) or type(exc).__name__
+    from .worker import TaskFailed
+
+    if isinstance(exc, TaskFailed):
+        return exc.message  # without the task id the driver prints beside it anyway
+    return str(exc) or type(exc).__name__
 
 
 class _Progress:

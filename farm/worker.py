@@ -60,7 +60,7 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
         with open(log, "a", encoding="utf-8") as fh:
             fh.write(f"--- {task.id} failed on {worker_name()} at {time.ctime()}\n")
             fh.write("".join(traceback.format_exception(exc)))
-        if isinstance(exc, (FarmError, KeyboardInterrupt, SystemExit)):
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
         raise TaskFailed(task.id, f"{type(exc).__name__}: {exc}", log, bool(getattr(exc, "retryable", True)),
                          worker_name()) from None
