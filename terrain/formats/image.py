@@ -27,10 +27,10 @@ from projections.imageio import read_image, write_image
 
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
+from .quant16 import DEFAULT_IMAGE_RANGE, dequantise16, quantise16
 
 __all__ = ["read_exr", "write_exr", "read_png16", "write_png16", "read_sidecar", "DEFAULT_IMAGE_RANGE"]
 
-DEFAULT_IMAGE_RANGE = (0.0, 1000.0)
 _KEY = "tgsfarm"
 
 
@@ -141,41 +141,13 @@ def read_png16(
         z = raw.astype(np.float32)
         nan = np.isnan(z)
         return Heightfield(z, sp, origin, nan if nan.any() else None, out_meta)
-    if height_range is not None:
-        lo, hi = map(float, height_range)
-    elif "height_min" in meta and "height_max" in meta:
-        lo, hi = float(meta["height_min"]), float(meta["height_max"])
-    else:
-        lo, hi = DEFAULT_IMAGE_RANGE
-        out_meta["height_range_assumed"] = True
-    v = np.rint(raw.astype(np.float64) * 65535.0)
-    nodata = None
-    if meta.get("nodata") == 0:
-        nodata = v == 0
-        z = np.where(nodata, np.nan, lo + (v - 1.0) / 65534.0 * (hi - lo))
-    else:
-        z = lo + v / 65535.0 * (hi - lo)
-    return Heightfield(z.astype(np.float32), sp, origin, nodata if nodata is not None and nodata.any() else None, out_meta)
+    z, nodata, notes = dequantise16(np.rint(raw.astype(np.float64) * 65535.0), meta, height_range)
+    return Heightfield(z, sp, origin, nodata, {**out_meta, **notes})
 
 
 def write_png16(path: str | os.PathLike, hf: Heightfield) -> None:
     """Write ``hf`` as a 16-bit greyscale PNG or TIFF (by extension) with its range in the description."""
     path = os.fspath(path)
-    z = hf.heights.astype(np.float64)
-    mask = hf.nodata if hf.nodata is not None and hf.nodata.any() else None
-    valid = z[~mask] if mask is not None else z.ravel()
-    if valid.size == 0:
-        raise TerrainFormatError(path, "every point is no-data; nothing to write")
-    if not np.all(np.isfinite(valid)):
-        raise TerrainFormatError(path, "heights contain NaN or infinity (mark such points as no-data)")
-    lo, hi = float(valid.min()), float(valid.max())
-    span = hi - lo if hi > lo else 1.0
-    meta = {_KEY: 1, "height_min": lo, "height_max": hi, "spacing": float(hf.spacing), "origin": [float(o) for o in hf.origin]}
-    if mask is not None:
-        v = 1.0 + np.rint((z - lo) / span * 65534.0)
-        v[mask] = 0
-        meta["nodata"] = 0
-    else:
-        v = np.rint((z - lo) / span * 65535.0)
-    v = np.clip(v, 0, 65535).astype(np.uint16)
+    v, meta = quantise16(hf, path)
+    meta = {_KEY: 1, **meta}
     _write(path, np.ascontiguousarray(v[::-1]), channels=("Y",), metadata={"ImageDescription": json.dumps(meta)}, bits=16)

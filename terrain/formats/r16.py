@@ -27,7 +27,8 @@ import numpy as np
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
 from ._atomic import atomic_write_bytes, atomic_write_text
-from .image import DEFAULT_IMAGE_RANGE, read_sidecar
+from .image import read_sidecar
+from .quant16 import dequantise16, quantise16
 
 __all__ = ["read_r16", "write_r16"]
 
@@ -56,43 +57,18 @@ def read_r16(
     if ny * nx != n:
         raise TerrainFormatError(path, f"shape {ny}×{nx} needs {2 * ny * nx} bytes, the file has {size} (truncated?)")
     v = np.fromfile(path, dtype="<u2").reshape(ny, nx)[::-1].astype(np.float64)
-    out: dict = {"format": "r16"}
-    if height_range is not None:
-        lo, hi = map(float, height_range)
-    elif "height_min" in meta and "height_max" in meta:
-        lo, hi = float(meta["height_min"]), float(meta["height_max"])
-    else:
-        lo, hi = DEFAULT_IMAGE_RANGE
-        out["height_range_assumed"] = True
-    nodata = None
-    if meta.get("nodata") == 0:
-        nodata = v == 0
-        z = np.where(nodata, np.nan, lo + (v - 1.0) / 65534.0 * (hi - lo))
-        nodata = nodata if nodata.any() else None
-    else:
-        z = lo + v / 65535.0 * (hi - lo)
+    z, nodata, notes = dequantise16(v, meta, height_range)
+    out: dict = {"format": "r16", **notes}
     spacing = float(meta.get("spacing", 30.0))
     origin = tuple(float(o) for o in meta.get("origin", (0.0, 0.0)))
-    return Heightfield(z.astype(np.float32), spacing, origin, nodata, out)  # type: ignore[arg-type]
+    return Heightfield(z, spacing, origin, nodata, out)
 
 
 def write_r16(path: str | os.PathLike, hf: Heightfield) -> None:
     """Write ``hf`` as raw little-endian uint16 plus its ``.json`` sidecar (both atomically)."""
     path = os.fspath(path)
-    z = hf.heights.astype(np.float64)
-    mask = hf.nodata if hf.nodata is not None and hf.nodata.any() else None
-    valid = z[~mask] if mask is not None else z.ravel()
-    if valid.size == 0 or not np.all(np.isfinite(valid)):
-        raise TerrainFormatError(path, "heights must be finite where there is data")
-    lo, hi = float(valid.min()), float(valid.max())
-    span = hi - lo if hi > lo else 1.0
-    meta = {"shape": list(hf.shape), "height_min": lo, "height_max": hi, "spacing": float(hf.spacing), "origin": [float(o) for o in hf.origin]}
-    if mask is not None:
-        v = 1.0 + np.rint((z - lo) / span * 65534.0)
-        v[mask] = 0
-        meta["nodata"] = 0
-    else:
-        v = np.rint((z - lo) / span * 65535.0)
-    data = np.clip(v, 0, 65535).astype("<u2")[::-1].tobytes()
+    v, quant = quantise16(hf, path)
+    meta = {"shape": list(hf.shape), **quant}
+    data = v.astype("<u2")[::-1].tobytes()
     atomic_write_text(path + ".json", json.dumps(meta, indent=1) + "\n")
     atomic_write_bytes(path, data)
