@@ -119,7 +119,8 @@ def main(argv=None) -> None:
     t_pf, st = best(lambda: pipe_erosion_state(h, steps=pipe_steps, spacing=30.0, rain=0.002, capacity=0.05,
                                                rain_variation=0.5, seed=1, advection="flux", conserve=False),
                     repeat)
-    print(f"pipe, flux-form advection, no fixer: {t_pf:.3f} s {cpu(st)} ({t_pf / t_pi:.2f}× the semi-Lagrangian), "
+    print(f"pipe, flux-form advection, no fixer: {t_pf:.3f} s {cpu(st)} "
+          f"({t_pf / t_pi:.2f}× the semi-Lagrangian), "
           f"relative mass drift {st.report.relative_drift:.1e}")
 
 
