@@ -205,13 +205,13 @@ def test_sources_and_eroders_are_registered():
     import terrain
     from terrain.erosion import HydraulicErosion, ThermalErosion
     from terrain.morph_sources import MorphSource, SketchSource, register
+    from terrain.pipe_erosion import PipeErosion
 
     sources, eroders = {}, {}
     register(sources, eroders)
     assert sources == {"morph": MorphSource, "sketch": SketchSource}
-    assert eroders == {"thermal": ThermalErosion, "hydraulic": HydraulicErosion}
-    if "morph" in terrain.SOURCES:  # once terrain/sources.py carries the registration line
-        assert terrain.SOURCES["morph"] is MorphSource and terrain.ERODERS["thermal"] is ThermalErosion
+    assert eroders == {"thermal": ThermalErosion, "hydraulic": HydraulicErosion, "pipe": PipeErosion}
+    assert terrain.SOURCES["morph"] is MorphSource and terrain.ERODERS["thermal"] is ThermalErosion
 
 
 @pytest.mark.parametrize("module", ["terrain.morph", "terrain.erosion", "terrain.morph_sources"])
