@@ -78,8 +78,8 @@ _SCALE = {"doc": "Feature size in metres: the wavelength of the first, largest o
 
 
 @dataclass(frozen=True)
-class FbmSource:
-    """Improved-Perlin fractional Brownian motion (rolling hills to rugged mountains)."""
+class _GridSource:
+    """The grid every generated terrain shares (not a source itself)."""
 
     per_frame: ClassVar[bool] = False
     seed: int = field(default=0, metadata=_SEED)
@@ -88,6 +88,18 @@ class FbmSource:
     cell: float = field(default=30.0, metadata=_CELL)
     height: float = field(default=1000.0, metadata=_HEIGHT)
     base: float = field(default=0.0, metadata=_BASE)
+
+    def shape(self) -> tuple[int, int]:
+        return (self.rows or self.size, self.size)
+
+    def _heightfield(self, z: np.ndarray, name: str) -> Heightfield:
+        return Heightfield(_normalise(z, self.height, self.base), self.cell, metadata={"source": name})
+
+
+@dataclass(frozen=True)
+class _OctaveSource(_GridSource):
+    """A grid plus the octave controls of the fractal noises (not a source itself)."""
+
     octaves: int = field(default=8, metadata=_OCT)
     lacunarity: float = field(default=2.0, metadata=_LAC)
     gain: float = field(default=0.5, metadata=_GAIN)
@@ -96,59 +108,40 @@ class FbmSource:
     def validate(self) -> list[tuple[str, str]]:
         return _grid_problems(self) + _octave_problems(self)
 
-    def shape(self) -> tuple[int, int]:
-        return (self.rows or self.size, self.size)
+
+@dataclass(frozen=True)
+class FbmSource(_OctaveSource):
+    """Improved-Perlin fractional Brownian motion (rolling hills to rugged mountains)."""
 
     def build(self, mu: float | None = None) -> Heightfield:
         z = generators.fbm(self.shape(), self.seed, octaves=self.octaves, lacunarity=self.lacunarity,
                            gain=self.gain, scale=self.scale / self.cell)
-        return Heightfield(_normalise(z, self.height, self.base), self.cell, metadata={"source": "fbm"})
+        return self._heightfield(z, "fbm")
 
 
 @dataclass(frozen=True)
-class RidgedSource:
+class RidgedSource(_OctaveSource):
     """Musgrave's ridged multifractal: sharp ridges and smooth valleys."""
 
-    per_frame: ClassVar[bool] = False
-    seed: int = field(default=0, metadata=_SEED)
-    size: int = field(default=257, metadata=_SIZE)
-    rows: int | None = field(default=None, metadata=_ROWS)
-    cell: float = field(default=30.0, metadata=_CELL)
-    height: float = field(default=1000.0, metadata=_HEIGHT)
-    base: float = field(default=0.0, metadata=_BASE)
-    octaves: int = field(default=8, metadata=_OCT)
-    lacunarity: float = field(default=2.0, metadata=_LAC)
-    gain: float = field(default=0.5, metadata=_GAIN)
-    scale: float = field(default=3000.0, metadata=_SCALE)
     offset: float = field(default=1.0, metadata={"doc": "Ridge offset: the signal of an octave is (offset − |noise|)²."})
     ridge_gain: float = field(default=2.0, metadata={"doc": "How strongly a high ridge lets the next octave's detail through."})
 
     def validate(self) -> list[tuple[str, str]]:
-        out = _grid_problems(self) + _octave_problems(self)
+        out = super().validate()
         if not self.ridge_gain >= 0:
             out.append(("ridge_gain", f"must be ≥ 0, got {self.ridge_gain}"))
         return out
 
-    def shape(self) -> tuple[int, int]:
-        return (self.rows or self.size, self.size)
-
     def build(self, mu: float | None = None) -> Heightfield:
         z = generators.ridged(self.shape(), self.seed, octaves=self.octaves, lacunarity=self.lacunarity,
                               gain=self.gain, scale=self.scale / self.cell, offset=self.offset, ridge_gain=self.ridge_gain)
-        return Heightfield(_normalise(z, self.height, self.base), self.cell, metadata={"source": "ridged"})
+        return self._heightfield(z, "ridged")
 
 
 @dataclass(frozen=True)
-class DiamondSquareSource:
+class DiamondSquareSource(_GridSource):
     """Diamond-square midpoint displacement (the classic plasma fractal)."""
 
-    per_frame: ClassVar[bool] = False
-    seed: int = field(default=0, metadata=_SEED)
-    size: int = field(default=257, metadata=_SIZE)
-    rows: int | None = field(default=None, metadata=_ROWS)
-    cell: float = field(default=30.0, metadata=_CELL)
-    height: float = field(default=1000.0, metadata=_HEIGHT)
-    base: float = field(default=0.0, metadata=_BASE)
     gain: float = field(default=0.5, metadata={"doc": "Displacement factor per halving of the step (2^−H for roughness H); lower is smoother."})
 
     def validate(self) -> list[tuple[str, str]]:
@@ -157,12 +150,8 @@ class DiamondSquareSource:
             out.append(("gain", f"must be in (0, 1.5), got {self.gain}"))
         return out
 
-    def shape(self) -> tuple[int, int]:
-        return (self.rows or self.size, self.size)
-
     def build(self, mu: float | None = None) -> Heightfield:
-        z = generators.diamond_square(self.shape(), self.seed, gain=self.gain)
-        return Heightfield(_normalise(z, self.height, self.base), self.cell, metadata={"source": "diamond_square"})
+        return self._heightfield(generators.diamond_square(self.shape(), self.seed, gain=self.gain), "diamond_square")
 
 
 @dataclass(frozen=True)
