@@ -343,6 +343,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     section("cluster", lambda v: b.build(ClusterSection, v, "cluster"), required=False)
     section("execution", lambda v: b.build(ExecutionSection, v, "execution"), required=False)
 
+    if "output" in parts and os.path.exists(parts["output"]) and not os.path.isdir(parts["output"]):
+        b.fail("output", f"expected a directory, but {parts['output']} is a file")
     cam = parts.get("camera")
     if cam is not None and cam.tgs and not os.path.exists(cam.tgs):
         b.fail("camera.tgs", f"no such file: {cam.tgs}")

@@ -120,3 +120,9 @@ def test_pitch_and_finite_numbers(tmp_path):
     got = problems(GOOD.replace("pitch: -20}", "pitch: -120}", 1).replace("heading: 50", "heading: .nan"), tmp_path)
     assert any(g.startswith("camera.keyframes[0].pitch: expected a pitch between -90 and 90 degrees, got -120") for g in got)
     assert any(g.startswith("camera.keyframes[1].heading: expected a finite number, got nan") for g in got)
+
+
+def test_output_that_is_a_file(tmp_path):
+    (tmp_path / "out").write_text("not a directory")
+    got = problems(GOOD, tmp_path)
+    assert got[0].startswith(f"output: expected a directory, but {tmp_path / 'out'} is a file")
