@@ -13,7 +13,10 @@ from jobs.spec import ClusterSection, JobqueueSection, LocalClusterSection
 
 from .errors import ClusterError
 
-__all__ = ["open_client", "local_worker_count", "make_jobqueue_cluster"]
+__all__ = ["open_client", "local_worker_count", "make_jobqueue_cluster", "THREADS_ENV"]
+
+#: How many threads a local worker's numba kernels may use (set by the farm for its LocalCluster).
+THREADS_ENV = "TGS_FARM_THREADS"
 
 
 def local_worker_count(section: LocalClusterSection | None) -> int:
@@ -60,21 +63,20 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     t = threads or (section.threads if section else 1)
     cores = os.cpu_count() or 1
     # Each worker runs numba-parallel kernels; share the cores instead of oversubscribing them.
+    # Not through NUMBA_NUM_THREADS: numba reads it at import and refuses to compile once the
+    # environment disagrees, and distributed's pre-spawn environment would also change this
+    # process's. The worker applies the limit per task with numba.set_num_threads (farm.worker).
     per_worker = str(max(1, cores // max(1, n * t)))
-    # Set before the worker process starts: numba reads its thread count at import and refuses
-    # to compile later if the environment then disagrees with it.
-    environ = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}),
-               "NUMBA_NUM_THREADS": per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
+    env = {THREADS_ENV: per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     kwargs = dict(n_workers=n, threads_per_worker=t, processes=True, dashboard_address=dashboard,
-                  silence_logs=logging.CRITICAL if quiet else logging.WARNING)
+                  env=env, silence_logs=logging.CRITICAL if quiet else logging.WARNING)
     if section is not None and section.memory_limit:
         kwargs["memory_limit"] = section.memory_limit
     try:
         # A task whose worker dies comes back to the driver as a failed attempt at once, so the
         # journal counts every attempt and the farm's retry limit is the only one.
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                              "distributed.nanny.pre-spawn-environ": environ}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
             lc = LocalCluster(**kwargs)
     except Exception as exc:  # dask raises many kinds here; the user needs the message
         raise ClusterError(f"cannot start a local dask cluster: {exc}") from None

@@ -13,7 +13,7 @@ from . import tasks as task_kinds
 from .tasks.paths import output_path
 from .verify import check_output, file_record
 
-__all__ = ["run_task", "worker_name"]
+__all__ = ["run_task", "worker_name", "limit_threads"]
 
 
 def worker_name() -> str:
@@ -33,6 +33,7 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
     way. The nanny starts a fresh worker and the driver counts a failed attempt.
     """
     start = time.time()
+    limit_threads()
     log = os.path.join(root, "logs", f"{task.id}.log")
     watchdog = _watchdog(task.id, log, timeout) if timeout else None
     try:
@@ -68,6 +69,20 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
         if watchdog is not None:
             watchdog.cancel()
     return {"worker": worker_name(), "start": start, "end": time.time(), "outputs": records, "meta": meta}
+
+
+def limit_threads() -> int | None:
+    """Apply the farm's per-worker thread share to numba in this (task) thread; returns it."""
+    from .cluster import THREADS_ENV
+
+    share = os.environ.get(THREADS_ENV)
+    if not share:
+        return None
+    import numba
+
+    n = max(1, min(int(share), numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(n)
+    return n
 
 
 def _watchdog(task_id: str, log: str, seconds: float) -> threading.Timer:

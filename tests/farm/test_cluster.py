@@ -35,20 +35,28 @@ def test_slurm_job_script():
     assert "--nthreads 4" in script and "--memory-limit 8.00GiB" in script and "#SBATCH --mem=8G" in script
 
 
-def test_local_workers_get_their_numba_thread_count_before_numba_starts():
-    """numba reads NUMBA_NUM_THREADS at import and refuses to compile if the environment later differs."""
+def test_local_workers_share_the_cores_without_upsetting_numba():
+    """numba refuses to compile when NUMBA_NUM_THREADS changes after import; the farm never sets it,
+    and limits each task's numba threads to its share of the cores instead."""
     import os
 
     from farm.cluster import open_client
+    from farm.worker import limit_threads
 
     def probe():
         import numba
         from numba.core import config
 
-        config.reload_config()  # what every new compile does; raised when the env was set too late
-        return os.environ["NUMBA_NUM_THREADS"], numba.config.NUMBA_NUM_THREADS
+        share = limit_threads()
+        config.reload_config()  # what every new compile does
+        return share, numba.get_num_threads()
 
+    before = dict(os.environ)
     with open_client(None, workers=2) as client:
-        got = client.run(probe)
-    cores = os.cpu_count() or 1
-    assert set(got.values()) == {(str(max(1, cores // 2)), max(1, cores // 2))}
+        got = client.gather(client.map(lambda i: probe(), range(4), pure=False))
+    share = max(1, (os.cpu_count() or 1) // 2)
+    assert set(got) == {(share, share)}
+    from numba.core import config
+
+    config.reload_config()  # and this process's environment is untouched
+    assert os.environ.get("NUMBA_NUM_THREADS") == before.get("NUMBA_NUM_THREADS")
