@@ -49,6 +49,7 @@ True
 """
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal
@@ -304,51 +305,19 @@ def _run_parallel(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed
     return b, s, d
 
 
-@numba.njit(cache=True)
-def _run_serial(b, d, s, f, u, v, steps, rain_steps, dt, rain, variation, seed, area, gravity, capacity, ks, kd,
-                ke, min_sin, friction, open_edges, flux_form, conserve, l, budget):
-    """:func:`_run_parallel` on one thread, bit for bit: small grids, where waking threads four times a step
-    costs more than it saves."""
-    ny, nx = b.shape
-    b2 = np.empty_like(b)
-    d2 = np.empty_like(d)
-    s2 = np.empty_like(s)
-    rows = np.zeros((7, ny))
-    lowest = np.inf
-    fix = 1.0  # the mass fixer's factor, applied when the sediment is next read
-    for step in range(steps):
-        rains = step < rain_steps
-        for j in range(ny):
-            _rain_row(d, rows, j, step, rains, dt, rain, variation, seed)
-        for j in range(ny):
-            _flux_row(b, d, f, u, v, rows, j, dt, area, gravity, friction, open_edges, l)
-        for j in range(ny):
-            _erode_row(b, d, s, f, u, v, b2, d2, rows, j, fix, dt, capacity, ks, kd, min_sin, open_edges,
-                       flux_form, l)
-        for j in range(ny):
-            _advect_row(d, d2, s, s2, f, u, v, rows, j, dt, ke, flux_form, l)
-        before = 0.0
-        after = 0.0
-        for j in range(ny):  # fixed order: the same sums on any thread count
-            before += rows[4, j]
-            after += rows[5, j]
-            budget[0] += rows[0, j]
-            budget[1] += rows[1, j]
-            budget[2] += rows[6, j]
-            budget[3] += rows[3, j]
-            lowest = min(lowest, rows[2, j])
-        fix = before / after if conserve and after > 0.0 else 1.0
-        budget[4] += abs(after - before) if conserve and after > 0.0 else 0.0
-        budget[5] += (after - before) if conserve and after > 0.0 else 0.0
-        b, b2 = b2, b
-        s, s2 = s2, s
-        d, d2 = d2, d
-    budget[6] = lowest
-    if fix != 1.0:
-        for j in range(ny):
-            for i in range(nx):
-                s[j, i] *= fix
-    return b, s, d
+@contextlib.contextmanager
+def _threads(n: int | None):
+    """Run numba's parallel loops on ``n`` threads (None: as configured) — small grids go faster on one,
+    where waking threads four times a step costs more than it saves; the results are the same bit for bit."""
+    if n is None:
+        yield
+        return
+    previous = numba.get_num_threads()
+    numba.set_num_threads(min(n, previous))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 # ---------------------------------------------------------------- the public function
@@ -477,12 +446,13 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
     u = np.zeros_like(h0)
     v = np.zeros_like(h0)
     budget = np.zeros(7)
-    run = _run_parallel if h0.size >= _PARALLEL_CELLS else _run_serial
-    b, s, d = run(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
-                int(steps if rain_steps is None else rain_steps), step, float(rain), float(rain_variation),
-                int(seed), 0.0 if pipe_area is None else float(pipe_area), float(gravity), float(capacity),
-                float(erode), float(deposit), float(evaporate), math.sin(math.radians(float(min_tilt))),
-                float(friction), boundary == "open", advection == "flux", bool(conserve), l, budget)
+    with _threads(None if h0.size >= _PARALLEL_CELLS else 1):
+        b, s, d = _run_parallel(h0.copy(), d, np.zeros_like(h0), f, u, v, int(steps),
+                                int(steps if rain_steps is None else rain_steps), step, float(rain),
+                                float(rain_variation), int(seed), 0.0 if pipe_area is None else float(pipe_area),
+                                float(gravity), float(capacity), float(erode), float(deposit), float(evaporate),
+                                math.sin(math.radians(float(min_tilt))), float(friction), boundary == "open",
+                                advection == "flux", bool(conserve), l, budget)
     out64 = b + s  # what is still suspended settles where it is
     out = out64.astype(np.result_type(h.dtype, np.float32), copy=False)
     report = _volumes(h0, out, l, float(budget[3]), "pipe", int(steps))
