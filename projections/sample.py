@@ -22,11 +22,40 @@ from typing import Sequence
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .errors import ProjectionError
 from .remap import OFFSET_MASK, SLOT_SHIFT, Remap
 
 __all__ = ["apply_remap"]
+
+# Face rows ahead to prefetch: the output walks down the faces a fraction of a row per output row,
+# so a face row needed a few output rows from now is fetched while this one is blended (measured:
+# the hardware prefetcher misses the curved walks; 2 to 6 rows all help, 4 is best).
+_AHEAD = 4
+
+
+@intrinsic
+def _prefetch(typingctx, arr, row):
+    """Hint the CPU to fetch ``arr[row, 0]`` into cache (LLVM's prefetch; numba has no call for it)."""
+    sig = types.void(arr, row)
+
+    def codegen(context, builder, signature, args):
+        aty = signature.args[0]
+        ary = context.make_array(aty)(context, builder, args[0])
+        zero = context.get_constant(types.intp, 0)
+        ptr = cgutils.get_item_pointer(context, builder, aty, ary, [args[1], zero], wraparound=False)
+        i8p = builder.bitcast(ptr, ir.IntType(8).as_pointer())
+        i32 = ir.IntType(32)
+        fn = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(ir.VoidType(), [i8p.type, i32, i32, i32]), "llvm.prefetch.p0i8")
+        builder.call(fn, [i8p, i32(0), i32(3), i32(1)])  # read, keep in all cache levels, data
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 _FM = {"contract"}  # fused multiply-add only: no assumptions about NaN/inf, so float data passes untouched
 
@@ -57,6 +86,8 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
     # into the output, so a flat region stays exactly flat (float32 weights: 16% less CPU, but a
     # constant 5 comes out as 5.0000005).
     nc = len(chans)
+    ahead = _AHEAD * n
+    ahead_end = n * n - ahead
     for i in numba.prange(out_h):
         for j in range(out_w):
             k = i * out_w + j
@@ -64,6 +95,8 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
             if b >= 0:
                 face = faces[b >> SLOT_SHIFT]
                 p = b & OFFSET_MASK
+                if p < ahead_end:
+                    _prefetch(face, p + ahead)
                 tx = fx[k] * inv_q
                 ty = fy[k] * inv_q
                 w00 = (one - tx) * (one - ty)
@@ -88,6 +121,8 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
 def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q, one):
     nc = len(chans)
     inv = 1.0 / spp
+    ahead = _AHEAD * n
+    ahead_end = n * n - ahead
     for i in numba.prange(out_h):
         for j in range(out_w):
             for c in range(out.shape[2]):
@@ -98,6 +133,8 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                 if b >= 0:
                     face = faces[b >> SLOT_SHIFT]
                     p = b & OFFSET_MASK
+                    if p < ahead_end:
+                        _prefetch(face, p + ahead)
                     tx = fx[q] * inv_q
                     ty = fy[q] * inv_q
                     w00 = (one - tx) * (one - ty)
