@@ -79,13 +79,16 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
-def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov_ch, chans, inv_q, one):
+def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov, chans, inv_q, one):
     # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
     # length, part of its type, is the channel count: a constant trip count LLVM unrolls (25% faster).
     # ``inv_q`` (1/65536) and ``one`` are float64: every blend is computed in float64 and rounded once
     # into the output, so a flat region stays exactly flat (float32 weights: 16% less CPU, but a
-    # constant 5 comes out as 5.0000005).
+    # constant 5 comes out as 5.0000005). ``cov`` is likewise () or (coverage channel,): whether to
+    # write coverage is known at compile time, so the loop without it carries no test (-7% time).
     nc = len(chans)
+    with_cov = len(cov) > 0
+    cov_ch = cov[0] if with_cov else 0
     ahead = _AHEAD * n
     ahead_end = n * n - ahead
     for i in numba.prange(out_h):
@@ -105,7 +108,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
                 w11 = tx * ty
                 for c in range(nc):
                     out[i, j, c] = _bilerp(face, p, n, c, w00, w01, w10, w11)
-                if cov_ch >= 0:
+                if with_cov:
                     out[i, j, cov_ch] = 1.0
             else:
                 for c in range(out.shape[2]):
@@ -113,7 +116,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
                 if b <= -2:
                     e = -2 - b
                     _taps(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
-                    if cov_ch >= 0 and ex_ptr[e + 1] > ex_ptr[e]:
+                    if with_cov and ex_ptr[e + 1] > ex_ptr[e]:
                         out[i, j, cov_ch] = 1.0
 
 
@@ -202,7 +205,7 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     cov_ch = nc if coverage else -1
     args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), 1.0 / 65536.0, 1.0)
     if remap.samples_per_pixel == 1:
-        _sample1(tuple(flat), n, h, w, *args)
+        _sample1(tuple(flat), n, h, w, *args[:7], (cov_ch,) if coverage else (), *args[8:])
     else:
         _sample_ss(tuple(flat), n, h, w, remap.samples_per_pixel, *args)
     if work != dtype:
