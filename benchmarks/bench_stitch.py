@@ -4,8 +4,8 @@
     python benchmarks/bench_stitch.py --quick    # 6 × 256² → 1024×512 and → 512² (under a minute)
 
 Steady state: the remap is built once per geometry (its time is printed
-apart) and each frame is then timed; the figure is the best of the repeats,
-as other processes share the machine. The faces hold the analytic scene of the
+apart) and each frame is then timed; the figure is the best of the repeats (the median
+is printed beside it), as other processes share the machine. The faces hold the analytic scene of the
 tests (each face pixel its own direction), so the same run measures angular
 error: in local face pixels (the angle a face pixel spans where the sample
 falls) and in face-centre pixels (2/N radians).
@@ -79,13 +79,18 @@ def angular_error(img: np.ndarray, want: np.ndarray, n: int) -> tuple[float, flo
     return float(e.mean()), float(e.max()), float((ang / (2.0 / n)).mean())
 
 
-def best(fn, repeats: int) -> float:
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """(least, median) wall seconds of ``repeats`` calls."""
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t)
-    return min(times)
+    return min(times), float(np.median(times))
+
+
+def best(fn, repeats: int) -> float:
+    return timed(fn, repeats)[0]
 
 
 def best_cpu(fn, repeats: int) -> float:
@@ -146,9 +151,9 @@ def main(argv=None) -> None:
     m = equirect_remap(width, n)
     build = time.perf_counter() - t
     cube_to_equirect(faces, width)  # compile / warm
-    ours = best(lambda: cube_to_equirect(faces, width), reps)
+    ours, ours_med = timed(lambda: cube_to_equirect(faces, width), reps)
     buf = np.empty((width // 2, width, 3), np.float32)
-    ours_buf = best(lambda: cube_to_equirect(faces, width, out=buf), reps)
+    ours_buf, ours_buf_med = timed(lambda: cube_to_equirect(faces, width, out=buf), reps)
     cpu = best_cpu(lambda: cube_to_equirect(faces, width, out=buf), reps)
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
@@ -158,7 +163,8 @@ def main(argv=None) -> None:
     bound = (in_bytes + out_bytes) / bw
     err = angular_error(cube_to_equirect(faces, width), equirect_truth(width), n)
     print(f"\nequirect: remap built in {build:.2f} s ({m.nbytes / 1e6:.0f} MB, {len(m.ex_ptr) - 1} edge samples)")
-    print(f"  ours            {ours * 1e3:8.1f} ms/frame   ({ours_buf * 1e3:.1f} ms reusing the output buffer, "
+    print(f"  ours            {ours * 1e3:8.1f} ms/frame, median {ours_med * 1e3:.1f}   ({ours_buf * 1e3:.1f} ms, median "
+          f"{ours_buf_med * 1e3:.1f}, reusing the output buffer, "
           f"{one * 1e3:.1f} ms on 1 thread, {cpu * 1e3:.1f} ms of CPU)   error mean {err[0]:.4f} max {err[1]:.4f} local px, "
           f"mean {err[2]:.4f} centre px")
     rows.append(("equirect", ours, ours_buf, bound))
@@ -189,14 +195,15 @@ def main(argv=None) -> None:
     fm = fisheye_remap(size, n, 180.0, 0.0, 1, tuple("frblt"))
     build = time.perf_counter() - t
     cube_to_fisheye(five, size, alpha=None)
-    fish = best(lambda: cube_to_fisheye(five, size, alpha=None), reps)
+    fish, fish_med = timed(lambda: cube_to_fisheye(five, size, alpha=None), reps)
     fbuf = np.empty((size, size, 3), np.float32)
-    fish_buf = best(lambda: cube_to_fisheye(five, size, alpha=None, out=fbuf), reps)
+    fish_buf, fish_buf_med = timed(lambda: cube_to_fisheye(five, size, alpha=None, out=fbuf), reps)
     fbound = (sum(f.nbytes for f in five.values()) + fbuf.nbytes) / bw
     want, inside = fisheye_truth(size)
     ferr = angular_error(cube_to_fisheye(five, size, alpha=None)[inside], want[inside], n)
     print(f"\nfisheye 180: remap built in {build:.2f} s ({fm.nbytes / 1e6:.0f} MB)")
-    print(f"  ours            {fish * 1e3:8.1f} ms/frame   ({fish_buf * 1e3:.1f} ms reusing the output buffer)"
+    print(f"  ours            {fish * 1e3:8.1f} ms/frame, median {fish_med * 1e3:.1f}   ({fish_buf * 1e3:.1f} ms, median "
+          f"{fish_buf_med * 1e3:.1f}, reusing the output buffer)"
           f"   error mean {ferr[0]:.4f} max {ferr[1]:.4f} local px")
     print(f"  bandwidth bound {fbound * 1e3:8.1f} ms/frame   -> ours is {fish / fbound:.1f}x the bound "
           f"({fish_buf / fbound:.1f}x reusing the buffer)")
