@@ -32,9 +32,10 @@ from .remap import OFFSET_MASK, SLOT_SHIFT, Remap
 
 __all__ = ["apply_remap"]
 
-# Face rows ahead to prefetch: the output walks down the faces a fraction of a row per output row,
+# Face rows ahead to prefetch: the output walks over the faces a fraction of a row per output row,
 # so a face row needed a few output rows from now is fetched while this one is blended (measured:
-# the hardware prefetcher misses the curved walks; 2 to 6 rows all help, 4 is best).
+# the hardware prefetcher misses the curved walks; 2 to 6 rows all help, 4 is best). Both ways,
+# as the walk goes up the top face's upper half and the dome's (-3% time on the dome, 0 on equirect).
 _AHEAD = 4
 
 
@@ -100,6 +101,8 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
                 p = b & OFFSET_MASK
                 if p < ahead_end:
                     _prefetch(face, p + ahead)
+                if p >= ahead:
+                    _prefetch(face, p - ahead)
                 tx = fx[k] * inv_q
                 ty = fy[k] * inv_q
                 w00 = (one - tx) * (one - ty)
@@ -138,6 +141,8 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                     p = b & OFFSET_MASK
                     if p < ahead_end:
                         _prefetch(face, p + ahead)
+                    if p >= ahead:
+                        _prefetch(face, p - ahead)
                     tx = fx[q] * inv_q
                     ty = fy[q] * inv_q
                     w00 = (one - tx) * (one - ty)
