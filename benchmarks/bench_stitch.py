@@ -163,7 +163,8 @@ def main(argv=None) -> None:
     bound = (in_bytes + out_bytes) / bw
     err = angular_error(cube_to_equirect(faces, width), equirect_truth(width), n)
     print(f"\nequirect: remap built in {build:.2f} s ({m.nbytes / 1e6:.0f} MB, {len(m.ex_ptr) - 1} edge samples)")
-    print(f"  ours            {ours * 1e3:8.1f} ms/frame, median {ours_med * 1e3:.1f}   ({ours_buf * 1e3:.1f} ms, median "
+    print(f"  ours            {ours * 1e3:8.1f} ms/frame, median {ours_med * 1e3:.1f}   "
+          f"({ours_buf * 1e3:.1f} ms, median "
           f"{ours_buf_med * 1e3:.1f}, reusing the output buffer, "
           f"{one * 1e3:.1f} ms on 1 thread, {cpu * 1e3:.1f} ms of CPU)   error mean {err[0]:.4f} max {err[1]:.4f} local px, "
           f"mean {err[2]:.4f} centre px")
@@ -202,7 +203,8 @@ def main(argv=None) -> None:
     want, inside = fisheye_truth(size)
     ferr = angular_error(cube_to_fisheye(five, size, alpha=None)[inside], want[inside], n)
     print(f"\nfisheye 180: remap built in {build:.2f} s ({fm.nbytes / 1e6:.0f} MB)")
-    print(f"  ours            {fish * 1e3:8.1f} ms/frame, median {fish_med * 1e3:.1f}   ({fish_buf * 1e3:.1f} ms, median "
+    print(f"  ours            {fish * 1e3:8.1f} ms/frame, median {fish_med * 1e3:.1f}   "
+          f"({fish_buf * 1e3:.1f} ms, median "
           f"{fish_buf_med * 1e3:.1f}, reusing the output buffer)"
           f"   error mean {ferr[0]:.4f} max {ferr[1]:.4f} local px")
     print(f"  bandwidth bound {fbound * 1e3:8.1f} ms/frame   -> ours is {fish / fbound:.1f}x the bound "

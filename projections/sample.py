@@ -40,9 +40,9 @@ _AHEAD = 4
 
 
 @intrinsic
-def _prefetch(typingctx, arr, row):
-    """Hint the CPU to fetch ``arr[row, 0]`` into cache (LLVM's prefetch; numba has no call for it)."""
-    sig = types.void(arr, row)
+def _prefetch(typingctx, arr, i):
+    """Hint the CPU to fetch ``arr[i, 0]`` of a 2-D array into cache (LLVM's prefetch; numba has no call for it)."""
+    sig = types.void(arr, i)
 
     def codegen(context, builder, signature, args):
         aty = signature.args[0]
@@ -86,7 +86,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
     # ``inv_q`` (1/65536) and ``one`` are float64: every blend is computed in float64 and rounded once
     # into the output, so a flat region stays exactly flat (float32 weights: 16% less CPU, but a
     # constant 5 comes out as 5.0000005). ``cov`` is likewise () or (coverage channel,): whether to
-    # write coverage is known at compile time, so the loop without it carries no test (-7% time).
+    # write coverage is known at compile time, so the loop without it carries no test (-4% time).
     nc = len(chans)
     with_cov = len(cov) > 0
     cov_ch = cov[0] if with_cov else 0
@@ -208,11 +208,11 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     elif out.shape != shape or out.dtype != work or not out.flags.c_contiguous:
         raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
     cov_ch = nc if coverage else -1
-    args = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out, cov_ch, tuple(range(nc)), 1.0 / 65536.0, 1.0)
+    maps = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out)
     if remap.samples_per_pixel == 1:
-        _sample1(tuple(flat), n, h, w, *args[:7], (cov_ch,) if coverage else (), *args[8:])
+        _sample1(tuple(flat), n, h, w, *maps, (cov_ch,) if coverage else (), tuple(range(nc)), 1.0 / 65536.0, 1.0)
     else:
-        _sample_ss(tuple(flat), n, h, w, remap.samples_per_pixel, *args)
+        _sample_ss(tuple(flat), n, h, w, remap.samples_per_pixel, *maps, cov_ch, tuple(range(nc)), 1.0 / 65536.0, 1.0)
     if work != dtype:
         info = np.iinfo(dtype) if dtype.kind in "ui" else None
         if info is not None:
