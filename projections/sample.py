@@ -79,6 +79,21 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
             out[i, j, c] += wt * face[o, c]
 
 
+@numba.njit(cache=True, inline="always", fastmath=_FM)
+def _tap(faces, b, fx, fy, k, n, ahead, ahead_end, inv_q, one):
+    """The face, top-left offset and bilinear weights of map entry ``k`` (base ``b`` ≥ 0), prefetching
+    the face rows the next pixels will read (the hardware prefetcher does not follow these paths)."""
+    face = faces[b >> SLOT_SHIFT]
+    p = b & OFFSET_MASK
+    if p < ahead_end:
+        _prefetch(face, p + ahead)
+    if p >= ahead:
+        _prefetch(face, p - ahead)
+    tx = fx[k] * inv_q
+    ty = fy[k] * inv_q
+    return face, p, (one - tx) * (one - ty), tx * (one - ty), (one - tx) * ty, tx * ty
+
+
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
 def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov, chans, inv_q, one):
     # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
@@ -97,18 +112,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
             k = i * out_w + j
             b = base[k]
             if b >= 0:
-                face = faces[b >> SLOT_SHIFT]
-                p = b & OFFSET_MASK
-                if p < ahead_end:
-                    _prefetch(face, p + ahead)
-                if p >= ahead:
-                    _prefetch(face, p - ahead)
-                tx = fx[k] * inv_q
-                ty = fy[k] * inv_q
-                w00 = (one - tx) * (one - ty)
-                w01 = tx * (one - ty)
-                w10 = (one - tx) * ty
-                w11 = tx * ty
+                face, p, w00, w01, w10, w11 = _tap(faces, b, fx, fy, k, n, ahead, ahead_end, inv_q, one)
                 for c in range(nc):
                     out[i, j, c] = _bilerp(face, p, n, c, w00, w01, w10, w11)
                 if with_cov:
@@ -137,18 +141,7 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
             for q in range((i * out_w + j) * spp, (i * out_w + j + 1) * spp):
                 b = base[q]
                 if b >= 0:
-                    face = faces[b >> SLOT_SHIFT]
-                    p = b & OFFSET_MASK
-                    if p < ahead_end:
-                        _prefetch(face, p + ahead)
-                    if p >= ahead:
-                        _prefetch(face, p - ahead)
-                    tx = fx[q] * inv_q
-                    ty = fy[q] * inv_q
-                    w00 = (one - tx) * (one - ty)
-                    w01 = tx * (one - ty)
-                    w10 = (one - tx) * ty
-                    w11 = tx * ty
+                    face, p, w00, w01, w10, w11 = _tap(faces, b, fx, fy, q, n, ahead, ahead_end, inv_q, one)
                     for c in range(nc):
                         out[i, j, c] += _bilerp(face, p, n, c, w00, w01, w10, w11)
                     hits += 1
