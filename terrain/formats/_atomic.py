@@ -1,49 +1,33 @@
-"""Atomic file writes shared by the terrain format writers."""
+"""Atomic file writes for the terrain writers: the shared writer (projections.files), with a
+failure to create the file reported as a TerrainFormatError naming it."""
 from __future__ import annotations
 
 import os
-import tempfile
 from contextlib import contextmanager
 from typing import Iterator
+
+from projections.files import atomic_path as _atomic_path
 
 from ..errors import TerrainFormatError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
 
 
-def _file_mode() -> int:
-    # mkstemp makes 0600 files; a finished file gets the usual mode, 0666 less the umask
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-_MODE = _file_mode()
-
-
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[str]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path``.
-
-    On any exception the temporary file is removed and ``path`` is left as it was,
-    so a reader never sees a partial file.
-    """
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
+    """Yield a temporary path beside ``path``; on success it replaces ``path`` (see projections.files)."""
     try:
-        os.makedirs(directory, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=directory)
+        ctx = _atomic_path(path)
+        tmp = ctx.__enter__()
     except OSError as exc:
-        raise TerrainFormatError(path, f"cannot write: {exc.strerror or exc}") from None
-    os.close(fd)
+        raise TerrainFormatError(os.fspath(path), f"cannot write: {exc.strerror or exc}") from None
     try:
         yield tmp
-        os.chmod(tmp, _MODE)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    except BaseException as exc:
+        if not ctx.__exit__(type(exc), exc, exc.__traceback__):
+            raise
+    else:
+        ctx.__exit__(None, None, None)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

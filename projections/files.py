@@ -1,0 +1,131 @@
+"""The one atomic file writer every package uses, and the checks that keep a tool off its own inputs.
+
+A file is written under a temporary name beside its target and renamed over
+it only when complete, so a reader (or a crash) never sees a partial file and
+a failed write leaves the old file as it was. The temporary name carries the
+writer's host and pid, so a later run can tell a leftover of a dead writer
+from a file another live process is still writing (``stale_temporaries``).
+
+It lives in ``projections`` because that is the lowest room every other one
+may import (ARCHITECTURE.md); it uses only the standard library.
+"""
+from __future__ import annotations
+
+import os
+import re
+import socket
+import tempfile
+import time
+from contextlib import contextmanager
+from typing import Iterable, Iterator
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "file_mode", "same_file",
+           "overlapping_paths", "stale_temporaries", "is_temporary", "TEMP_MARK"]
+
+#: Every temporary name contains this, and nothing else the farm writes does.
+TEMP_MARK = ".farmtmp-"
+_HOST = re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname())[:40] or "host"
+_TEMP = re.compile(r"^\..*\.farmtmp-(?P<host>[A-Za-z0-9_-]+)-(?P<pid>\d+)-[A-Za-z0-9_]+(\.[A-Za-z0-9]+)?$")
+
+
+def file_mode() -> int:
+    """The mode a finished file gets: 0666 less the umask (mkstemp alone would leave 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike, *, keep_extension: bool = True) -> Iterator[str]:
+    """Yield a temporary path beside ``path``; when the block ends without error it replaces ``path``.
+
+    On any exception (KeyboardInterrupt included) the temporary file is removed
+    and ``path`` is left as it was. With ``keep_extension`` the temporary name
+    ends in the target's extension, for writers that choose a format by it.
+    Raises ``OSError`` (with ``filename`` set to ``path``) when the folder cannot be written.
+    """
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    ext = os.path.splitext(path)[1] if keep_extension else ""
+    os.makedirs(directory, exist_ok=True)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}{TEMP_MARK}{_HOST}-{os.getpid()}-",
+                                   suffix=ext, dir=directory)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, path) from None
+    os.close(fd)
+    try:
+        yield tmp
+        os.chmod(tmp, file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        fh.write(data)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, newline: str = "\n") -> None:
+    """Write ``text`` with ``newline`` line ends ("\\r\\n" for Windows tools such as Terragen)."""
+    data = text.replace("\r\n", "\n").replace("\n", newline).encode("utf-8")
+    atomic_write_bytes(path, data)
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether two paths name one file (the same inode when both exist, else the same real path)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def overlapping_paths(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike]) -> list[tuple[str, str]]:
+    """The (output, input) pairs that name the same file: a command must refuse to run on any of them."""
+    inputs = [os.fspath(i) for i in inputs]
+    return [(os.fspath(o), i) for o in outputs for i in inputs if same_file(o, i)]
+
+
+def is_temporary(name: str) -> bool:
+    """Whether a file name is one of ``atomic_path``'s temporary names."""
+    return _TEMP.match(os.path.basename(name)) is not None
+
+
+def stale_temporaries(root: str | os.PathLike, *, older_than: float = 3600.0) -> list[str]:
+    """Temporary files under ``root`` whose writer is gone: a dead process on this host, or any
+    host's file not touched for ``older_than`` seconds (a writer on another machine cannot be asked)."""
+    out = []
+    now = time.time()
+    for directory, dirs, files in os.walk(os.fspath(root)):
+        for name in files:
+            m = _TEMP.match(name)
+            if m is None:
+                continue
+            full = os.path.join(directory, name)
+            try:
+                age = now - os.path.getmtime(full)
+            except OSError:
+                continue
+            if m["host"] == _HOST:
+                if not _alive(int(m["pid"])) or age > older_than * 24:
+                    out.append(full)
+            elif age > older_than:
+                out.append(full)
+    return sorted(out)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
