@@ -1,11 +1,19 @@
 """The task graph: what to do, with no execution attached."""
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 from dataclasses import dataclass, field, fields, is_dataclass
+from functools import cached_property
 from typing import Any, Iterator, Mapping
 
-__all__ = ["Task", "TaskGraph", "to_jsonable"]
+__all__ = ["Task", "TaskGraph", "to_jsonable", "fingerprints", "write_graph", "read_graph", "GraphFileError",
+           "GRAPH_FORMAT"]
+
+#: The first line of a graph file names its format and version.
+GRAPH_FORMAT = "tgs-farm-graph"
+GRAPH_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -56,9 +64,17 @@ class TaskGraph:
         return len(self.tasks)
 
     def by_id(self) -> dict[str, Task]:
+        return self._by_id
+
+    @cached_property
+    def _by_id(self) -> dict[str, Task]:
         return {t.id: t for t in self.tasks}
 
     def dependents(self) -> dict[str, list[str]]:
+        return self._dependents
+
+    @cached_property
+    def _dependents(self) -> dict[str, list[str]]:
         out: dict[str, list[str]] = {t.id: [] for t in self.tasks}
         for t in self.tasks:
             for d in t.deps:
@@ -91,3 +107,113 @@ def to_jsonable(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return value
+
+
+def fingerprints(graph: TaskGraph) -> dict[str, str]:
+    """For each task, a hash that changes when what it would produce changes (computed once per graph).
+
+    It covers the task's kind, parameters and paths, the size and time of the
+    files from outside the job it reads (a .ter edited in place), and the
+    fingerprints of the tasks it depends on — so a new terrain seed also
+    re-renders every frame made from the old terrain.
+    """
+    cached = graph.__dict__.get("_fingerprints")
+    if cached is None:
+        cached = _fingerprints(graph)
+        graph.__dict__["_fingerprints"] = cached  # a frozen dataclass still has a __dict__ for caches
+    return cached
+
+
+def _fingerprints(graph: TaskGraph) -> dict[str, str]:
+    out: dict[str, str] = {}
+    reprs: dict[int, str] = {}  # parameters shared by many tasks (the renderer, the source) are repr'd once
+
+    def text_of(value: Any) -> str:
+        key = id(value)
+        r = reprs.get(key)
+        if r is None:
+            r = reprs[key] = repr(value)
+        return r
+
+    for t in graph.tasks:
+        files = []
+        for path in t.inputs:
+            if os.path.isabs(path):
+                try:
+                    st = os.stat(path)
+                    files.append((path, st.st_size, st.st_mtime_ns))
+                except OSError:
+                    files.append((path, None, None))
+        # Spelled out so the text is exactly repr((kind, sorted(params.items()), ...)), as in earlier
+        # versions: an upgrade must not make finished work look changed.
+        params = "[" + ", ".join(f"({k!r}, {text_of(v)})" for k, v in sorted(t.params.items())) + "]"
+        text = "(" + ", ".join((repr(t.kind), params, repr(t.inputs), repr(t.outputs), repr(t.expect), repr(files),
+                                repr([out[d] for d in t.deps]))) + ")"
+        out[t.id] = hashlib.sha1(text.encode()).hexdigest()[:16]
+    return out
+
+
+class GraphFileError(Exception):
+    """A graph file is missing, foreign or damaged; ``path`` names it."""
+
+    retryable = False
+
+    def __init__(self, path: str, message: str):
+        super().__init__(f"{path}: {message}")
+        self.path, self.message = path, message
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.message))
+
+
+_ROW = ("id", "kind", "frame", "inputs", "outputs", "deps", "intermediate", "expect", "priority")
+
+
+def write_graph(graph: TaskGraph, path: str) -> None:
+    """Write the graph's shape (no parameters) for readers that have no spec: status, verify, report.
+
+    JSON lines: a header, then one short row per task, streamed, so a
+    120,000-task graph is tens of MB written in well under a second instead
+    of a single document of every parameter. Written atomically.
+    """
+    from projections.files import atomic_path
+
+    with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as fh:
+        header = {"format": GRAPH_FORMAT, "version": GRAPH_VERSION, "name": graph.name,
+                  "meta": to_jsonable(graph.meta), "tasks": len(graph.tasks), "row": list(_ROW)}
+        fh.write(json.dumps(header) + "\n")
+        dumps = json.JSONEncoder(separators=(",", ":")).encode
+        for t in graph.tasks:
+            fh.write(dumps([t.id, t.kind, t.frame, list(t.inputs), list(t.outputs), list(t.deps), t.intermediate,
+                            list(t.expect) if t.expect else None, t.priority]) + "\n")
+
+
+def read_graph(path: str) -> TaskGraph:
+    """The graph that ``write_graph`` wrote, its tasks without parameters (``params`` is empty)."""
+    try:
+        fh = open(path, encoding="utf-8")
+    except OSError as exc:
+        raise GraphFileError(path, f"cannot read: {exc.strerror or exc}") from None
+    with fh:
+        try:
+            header = json.loads(fh.readline())
+        except ValueError:
+            raise GraphFileError(path, "not a tgs-farm graph file") from None
+        if not isinstance(header, dict) or header.get("format") != GRAPH_FORMAT:
+            raise GraphFileError(path, "not a tgs-farm graph file")
+        if header.get("version") != GRAPH_VERSION:
+            raise GraphFileError(path, f"graph format version {header.get('version')!r}; this farm reads {GRAPH_VERSION}")
+        tasks = []
+        for n, line in enumerate(fh, start=2):
+            try:
+                tid, kind, frame, inputs, outputs, deps, inter, expect, prio = json.loads(line)
+                tasks.append(Task(str(tid), str(kind), None if frame is None else int(frame), {}, tuple(inputs),
+                                  tuple(outputs), tuple(deps), bool(inter), tuple(expect) if expect else None, int(prio)))
+            except (ValueError, TypeError) as exc:
+                raise GraphFileError(path, f"line {n}: damaged task row ({exc})") from None
+    if len(tasks) != header.get("tasks"):
+        raise GraphFileError(path, f"holds {len(tasks)} tasks, its header says {header.get('tasks')} (cut short?)")
+    try:
+        return TaskGraph(tuple(tasks), name=str(header.get("name") or ""), meta=header.get("meta") or {})
+    except ValueError as exc:
+        raise GraphFileError(path, str(exc)) from None
