@@ -48,3 +48,16 @@ class FrameRangeError(SpecError, ValueError):
 
     def __reduce__(self):
         return (type(self), (self.text, self.message))
+
+
+class FrameCountError(FrameRangeError):
+    """A frame range names more frames than the limit (refused before they are listed)."""
+
+    def __init__(self, text: str, count: int, limit: int, at_least: bool = False):
+        super().__init__(text, f"names {'at least ' if at_least else ''}{count} frames, more than the limit of {limit}")
+        self.count = count
+        self.limit = limit
+        self.at_least = at_least
+
+    def __reduce__(self):
+        return (type(self), (self.text, self.count, self.limit, self.at_least))

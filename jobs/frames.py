@@ -18,15 +18,22 @@ from __future__ import annotations
 import re
 from typing import Iterable, Sequence
 
-from .errors import FrameRangeError
+from .errors import FrameCountError, FrameRangeError
 
-__all__ = ["parse_frames", "format_frames", "chunk_frames", "preview_order"]
+__all__ = ["parse_frames", "format_frames", "chunk_frames", "preview_order", "MAX_FRAMES"]
 
-_ITEM = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?:([xy])\s*(\d+))?)?\s*$")
+_ITEM = re.compile(r"^\s*(-?\d{1,18})\s*(?:-\s*(-?\d{1,18})\s*(?:([xy])\s*(\d{1,18}))?)?\s*$")
+
+#: Most frames one range may name (a job, or ``farm stitch --frames``): about 4.6 hours at 60 fps.
+MAX_FRAMES = 1_000_000
 
 
-def parse_frames(text: str | int) -> tuple[int, ...]:
-    """Parse a frame range into the frames it names, in order, without duplicates."""
+def parse_frames(text: str | int, limit: int = MAX_FRAMES) -> tuple[int, ...]:
+    """Parse a frame range into the frames it names, in order, without duplicates.
+
+    A range naming more than ``limit`` frames is refused before any is listed
+    (``0-1000000000`` costs nothing to refuse).
+    """
     if isinstance(text, bool):
         raise FrameRangeError(str(text), "expected a frame range such as '0-47', '0-100x4' or '1,5,9-12'")
     if isinstance(text, int):
@@ -34,27 +41,34 @@ def parse_frames(text: str | int) -> tuple[int, ...]:
     source = str(text)
     if not source.strip():
         raise FrameRangeError(source, "is empty")
-    frames: dict[int, None] = {}
+    items = []
+    total = 0
     for item in source.split(","):
         m = _ITEM.match(item)
         if not m:
-            raise FrameRangeError(source, f"cannot read {item.strip()!r}: expected N, A-B, A-BxS or A-ByS")
+            raise FrameRangeError(source, f"cannot read {item.strip()[:40]!r}: expected N, A-B, A-BxS or A-ByS "
+                                          "(numbers of up to 18 digits)")
         start = int(m.group(1))
-        if m.group(2) is None:
-            frames[start] = None
-            continue
-        end = int(m.group(2))
+        end = start if m.group(2) is None else int(m.group(2))
         if end < start:
             raise FrameRangeError(source, f"{item.strip()!r} ends before it starts")
         step = int(m.group(4)) if m.group(4) else 1
         if step < 1:
             raise FrameRangeError(source, f"{item.strip()!r}: the step must be at least 1")
-        stepped = range(start, end + 1, step)
-        if m.group(3) == "y":
-            keep = set(stepped)
-            stepped = [f for f in range(start, end + 1) if f not in keep]
-        for f in stepped:
-            frames[f] = None
+        every = len(range(start, end + 1, step))
+        count = (end - start + 1 - every) if m.group(3) == "y" else every
+        total += count
+        if total > limit:
+            raise FrameCountError(source, total, limit, at_least=bool(items))
+        items.append((start, end, step, m.group(3) == "y"))
+    frames: dict[int, None] = {}
+    for start, end, step, others in items:
+        if not others:
+            frames.update(dict.fromkeys(range(start, end + 1, step)))
+        elif step > 1:  # step 1 skips nothing, so names nothing; else count >= half the span
+            frames.update(dict.fromkeys(f for f in range(start, end + 1) if (f - start) % step))
+    if not frames:
+        raise FrameRangeError(source, "names no frames")
     return tuple(frames)
 
 
@@ -81,7 +95,7 @@ def format_frames(frames: Iterable[int]) -> str:
 def chunk_frames(frames: Sequence[int], size: int) -> list[tuple[int, ...]]:
     """Split frames into consecutive chunks of at most ``size``."""
     if size < 1:
-        raise ValueError(f"chunk size must be at least 1, got {size}")
+        raise FrameRangeError(format_frames(frames)[:40], f"the chunk size must be at least 1, got {size}")
     frames = tuple(frames)
     return [frames[i : i + size] for i in range(0, len(frames), size)]
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import os
 import types
@@ -24,11 +25,24 @@ from typing import Any, Literal, Mapping, Union
 
 from .yamlsource import Located
 
-__all__ = ["Builder", "yaml_key", "field_doc", "is_path_field", "describe_type", "suggest"]
+__all__ = ["Builder", "yaml_key", "field_doc", "is_path_field", "describe_type", "suggest", "unknown_name"]
 
 
 class _Invalid(Exception):
     """A value could not be converted; the problem has already been recorded."""
+
+
+@functools.cache
+def _construction_errors() -> tuple[type[BaseException], ...]:
+    # What a spec dataclass may raise on a bad value: the packages' parameter errors
+    # subclass ValueError; their roots are listed for those that do not.
+    from projections.errors import ProjectionError
+    from terrain.errors import TerrainError
+
+    from .errors import SpecError
+
+    return (ValueError, TypeError, ArithmeticError, SpecError, ProjectionError, TerrainError)
+
 
 
 def yaml_key(f: dataclasses.Field) -> str:
@@ -207,55 +221,108 @@ class Builder:
                           + ("" if suggest(key, by_key) else f" (expected one of: {', '.join(by_key)})"))
                 ok = False
         kwargs = {}
+        failed: set[str] = set()  # fields whose value was bad or missing
         for key, f in by_key.items():
             child = _child(path, key)
             if key not in value:
                 if f.default is MISSING and f.default_factory is MISSING:
                     self.fail(child, f"missing required key ({describe_type(hints[f.name])})")
-                    ok = False
+                    failed.add(f.name)
                 continue
             try:
                 kwargs[f.name] = self.convert(value[key], hints[f.name], child, is_path=is_path_field(f))
             except _Invalid:
-                ok = False
-        if not ok:
+                failed.add(f.name)
+        if failed or not ok:
+            # Still run the cross-field checks on the fields that did convert, so that every
+            # problem is reported in one go; checks about the failed fields are dropped.
+            self._check(_partial(cls, fields, kwargs), fields, path, skip_fields=failed)
             raise _Invalid
         try:
             obj = cls(**kwargs)
-        except (ValueError, TypeError) as exc:
-            self.fail(path, str(exc))
+        except _construction_errors() as exc:
+            self.fail(path, getattr(exc, "message", None) or str(exc))
             raise _Invalid from None
-        check = getattr(obj, "validate", None)
-        if callable(check):
-            found = check() or []
-            for name, message in found:
-                key = next((yaml_key(f) for f in fields if f.name == name), name)
-                self.fail(_child(path, key) if key else path, message)
-            if found:
-                raise _Invalid
+        if self._check(obj, fields, path):
+            raise _Invalid
         return obj
+
+    def _check(self, obj: Any, fields, path: str, skip_fields: set[str] | None = None) -> bool:
+        """Record the problems ``obj.validate()`` finds; whether there were any."""
+        check = getattr(obj, "validate", None)
+        if obj is None or not callable(check):
+            return False
+        try:
+            found = check() or []
+        except _construction_errors() as exc:
+            if skip_fields is not None:  # a partial object: the check tripped over a missing field
+                return False
+            self.fail(path, getattr(exc, "message", None) or str(exc))
+            return True
+        reported = False
+        for name, message in found:
+            if skip_fields and name in skip_fields:
+                continue
+            key = next((yaml_key(f) for f in fields if f.name == name), name)
+            self.fail(_child(path, key) if key else path, message)
+            reported = True
+        return reported
 
     def build_choice(self, registry: Mapping[str, type], value: Any, path: str, what: str,
                      extra: tuple[str, ...] = ()) -> tuple[str, Any]:
         """A section naming exactly one entry of ``registry`` as its key: ``{fbm: {...}}``."""
         if isinstance(value, str) and value in registry:
             value = {value: {}}
+        elif isinstance(value, str):
+            self.fail(path, unknown_name(what, value, registry, extra, show=True))
+            raise _Invalid
         if not isinstance(value, dict):
             self.fail(path, f"expected a mapping with one {what} ({', '.join(registry)}), got {_show(value)}")
             raise _Invalid
         names = [k for k in value if k in registry]
         unknown = [k for k in value if k not in registry and k not in extra]
         for k in unknown:
-            self.fail(_child(path, k), f"unknown {what}{suggest(k, list(registry) + list(extra))} (known: {', '.join(registry)})")
-        if len(names) != 1:
-            if not unknown:
-                got = ", ".join(names) if names else "none"
-                self.fail(path, f"expected exactly one {what} ({', '.join(registry)}), got {got}")
+            self.fail(_child(path, k), unknown_name(what, k, registry, extra))
+        if len(names) != 1 and not unknown:
+            got = ", ".join(names) if names else "none"
+            self.fail(path, f"expected exactly one {what} ({', '.join(registry)}), got {got}")
+        built = []
+        for name in names:  # each named entry is checked, even beside a problem, so all are reported
+            try:
+                built.append((name, self.build(registry[name], value[name], _child(path, name))))
+            except _Invalid:
+                pass
+        if len(names) != 1 or unknown or len(built) != 1:
             raise _Invalid
-        if unknown:
-            raise _Invalid
-        name = names[0]
-        return name, self.build(registry[name], value[name], _child(path, name))
+        return built[0]
+
+
+def unknown_name(what: str, name: object, known, extra=(), *, show: bool = False) -> str:
+    """The one message for a name that is not in a registry: a close match, then every option.
+
+    ``show`` puts the name in the message (when the YAML path does not end with it).
+    """
+    named = f" {_show(name)}" if show else ""
+    return f"unknown {what}{named}{suggest(name, list(known) + list(extra))} (known: {', '.join(map(str, known))})"
+
+
+def _partial(cls: type, fields, kwargs: dict) -> Any:
+    """An instance of ``cls`` for its checks only: converted fields, defaults for the rest (None without one).
+
+    Built without ``__init__``, so ``__post_init__`` does not run; the object never leaves the Builder.
+    """
+    obj = object.__new__(cls)
+    for f in fields:
+        if f.name in kwargs:
+            v = kwargs[f.name]
+        elif f.default is not MISSING:
+            v = f.default
+        elif f.default_factory is not MISSING:
+            v = f.default_factory()
+        else:
+            v = None
+        object.__setattr__(obj, f.name, v)
+    return obj
 
 
 def _child(path: str, key: object) -> str:

@@ -11,17 +11,21 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping
 
-from .errors import SpecValidationError
-from .frames import parse_frames
-from .errors import FrameRangeError
-from .schema import Builder, _Invalid, suggest
-from .yamlsource import Located, load_located
+from .errors import FrameCountError, FrameRangeError, Problem, SpecValidationError
+from .frames import MAX_FRAMES, format_frames, parse_frames
+from .schema import Builder, _Invalid, _show, suggest, unknown_name
+from .yamlsource import Located, decode_spec_bytes, load_located
 
 __all__ = [
     "Spec", "Keyframe", "CameraSection", "TerrainSection", "ViewSection", "RenderSection",
     "LocalClusterSection", "JobqueueSection", "ClusterSection", "ExecutionSection", "load_spec", "parse_spec",
-    "TOP_LEVEL_KEYS", "IMAGE_EXTENSIONS",
+    "TOP_LEVEL_KEYS", "IMAGE_EXTENSIONS", "MAX_FRAMES", "MAX_SPEC_BYTES", "MAX_TWEENS",
 ]
+
+#: Largest spec file read (real specs are a few kilobytes).
+MAX_SPEC_BYTES = 1 << 20
+#: Most frames between two script keyframes (the whole path must stay within MAX_FRAMES).
+MAX_TWEENS = 100_000
 
 IMAGE_EXTENSIONS = {"exr": "exr", "png": "png", "tiff": "tif"}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -58,22 +62,36 @@ class CameraSection:
 
     keyframes: tuple[Keyframe, ...] = field(default=(), metadata={"doc": "inline keyframes (at least one)"})
     tgs: str | None = field(default=None, metadata={"path": True, "doc": "a Terragen Classic .tgs script whose FRend frames are the keyframes"})
-    tweens: int = field(default=0, metadata={"doc": "with tgs: frames between consecutive script keyframes"})
+    tweens: int = field(default=0, metadata={"doc": f"with tgs: frames between consecutive script keyframes (0 to {MAX_TWEENS}; "
+                                                    f"the whole path at most {MAX_FRAMES} frames)"})
     interpolation: Literal["spline", "linear"] = field(default="spline", metadata={"doc": "spline (C1 Catmull-Rom) or linear"})
     constant_speed: bool = field(default=False, metadata={"doc": "reparameterise the path to constant speed"})
     fov: float = field(default=60.0, metadata={"doc": "horizontal field of view for keyframes that give neither fov nor zoom"})
+    hold: bool = field(default=False, metadata={"doc": "allow frames before the first or after the last keyframe (the camera "
+                                                       "holds still there); without it such frames are a problem, unless "
+                                                       "the terrain changes per frame"})
 
     def validate(self) -> list[tuple[str, str]]:
+        out = []
         if self.tgs and self.keyframes:
-            return [("tgs", "give keyframes or tgs, not both")]
-        if not self.tgs and not self.keyframes:
-            return [("keyframes", "expected at least one keyframe (or tgs: a script)")]
+            out.append(("tgs", "give keyframes or tgs, not both"))
+        elif not self.tgs and not self.keyframes:
+            out.append(("keyframes", "expected at least one keyframe (or tgs: a script)"))
         frames = [k.frame for k in self.keyframes]
         if len(set(frames)) != len(frames):
-            return [("keyframes", f"two keyframes share a frame number ({sorted(frames)})")]
-        if self.tweens < 0:
-            return [("tweens", "expected 0 or more tweens")]
-        return []
+            out.append(("keyframes", f"two keyframes share a frame number ({sorted(frames)})"))
+        if not 0 <= self.tweens <= MAX_TWEENS:
+            out.append(("tweens", f"expected 0 to {MAX_TWEENS} tweens, got {self.tweens}"))
+        if not 0 < self.fov < 180:
+            out.append(("fov", f"expected a field of view between 0 and 180 degrees, got {self.fov}"))
+        return out
+
+    def span(self) -> tuple[int, int] | None:
+        """First and last keyframe of inline keyframes (None for a script, whose frames come from the file)."""
+        if not self.keyframes:
+            return None
+        frames = [k.frame for k in self.keyframes]
+        return min(frames), max(frames)
 
 
 @dataclass(frozen=True)
@@ -218,32 +236,70 @@ def terrain_spacing(source) -> float:
     return float(value or getattr(source, "cell", None) or 30.0)
 
 
+def _tgs_errors() -> tuple[type[BaseException], ...]:
+    import tgs
+    from terrain.errors import TerrainError
+
+    # A script that the tgs reader chokes on is still the user's input: a problem, not a traceback.
+    return (tgs.TgsError, TerrainError, OSError, ValueError, ArithmeticError)
+
+
 def _check_tgs(b: Builder, cam: CameraSection, parts: dict) -> None:
-    """Read the script now so its errors are spec problems; without ``frames``, take the script's."""
+    """Read the script now so its errors are spec problems; without ``frames``, take the script's.
+
+    Sets ``parts["camera_span"]``: the first and last frame of the script's path.
+    """
     import tgs
 
     terrain_section = parts.get("terrain")
-    spacing = terrain_spacing(terrain_section.source) if terrain_section else 30.0
     try:
-        keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)
-    except tgs.TgsError as exc:
+        spacing = terrain_spacing(terrain_section.source) if terrain_section else 30.0
+        keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=0)
+        count = (len(keys) - 1) * (cam.tweens + 1) + 1
+        if count > MAX_FRAMES:
+            b.fail("camera.tweens", f"{len(keys)} script keyframes with {cam.tweens} tweens make a {count}-frame path, "
+                                    f"more than the limit of {MAX_FRAMES} frames")
+            return
+        if cam.tweens:
+            keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)
+    except _tgs_errors() as exc:
         b.fail("camera.tgs", str(exc))
         return
-    if "frames" not in parts:
-        parts["frames"] = tuple(tgs.tween_frames(keys))
+    first, last = min(k.frame for k in keys), max(k.frame for k in keys)
+    parts["camera_span"] = (first, last)
+    if "frames" not in parts and "frames" not in b.source.data:
+        parts["frames"] = tuple(range(first, last + 1))
+
+
+def _check_span(b: Builder, cam: CameraSection, frames: tuple[int, ...], span: tuple[int, int],
+                terrain_section: TerrainSection | None) -> None:
+    """Frames outside the camera path would render the same picture again: a problem unless held."""
+    if cam.hold or (terrain_section is not None and terrain_section.per_frame):
+        return
+    first, last = span
+    outside = [f for f in frames if not first <= f <= last]
+    if not outside:
+        return
+    where = f"frame {first}" if first == last else f"frames {first}-{last}"
+    shown = format_frames(outside)
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    b.fail("frames", f"{len(outside)} of the frames ({shown}) lie outside the camera path, which covers {where}; "
+                     "they would render the same picture as its first or last frame (set camera: {hold: true} "
+                     "to allow that, or shorten frames)")
 
 
 def load_spec(path: str | os.PathLike, renderers: Mapping[str, type]) -> Spec:
     """Read and validate a YAML job spec; raise SpecValidationError listing every problem."""
     path = os.path.abspath(os.fspath(path))
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_SPEC_BYTES + 1)
     except OSError as exc:
-        from .errors import Problem
-
-        raise SpecValidationError([Problem("", f"cannot read the spec: {exc.strerror}", path)]) from None
-    return parse_spec(text, path, renderers)
+        raise SpecValidationError([Problem("", f"cannot read the spec: {exc.strerror or exc}", path)]) from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecValidationError([Problem("", f"the file is larger than {MAX_SPEC_BYTES} bytes, the most a spec may be; "
+                                               "is it a spec?", path)])
+    return parse_spec(decode_spec_bytes(data, path), path, renderers)
 
 
 def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
@@ -287,6 +343,9 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
             raise _Invalid
         try:
             frames = parse_frames(v)
+        except FrameCountError as exc:
+            b.fail("frames", f"{_show(exc.text) if len(exc.text) <= 40 else 'the range'} {exc.message} frames per job")
+            raise _Invalid from None
         except FrameRangeError as exc:
             b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': {exc.message}")
             raise _Invalid from None
@@ -296,14 +355,19 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         return frames
 
     def make_terrain(v):
-        kind, source = b.build_choice(terrain.SOURCES, v, "terrain", "terrain source", extra=("erode",))
-        erode = []
-        if isinstance(v, dict) and v.get("erode") is not None:
+        erode, ok = [], True
+        if isinstance(v, dict) and v.get("erode") is not None:  # checked whatever the source's problems
             steps = v["erode"]
             steps = steps if isinstance(steps, list) else [steps]
             for i, step in enumerate(steps):
                 p = f"terrain.erode[{i}]" if isinstance(v["erode"], list) else "terrain.erode"
-                erode.append(b.build_choice(terrain.ERODERS, step, p, "erosion model"))
+                try:
+                    erode.append(b.build_choice(terrain.ERODERS, step, p, "erosion model"))
+                except _Invalid:
+                    ok = False
+        kind, source = b.build_choice(terrain.SOURCES, v, "terrain", "terrain source", extra=("erode",))
+        if not ok:
+            raise _Invalid
         return TerrainSection(kind, source, tuple(erode))
 
     def make_view(v):
@@ -314,15 +378,24 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         if not isinstance(v, dict):
             b.fail("render", "expected a mapping (engine, format, settings)")
             raise _Invalid
+        ok = True
         engine = v.get("engine", "builtin")
-        if engine not in renderers:
-            b.fail("render.engine", f"unknown renderer {engine!r}{suggest(engine, renderers)} (known: {', '.join(renderers)})")
-            raise _Invalid
+        if not isinstance(engine, str):
+            b.fail("render.engine", f"expected the name of a renderer ({', '.join(renderers)}), got {_show(engine)}")
+            ok = False
+        elif engine not in renderers:
+            b.fail("render.engine", unknown_name("renderer", engine, renderers, show=True))
+            ok = False
         fmt = v.get("format", "exr")
-        if fmt not in IMAGE_EXTENSIONS:
-            b.fail("render.format", f"expected one of {', '.join(map(repr, IMAGE_EXTENSIONS))}, got {fmt!r}{suggest(fmt, IMAGE_EXTENSIONS)}")
-            raise _Invalid
+        if not isinstance(fmt, str) or fmt not in IMAGE_EXTENSIONS:
+            b.fail("render.format", f"expected one of {', '.join(map(repr, IMAGE_EXTENSIONS))}, got {_show(fmt)}"
+                   + (suggest(fmt, IMAGE_EXTENSIONS) if isinstance(fmt, str) else ""))
+            ok = False
+        if not ok and not (isinstance(engine, str) and engine in renderers):
+            raise _Invalid  # the settings cannot be checked without knowing the engine
         settings = b.build(renderers[engine], {k: x for k, x in v.items() if k not in ("engine", "format")}, "render")
+        if not ok:
+            raise _Invalid
         return RenderSection(engine, fmt, settings)
 
     section("name", make_name)
@@ -346,10 +419,15 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     if "output" in parts and os.path.exists(parts["output"]) and not os.path.isdir(parts["output"]):
         b.fail("output", f"expected a directory, but {parts['output']} is a file")
     cam = parts.get("camera")
-    if cam is not None and cam.tgs and not os.path.exists(cam.tgs):
-        b.fail("camera.tgs", f"no such file: {cam.tgs}")
-    elif cam is not None and cam.tgs and not b.problems:
+    if cam is not None and cam.tgs and not os.path.isfile(cam.tgs):
+        b.fail("camera.tgs", f"no such file: {cam.tgs}" if not os.path.exists(cam.tgs) else f"not a file: {cam.tgs}")
+    elif cam is not None and cam.tgs:
         _check_tgs(b, cam, parts)
+    elif cam is not None:
+        parts["camera_span"] = cam.span()
+    span = parts.pop("camera_span", None)
+    if cam is not None and span is not None and "frames" in parts:
+        _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
     if b.problems:
-        raise SpecValidationError(b.problems)
+        raise SpecValidationError(sorted(b.problems, key=lambda p: p.line or 0))  # in file order
     return Spec(file=os.path.abspath(path), **parts)
