@@ -153,9 +153,10 @@ def _reader_line(text: str, exc: yaml.reader.ReaderError) -> int:
 
 def load_located(text: str, file: str) -> Located:
     """Parse ``text`` (the contents of ``file``) safely, recording lines; raise SpecValidationError."""
-    loader = _SpecLoader(text)
     problems: list[Problem] = []
+    loader = None
     try:
+        loader = _SpecLoader(text)  # the reader checks for control characters here
         node = loader.get_single_node()
         if node is not None:
             _check_size(node)
@@ -212,7 +213,8 @@ def load_located(text: str, file: str) -> Located:
     except RecursionError:  # a last guard: MAX_DEPTH keeps the composer and walk() well inside the stack
         raise SpecValidationError([Problem("", "refused: the document is nested too deeply", file)]) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     if problems:
         raise SpecValidationError(problems)
     return Located(data, file, lines)

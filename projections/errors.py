@@ -19,3 +19,18 @@ class ImageIOError(ProjectionError):
 
     def __reduce__(self):
         return (type(self), (self.path, self.message))
+
+
+class ProjectionParameterError(ProjectionError, ValueError):
+    """A parameter of a camera, rig or projection is out of range; ``name`` names it.
+
+    A ValueError too, so callers that caught the bare ValueError it replaces still do.
+    """
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"{name}: {message}")
+        self.name = str(name)
+        self.message = message
+
+    def __reduce__(self):
+        return (type(self), (self.name, self.message))

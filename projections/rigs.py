@@ -22,6 +22,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from .camera import Camera, basis_to_angles
+from .errors import ProjectionError, ProjectionParameterError
 from .stereo import stereo_widen
 
 __all__ = [
@@ -60,7 +61,7 @@ class Assembly:
 
     def __post_init__(self) -> None:
         if self.kind not in self.KINDS:
-            raise ValueError(f"unknown assembly kind {self.kind!r}; known: {', '.join(self.KINDS)}")
+            raise ProjectionParameterError("kind", f"unknown assembly kind {self.kind!r} (known: {', '.join(self.KINDS)})")
 
     @classmethod
     def make(cls, kind: str, **params: Any) -> "Assembly":
@@ -108,7 +109,7 @@ def face_basis(letter: str, right, up, forward) -> tuple[np.ndarray, np.ndarray,
     try:
         return table[letter]
     except KeyError:
-        raise ValueError(f"unknown cube face {letter!r}; known: {' '.join(FACES)}") from None
+        raise ProjectionParameterError("face", f"unknown cube face {letter!r} (known: {', '.join(FACES)})") from None
 
 
 def face_camera(camera: Camera, letter: str, face_size: int) -> Camera:
@@ -135,7 +136,8 @@ def fisheye_faces(aperture: float, tilt: float, faces: int | None = None) -> tup
         return FACES
     if faces == 5 and five is not None:
         return five
-    raise ValueError(f"a {aperture:g} degree dome tilted {tilt:g} degrees cannot be covered by {faces} faces")
+    raise ProjectionParameterError("faces", f"a {aperture:g} degree dome tilted {tilt:g} degrees cannot be covered by "
+                                            f"{faces} faces")
 
 
 def eye_offset(camera: Camera, eye: str, eye_separation: float) -> tuple[float, float, float]:
@@ -149,9 +151,28 @@ def _doc(text: str, **kw: Any) -> dict:
     return {"metadata": {"doc": text}, **kw}
 
 
-def _check_size(problems: list, name: str, value: int) -> None:
+#: Largest image side a rig renders or assembles, in pixels (a 16K dome master is 16384).
+MAX_IMAGE_SIDE = 32768
+#: Largest cube face side (the remap addresses at most 16384² pixels per face).
+MAX_FACE_SIZE = 16384
+#: Most samples per output pixel along each axis; the sampled grid (side × supersample) is also at most MAX_IMAGE_SIDE.
+MAX_SUPERSAMPLE = 16
+
+
+def _check_size(problems: list, name: str, value: int, limit: int = MAX_IMAGE_SIDE) -> None:
+    # Sizes are bounded before anything is allocated: a remap or image is side² pixels.
     if not isinstance(value, int) or value < 1:
         problems.append((name, f"must be a positive integer, got {value!r}"))
+    elif value > limit:
+        problems.append((name, f"must be at most {limit}, got {value}"))
+
+
+def _check_supersample(problems: list, side: int, supersample: int) -> None:
+    before = len(problems)
+    _check_size(problems, "supersample", supersample, MAX_SUPERSAMPLE)
+    if len(problems) == before and isinstance(side, int) and side * supersample > MAX_IMAGE_SIDE:
+        problems.append(("supersample", f"{side} pixels × supersample {supersample} = {side * supersample} samples "
+                                        f"across, more than the limit of {MAX_IMAGE_SIDE}"))
 
 
 def _check_fov(problems: list, name: str, value: float | None) -> None:
@@ -165,8 +186,8 @@ def _check_fov(problems: list, name: str, value: float | None) -> None:
 class MonoRig:
     """One ordinary camera."""
 
-    width: int = field(default=640, **_doc("image width in pixels"))
-    height: int = field(default=480, **_doc("image height in pixels"))
+    width: int = field(default=640, **_doc(f"image width in pixels (1 to {MAX_IMAGE_SIDE})"))
+    height: int = field(default=480, **_doc(f"image height in pixels (1 to {MAX_IMAGE_SIDE})"))
     fov: float | None = field(default=None, **_doc("horizontal field of view in degrees; default: the camera path's"))
 
     def validate(self) -> list[tuple[str, str]]:
@@ -188,8 +209,8 @@ class MonoRig:
 class StereoRig:
     """A parallel stereo pair converging at the zero-parallax distance (CONVENTIONS.md, "Stereo pairs")."""
 
-    width: int = field(default=1920, **_doc("final width of each eye's image in pixels"))
-    height: int = field(default=1080, **_doc("image height in pixels"))
+    width: int = field(default=1920, **_doc(f"final width of each eye's image in pixels (1 to {MAX_IMAGE_SIDE})"))
+    height: int = field(default=1080, **_doc(f"image height in pixels (1 to {MAX_IMAGE_SIDE})"))
     eye_separation: float = field(default=0.065, **_doc("distance between the eyes in metres"))
     zero_parallax: float = field(default=10.0, **_doc("distance in metres that appears on the screen plane"))
     method: Literal["offaxis", "crop"] = field(
@@ -211,6 +232,18 @@ class StereoRig:
             problems.append(("zero_parallax", f"must be > 0 m, got {self.zero_parallax!r}"))
         if self.method not in ("offaxis", "crop"):
             problems.append(("method", f"must be 'offaxis' or 'crop', got {self.method!r}"))
+        if not problems and self.method == "crop" and self.fov is not None:
+            # The widened eye is what gets allocated: bound it too (with the camera path's fov the
+            # planner meets the same limit).
+            try:
+                wide = self.widen(self.fov)
+            except ProjectionError as exc:
+                problems.append(("eye_separation", str(exc)))
+            else:
+                if wide.width > MAX_IMAGE_SIDE:
+                    problems.append(("eye_separation", f"the widened eye would be {wide.width} pixels wide, more than "
+                                                       f"the limit of {MAX_IMAGE_SIDE}; lower eye_separation or raise "
+                                                       "zero_parallax"))
         return problems
 
     def widen(self, fov: float):
@@ -245,12 +278,12 @@ class StereoRig:
 class CubeRig:
     """The faces of a cube (CONVENTIONS.md's table), kept as separate images."""
 
-    face_size: int = field(default=1024, **_doc("side of each square face in pixels"))
+    face_size: int = field(default=1024, **_doc(f"side of each square face in pixels (1 to {MAX_FACE_SIZE})"))
     faces: int = field(default=6, **_doc("6, or 5 to drop the down face (d)"))
 
     def validate(self) -> list[tuple[str, str]]:
         problems: list[tuple[str, str]] = []
-        _check_size(problems, "face_size", self.face_size)
+        _check_size(problems, "face_size", self.face_size, MAX_FACE_SIZE)
         if self.faces not in (5, 6):
             problems.append(("faces", f"must be 5 or 6, got {self.faces!r}"))
         return problems
@@ -269,23 +302,24 @@ class CubeRig:
 class FisheyeRig:
     """An angular fisheye dome master assembled from 5 or 6 cube faces."""
 
-    size: int = field(default=2048, **_doc("side of the square dome master in pixels"))
+    size: int = field(default=2048, **_doc(f"side of the square dome master in pixels (1 to {MAX_IMAGE_SIDE})"))
     aperture: float = field(default=180.0, **_doc("field of view of the fisheye in degrees (up to 360)"))
     tilt: float = field(default=0.0, **_doc("degrees the dome's zenith leans toward the front (90: forward-looking)"))
-    face_size: int = field(default=1024, **_doc("side of each rendered cube face in pixels"))
+    face_size: int = field(default=1024, **_doc(f"side of each rendered cube face in pixels (1 to {MAX_FACE_SIZE})"))
     faces: int | None = field(
         default=None,
         **_doc("5 or 6 cube faces; default: 5 when they cover the dome (aperture <= 180; d dropped for "
                "tilt <= 45, b above), else 6"),
     )
     keep_faces: bool = field(default=False, **_doc("keep the cube faces after assembly"))
-    supersample: int = field(default=1, **_doc("samples per output pixel along each axis (antialiasing)"))
+    supersample: int = field(default=1, **_doc(f"samples per output pixel along each axis (antialiasing; 1 to "
+                                               f"{MAX_SUPERSAMPLE}, and side × supersample at most {MAX_IMAGE_SIDE})"))
 
     def validate(self) -> list[tuple[str, str]]:
         problems: list[tuple[str, str]] = []
         _check_size(problems, "size", self.size)
-        _check_size(problems, "face_size", self.face_size)
-        _check_size(problems, "supersample", self.supersample)
+        _check_size(problems, "face_size", self.face_size, MAX_FACE_SIZE)
+        _check_supersample(problems, self.size, self.supersample)
         if not (0.0 < self.aperture <= 360.0):
             problems.append(("aperture", f"must be in (0, 360] degrees, got {self.aperture!r}"))
         if not (-180.0 <= self.tilt <= 180.0):
@@ -318,16 +352,18 @@ class FisheyeRig:
 class EquirectRig:
     """A full equirectangular panorama (width = 2 × height) assembled from 6 cube faces."""
 
-    width: int = field(default=4096, **_doc("panorama width in pixels (height is half)"))
-    face_size: int = field(default=1024, **_doc("side of each rendered cube face in pixels (width/4 matches the equator)"))
+    width: int = field(default=4096, **_doc(f"panorama width in pixels (height is half; 2 to {MAX_IMAGE_SIDE})"))
+    face_size: int = field(default=1024, **_doc(f"side of each rendered cube face in pixels (width/4 matches the equator; "
+                                                f"1 to {MAX_FACE_SIZE})"))
     keep_faces: bool = field(default=False, **_doc("keep the cube faces after assembly"))
-    supersample: int = field(default=1, **_doc("samples per output pixel along each axis (antialiasing)"))
+    supersample: int = field(default=1, **_doc(f"samples per output pixel along each axis (antialiasing; 1 to "
+                                               f"{MAX_SUPERSAMPLE}, and side × supersample at most {MAX_IMAGE_SIDE})"))
 
     def validate(self) -> list[tuple[str, str]]:
         problems: list[tuple[str, str]] = []
         _check_size(problems, "width", self.width)
-        _check_size(problems, "face_size", self.face_size)
-        _check_size(problems, "supersample", self.supersample)
+        _check_size(problems, "face_size", self.face_size, MAX_FACE_SIZE)
+        _check_supersample(problems, self.width, self.supersample)
         if isinstance(self.width, int) and self.width % 2:
             problems.append(("width", f"must be even (height = width / 2), got {self.width}"))
         return problems

@@ -5,6 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import TerrainParameterError
+
 __all__ = ["Heightfield"]
 
 
@@ -32,16 +34,16 @@ class Heightfield:
     def __post_init__(self) -> None:
         h = np.asarray(self.heights)
         if h.ndim != 2 or min(h.shape) < 2:
-            raise ValueError(f"heights must be a 2-D array of at least 2×2, got shape {h.shape}")
+            raise TerrainParameterError("heights", f"expected a 2-D array of at least 2×2, got shape {h.shape}")
         if h.dtype != np.float32:
             h = h.astype(np.float32)
         object.__setattr__(self, "heights", h)
         if not (self.spacing > 0):
-            raise ValueError(f"spacing must be positive, got {self.spacing}")
+            raise TerrainParameterError("spacing", f"must be a positive number of metres, got {self.spacing}")
         if self.nodata is not None:
             m = np.asarray(self.nodata, dtype=bool)
             if m.shape != h.shape:
-                raise ValueError(f"nodata mask shape {m.shape} differs from heights {h.shape}")
+                raise TerrainParameterError("nodata", f"the mask's shape {m.shape} differs from the heights' {h.shape}")
             object.__setattr__(self, "nodata", m)
 
     @property
