@@ -2,8 +2,14 @@
 
 Float data is written as float (or half) EXR channels; integer formats get the
 sRGB transfer when asked to (``encode_srgb``), so renderers can hand over
-linear light. Writes are atomic: a temporary file in the same directory, then
-``os.replace``, so a reader never sees a partial image.
+linear light. Writes go through :func:`projections.files.atomic_path`, so a
+reader never sees a partial image and a failed write leaves the old file.
+
+A job's frames are written by :func:`write_frame`: the passes the user chose
+(``PASSES``: rgb, alpha, coverage, depth, normal) in the layout of the output
+format (``OUTPUT_FORMATS``: 8-bit sRGB PNG, 16-bit sRGB TIFF, float EXR).
+It is the one place that decides whether colour gets the sRGB transfer, and
+:func:`pass_problems` says which choices a format cannot hold.
 
 Example
 -------
@@ -15,8 +21,8 @@ Example
 """
 from __future__ import annotations
 
+import difflib
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -25,8 +31,12 @@ import numpy as np
 import OpenImageIO as oiio
 
 from .errors import ImageIOError
+from .files import atomic_path
 
-__all__ = ["Image", "read_image", "write_image", "IMAGE_EXTENSIONS", "FLOAT_EXTENSIONS", "is_image_path", "image_spec", "image_format", "linear_to_srgb", "srgb_to_linear"]
+__all__ = ["Image", "read_image", "write_image", "IMAGE_EXTENSIONS", "FLOAT_EXTENSIONS", "is_image_path",
+           "image_spec", "image_format", "linear_to_srgb", "srgb_to_linear",
+           "PASSES", "DEFAULT_PASSES", "OutputFormat", "OUTPUT_FORMATS", "output_format", "pass_problems",
+           "frame_channels", "layers_of", "write_frame"]
 
 _INTEGER_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm"}
 #: Extensions of the image files the project reads and writes (through OpenImageIO).
@@ -58,20 +68,6 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
 
 def srgb_to_linear(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.04045, x / 12.92, np.power((x + 0.055) / 1.055, 2.4))
-
-
-def _read_umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-# Read once: toggling the umask while other threads create files would be a race.
-_UMASK = _read_umask()
-
-
-def _umask() -> int:
-    return _UMASK
 
 
 def _default_channels(n: int) -> tuple[str, ...]:
@@ -180,24 +176,202 @@ def write_image(
         spec.attribute("oiio:UnassociatedAlpha", 1)
     for key, value in (metadata or {}).items():
         spec.attribute(str(key), value if isinstance(value, (int, float, str)) else str(value))
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp" + ext, dir=directory)
-    os.close(fd)
     try:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None:
-            raise ImageIOError(path, f"no writer for '{ext}' ({oiio.geterror()})")
-        if not out.open(tmp, spec):
-            raise ImageIOError(path, f"cannot write: {out.geterror()}")
-        ok = out.write_image(np.ascontiguousarray(data))
-        err = out.geterror()
-        out.close()
-        if not ok:
-            raise ImageIOError(path, f"cannot write: {err}")
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; frames are for everyone the umask allows
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with atomic_path(path) as tmp:
+            out = oiio.ImageOutput.create(tmp)
+            if out is None:
+                raise ImageIOError(path, f"no writer for '{ext}' ({oiio.geterror()})")
+            if not out.open(tmp, spec):
+                raise ImageIOError(path, f"cannot write: {out.geterror()}")
+            ok = out.write_image(np.ascontiguousarray(data))
+            err = out.geterror()
+            out.close()
+            if not ok:
+                raise ImageIOError(path, f"cannot write: {err}")
+    except OSError as exc:
+        raise ImageIOError(path, f"cannot write: {exc.strerror or exc}") from None
+
+
+# ---------------------------------------------------------------- a job's frames: passes and formats
+
+#: The passes a frame can carry, and their channel names in an EXR. ``alpha`` is the picture's own
+#: matte (a dome master's circle; 1 where a projection fills its whole frame); ``coverage`` is the
+#: terrain matte (the fraction of a pixel that shows terrain, 0 for sky).
+PASSES: dict[str, tuple[str, ...]] = {
+    "rgb": ("R", "G", "B"),
+    "alpha": ("A",),
+    "depth": ("Z",),
+    "coverage": ("coverage",),
+    "normal": ("N.X", "N.Y", "N.Z"),
+}  # in the order OpenImageIO reads an EXR's channels back
+DEFAULT_PASSES: tuple[str, ...] = ("rgb", "alpha")
+_MATTES = ("alpha", "coverage")
+
+
+@dataclass(frozen=True)
+class OutputFormat:
+    """An image format a job writes: its extension, integer depth (None: float) and the passes it holds.
+
+    ``mattes`` is how many of alpha and coverage it holds at once: PNG and TIFF
+    have one alpha channel (RGBA, as every reader expects), an EXR names its channels.
+    """
+
+    name: str
+    extension: str
+    bits: int | None
+    passes: tuple[str, ...]
+    mattes: int
+    needs_rgb: bool
+
+    def describe(self) -> str:
+        if self.bits is None:
+            return f"{self.name} holds float channels for any of the passes {', '.join(self.passes)}"
+        return (f"{self.name} holds {self.bits}-bit sRGB colour (rgb) and at most one alpha channel "
+                f"(alpha or coverage)")
+
+
+OUTPUT_FORMATS: dict[str, OutputFormat] = {
+    "exr": OutputFormat("exr", ".exr", None, tuple(PASSES), 2, False),
+    "png": OutputFormat("png", ".png", 8, ("rgb", "alpha", "coverage"), 1, True),
+    "tiff": OutputFormat("tiff", ".tif", 16, ("rgb", "alpha", "coverage"), 1, True),
+}
+
+
+def output_format(path_or_name: str | os.PathLike) -> OutputFormat:
+    """The :class:`OutputFormat` named ``exr``/``png``/``tiff``, or of a path by its extension."""
+    key = os.fspath(path_or_name)
+    if key in OUTPUT_FORMATS:
+        return OUTPUT_FORMATS[key]
+    ext = Path(key).suffix.lower()
+    for fmt in OUTPUT_FORMATS.values():
+        if ext == fmt.extension or (fmt.name == "tiff" and ext == ".tiff"):
+            return fmt
+    raise ImageIOError(key, f"a frame is written as {', '.join(f.extension for f in OUTPUT_FORMATS.values())}, "
+                            f"not {ext or 'a file without extension'}")
+
+
+def pass_problems(fmt: str, passes: Sequence[str]) -> list[str]:
+    """Why ``passes`` cannot be written as format ``fmt`` (empty when they can).
+
+    Examples
+    --------
+    >>> pass_problems("exr", ["rgb", "depth"])
+    []
+    >>> pass_problems("png", ["rgb", "depth"])
+    ['png cannot hold the depth pass (png holds 8-bit sRGB colour (rgb) and at most one alpha channel (alpha or coverage)); write exr for depth']
+    """
+    out: list[str] = []
+    f = OUTPUT_FORMATS[fmt]
+    passes = list(passes)
+    if not passes:
+        return ["expected at least one pass, e.g. [rgb, alpha]"]
+    for p in passes:
+        if p not in PASSES:
+            close = difflib.get_close_matches(str(p), PASSES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            out.append(f"unknown pass {p!r}{hint}; known: {', '.join(PASSES)}")
+    for p in sorted({p for p in passes if passes.count(p) > 1}):
+        out.append(f"pass {p!r} is given twice")
+    for p in passes:
+        if p in PASSES and p not in f.passes:
+            out.append(f"{fmt} cannot hold the {p} pass ({f.describe()}); write exr for {p}")
+    mattes = [p for p in _MATTES if p in passes]
+    if len(mattes) > f.mattes:
+        out.append(f"{fmt} has one alpha channel: choose alpha or coverage (or write exr for both)")
+    if f.needs_rgb and "rgb" not in passes:
+        out.append(f"{fmt} needs the rgb pass ({f.describe()})")
+    return out
+
+
+def frame_channels(fmt: str, passes: Sequence[str]) -> tuple[str, ...]:
+    """The channel names a frame with ``passes`` has in format ``fmt`` (in the file's order).
+
+    Examples
+    --------
+    >>> frame_channels("png", ["coverage", "rgb"])
+    ('R', 'G', 'B', 'A')
+    >>> frame_channels("exr", ["normal", "rgb", "coverage", "alpha", "depth"])
+    ('R', 'G', 'B', 'A', 'Z', 'coverage', 'N.X', 'N.Y', 'N.Z')
+    """
+    f = OUTPUT_FORMATS[fmt]
+    ordered = [p for p in PASSES if p in passes]
+    if f.bits is not None:  # R G B, then the one matte as A
+        return PASSES["rgb"] + (("A",) if any(p in passes for p in _MATTES) else ())
+    return tuple(c for p in ordered for c in PASSES[p])
+
+
+def layers_of(image: Image) -> dict[str, np.ndarray]:
+    """A rendered view's passes by name, from its channel names (R G B or Y, A, coverage, Z, N.X N.Y N.Z).
+
+    A renderer's ``A`` is its terrain coverage (a rendered view has no frame of its own to mask),
+    so it becomes the ``coverage`` layer; a ``coverage`` channel wins over it.
+    """
+    names = image.channels
+    px = image.pixels
+    out: dict[str, np.ndarray] = {}
+    if all(c in names for c in ("R", "G", "B")):
+        out["rgb"] = px[..., [names.index(c) for c in ("R", "G", "B")]]
+    elif "Y" in names:
+        out["rgb"] = np.repeat(px[..., names.index("Y"), None], 3, axis=2)
+    for channel, layer in (("A", "coverage"), ("coverage", "coverage"), ("Z", "depth")):
+        if channel in names:
+            out[layer] = px[..., names.index(channel)]
+    if all(c in names for c in PASSES["normal"]):
+        out["normal"] = px[..., [names.index(c) for c in PASSES["normal"]]]
+    return out
+
+
+def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passes: Sequence[str] = DEFAULT_PASSES,
+                metadata: Mapping[str, object] | None = None, *, linear: bool = True, premultiplied: bool = False,
+                half: bool = False) -> None:
+    """Write a frame's chosen passes in the layout of the format its extension names.
+
+    ``layers`` maps pass names to (H, W) or (H, W, k) float arrays; a missing
+    ``alpha`` is opaque. PNG and TIFF get R G B (+ A: the alpha or the
+    coverage pass), 8 and 16 bits, with the sRGB transfer applied to linear
+    colour (``linear``; integer sources are display colour already) — the one
+    place that decides it — and straight alpha: colour ``premultiplied`` by the
+    alpha pass (a dome's rim) is divided back. EXR gets float (``half``) channels
+    named as in ``PASSES``, colour left as given (premultiplied, as EXR expects).
+
+    Example
+    -------
+    >>> import tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> rgb = np.full((2, 3, 3), 0.5, np.float32)
+    >>> write_frame(os.path.join(d, "f.png"), {"rgb": rgb})
+    >>> read_image(os.path.join(d, "f.png")).channels
+    ('R', 'G', 'B', 'A')
+    """
+    path = os.fspath(path)
+    fmt = output_format(path)
+    problems = pass_problems(fmt.name, passes)
+    if problems:
+        raise ImageIOError(path, "; ".join(problems))
+    arrays = {k: (np.asarray(v)[..., None] if np.asarray(v).ndim == 2 else np.asarray(v)) for k, v in layers.items()}
+    shape = next((a.shape[:2] for a in arrays.values()), None)
+    if shape is None:
+        raise ImageIOError(path, "no pixels to write")
+    for name, a in arrays.items():
+        want = len(PASSES.get(name, ())) or a.shape[2]
+        if a.ndim != 3 or a.shape[:2] != shape or a.shape[2] != want:
+            raise ImageIOError(path, f"pass {name} is {a.shape}, expected {shape + (want,)}")
+    if "alpha" not in arrays:
+        arrays["alpha"] = np.ones(shape + (1,), np.float32)
+    missing = [p for p in passes if p not in arrays]
+    if missing:
+        have = ", ".join(p for p in PASSES if p in arrays)
+        raise ImageIOError(path, f"no {' or '.join(missing)} to write: the rendered views hold only {have}")
+    if fmt.bits is None:
+        stack = [arrays[p] for p in PASSES if p in passes]
+        write_image(path, np.concatenate(stack, axis=-1).astype(np.float32, copy=False),
+                    frame_channels(fmt.name, passes), metadata, half=half)
+        return
+    rgb = np.asarray(arrays["rgb"], np.float64)
+    matte = next((p for p in _MATTES if p in passes), None)
+    if premultiplied and matte == "alpha":
+        a = arrays["alpha"].astype(np.float64)
+        rgb = np.where(a > 0.0, rgb / np.where(a > 0.0, a, 1.0), 0.0)  # straight alpha, as PNG and TIFF hold it
+    stack = [rgb] + ([arrays[matte].astype(np.float64)] if matte else [])
+    write_image(path, np.concatenate(stack, axis=-1), frame_channels(fmt.name, passes), metadata,
+                bits=fmt.bits, encode_srgb=linear)

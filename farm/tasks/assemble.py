@@ -2,8 +2,15 @@
 
 ``task.params``: ``assembly`` (a :class:`projections.Assembly`, or its
 ``to_dict()``), optionally ``views`` (the input's view names, in input order;
-default ``assembly["faces"]`` or ``("L", "R")``) and ``keep_inputs`` (default:
-the assembly's ``keep_faces``, else keep). ``task.inputs`` are the view images,
+default ``assembly["faces"]`` or ``("L", "R")``), ``passes`` (the job's
+``render.passes``, default rgb and alpha) and ``keep_inputs`` (default: the
+assembly's ``keep_faces``, else keep).
+
+The views carry what the renderer gave (colour, its alpha as the terrain
+coverage, depth, normals); only the passes asked for are resampled. A dome
+master's alpha is its circle (the fraction of each pixel inside it), a
+panorama's and a stereo eye's alpha is 1; the terrain matte is the
+``coverage`` pass. ``task.inputs`` are the view images,
 ``task.outputs`` the assembled image (or the L and R eyes), both relative to
 ``root`` unless absolute. Every input is checked before anything is written;
 outputs are written atomically and the inputs deleted only after all outputs
@@ -16,18 +23,15 @@ from typing import Mapping
 
 import numpy as np
 
-from projections import (
-    Assembly, cube_to_equirect, cube_to_fisheye, has_alpha, image_format, read_image, stereo_crop, write_image,
-)
-from projections.errors import ProjectionError
-from projections.imageio import FLOAT_EXTENSIONS, Image
+from projections import Assembly, cube_to_equirect, cube_to_fisheye, image_format, read_image, stereo_crop
+from projections.errors import ImageIOError, ProjectionError
+from projections.imageio import DEFAULT_PASSES, FLOAT_EXTENSIONS, PASSES, Image, layers_of, write_frame
 
 from ..errors import TaskInputError
 from .paths import input_path, output_path
 
 __all__ = ["run_assemble", "assemble_images"]
 
-_INTEGER_EXTS = {".png", ".jpg", ".jpeg", ".bmp", ".tga", ".ppm", ".tif", ".tiff"}
 _FLOAT_EXTS = set(FLOAT_EXTENSIONS)
 
 
@@ -64,9 +68,35 @@ def _check_faces(images: Mapping[str, Image], paths: Mapping[str, str], face_siz
             raise TaskInputError(paths[view], f"cube face '{view}' has channels {img.channels}, face '{first}' has {ref.channels}")
 
 
-def assemble_images(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str] | None = None
-                    ) -> list[tuple[np.ndarray, tuple[str, ...]]]:
-    """The output images (pixels, channel names) of an assembly from its view images.
+def _layers(images: Mapping[str, Image], paths: Mapping[str, str], wanted: list[str]) -> dict[str, dict]:
+    out = {}
+    for view, img in images.items():
+        layers = layers_of(img)
+        for p in wanted:
+            if p not in layers:
+                raise TaskInputError(paths[view], f"view '{view}' has no {p} pass to assemble (its channels: "
+                                                  f"{' '.join(img.channels)})")
+        out[view] = layers
+    return out
+
+
+def _stack(layers: Mapping[str, np.ndarray], wanted: list[str], shape) -> np.ndarray:
+    parts = [np.asarray(layers[p], np.float32).reshape(shape + (len(PASSES[p]),)) for p in wanted]
+    return np.concatenate(parts, axis=-1) if parts else np.zeros(shape + (1,), np.float32)
+
+
+def _split(pixels: np.ndarray, wanted: list[str]) -> dict[str, np.ndarray]:
+    out, i = {}, 0
+    for p in wanted:
+        k = len(PASSES[p])
+        out[p] = pixels[..., i:i + k]
+        i += k
+    return out
+
+
+def assemble_images(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str] | None = None,
+                    passes=DEFAULT_PASSES) -> list[dict[str, np.ndarray]]:
+    """The output frames of an assembly, as pass name → pixels, from its view images.
 
     Examples
     --------
@@ -74,27 +104,31 @@ def assemble_images(assembly: Assembly, images: Mapping[str, Image], paths: Mapp
     >>> from projections import Assembly
     >>> from projections.imageio import Image
     >>> faces = {f: Image(np.ones((4, 4, 3), np.float32), ("R", "G", "B")) for f in "frbltd"}
-    >>> [(p.shape, c) for p, c in assemble_images(Assembly.make("equirect", width=16), faces)]
-    [((8, 16, 3), ('R', 'G', 'B'))]
+    >>> [{p: a.shape for p, a in out.items()} for out in assemble_images(Assembly.make("equirect", width=16), faces)]
+    [{'rgb': (8, 16, 3)}]
     """
     paths = dict(paths or {v: v for v in images})
+    wanted = [p for p in PASSES if p in passes and p != "alpha"]
     if assembly.kind == "stereo_crop":
-        return _stereo(assembly, images, paths)
+        return _stereo(assembly, images, paths, wanted)
     _check_faces(images, paths, assembly.get("face_size"))
-    channels = next(iter(images.values())).channels
-    faces = {v: img.pixels for v, img in images.items()}
+    layers = _layers(images, paths, wanted)
+    faces = {v: _stack(ls, wanted, images[v].pixels.shape[:2]) for v, ls in layers.items()}
     ss = int(assembly.get("supersample", 1))
     if assembly.kind == "fisheye":
-        alpha = has_alpha(channels)
+        circle = "alpha" in passes
         pixels = cube_to_fisheye(faces, int(assembly["size"]), float(assembly.get("aperture", 180.0)),
-                                 float(assembly.get("tilt", 0.0)), ss, alpha=None if alpha else "add")
-        return [(pixels, channels if alpha else channels + ("A",))]
+                                 float(assembly.get("tilt", 0.0)), ss, alpha="add" if circle else None)
+        out = _split(pixels, wanted)
+        if circle:
+            out["alpha"] = pixels[..., -1:]  # the fraction of each pixel inside the dome's circle
+        return [out]
     if assembly.kind == "equirect":
-        return [(cube_to_equirect(faces, int(assembly["width"]), ss), channels)]
+        return [_split(cube_to_equirect(faces, int(assembly["width"]), ss), wanted)]
     raise TaskInputError("<params>", f"unknown assembly kind {assembly.kind!r}")
 
 
-def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str]):
+def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str], wanted: list[str]):
     if set(images) != {"L", "R"}:
         raise TaskInputError("<params>", f"a stereo crop needs views L and R, got {sorted(images)}")
     left, right = images["L"], images["R"]
@@ -117,8 +151,9 @@ def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str,
                                          f"(final width {width} + crop {crop})")
     if not 0 <= crop < lw:
         raise TaskInputError(paths["L"], f"eye is {lw} pixels wide, narrower than the final width {width}")
-    lc, rc = stereo_crop(left.pixels, right.pixels, int(crop))
-    return [(np.ascontiguousarray(lc), left.channels), (np.ascontiguousarray(rc), right.channels)]
+    layers = _layers(images, paths, wanted)
+    lc, rc = stereo_crop(_stack(layers["L"], wanted, (lh, lw)), _stack(layers["R"], wanted, (lh, lw)), int(crop))
+    return [_split(np.ascontiguousarray(lc), wanted), _split(np.ascontiguousarray(rc), wanted)]
 
 
 def _views(params: Mapping, assembly: Assembly, n: int) -> tuple[str, ...]:
@@ -150,8 +185,9 @@ def run_assemble(task, root: str) -> dict:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
         raise TaskInputError(p, f"view '{v}' is missing{more}")
     images = {v: _read(p, v) for v, p in paths.items()}
+    passes = tuple(params.get("passes") or DEFAULT_PASSES)
     try:
-        results = assemble_images(assembly, images, paths)
+        results = assemble_images(assembly, images, paths, passes)
     except ProjectionError as exc:
         raise TaskInputError(paths[views[0]], f"cannot assemble frame {task.frame}: {exc}") from None
     if len(results) != len(task.outputs):
@@ -164,18 +200,24 @@ def run_assemble(task, root: str) -> dict:
     half = source_ext == ".exr" and all(image_format(p) == "half" for p in paths.values())
     written: list[str] = []
     try:
-        for out, (pixels, channels) in zip(outs, results):
-            ext = os.path.splitext(out)[1].lower()
-            # linear float renders going to an 8/16-bit file get the sRGB transfer, as renderers do
-            encode = ext in _INTEGER_EXTS and source_ext in _FLOAT_EXTS
-            write_image(out, pixels, channels, meta, encode_srgb=encode, half=half and ext == ".exr")
+        for out, layers in zip(outs, results):
+            # float views are linear light; integer views (stitched from elsewhere) are display colour already
+            write_frame(out, layers, passes, meta, linear=source_ext in _FLOAT_EXTS,
+                        premultiplied=assembly.kind == "fisheye", half=half)
             written.append(out)
+    except ImageIOError as exc:
+        _remove(written)
+        raise TaskInputError(exc.path, exc.message) from None
     except BaseException:
-        for w in written:  # a pair is written whole or not at all
-            if os.path.exists(w):
-                os.unlink(w)
+        _remove(written)  # a pair is written whole or not at all
         raise
     keep = params.get("keep_inputs", assembly.get("keep_faces", True))
-    h, w = results[0][0].shape[:2]
+    h, w = next(iter(results[0].values())).shape[:2]
     # The faces go only once the output has passed the farm's checks (farm.worker deletes them).
     return {"kind": assembly.kind, "size": [int(w), int(h)], "delete": [] if keep else list(paths.values())}
+
+
+def _remove(paths: list[str]) -> None:
+    for w in paths:
+        if os.path.exists(w):
+            os.unlink(w)

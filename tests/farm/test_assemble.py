@@ -50,14 +50,102 @@ def test_fisheye_task_as_the_planner_builds_it(tmp_path):
     assert img.pixels.min() < 0 and img.pixels.max() > 1
 
 
-def test_equirect_keeps_faces_and_alpha(tmp_path):
-    data, rel = _faces(tmp_path, "frbltd", channels=4)
+def test_equirect_keeps_faces_and_is_opaque(tmp_path):
+    data, rel = _faces(tmp_path, "frbltd", channels=4)  # a renderer's A: its terrain coverage
     a = EquirectRig(width=48, face_size=16, keep_faces=True).assembly()
     run_assemble(_task(a, rel, ("pano.exr",)), str(tmp_path))  # views default to the assembly's faces
     img = read_image(tmp_path / "pano.exr")
     assert img.channels == ("R", "G", "B", "A") and img.pixels.shape == (24, 48, 4)
-    np.testing.assert_array_equal(img.pixels, cube_to_equirect(data, 48))
+    truth = cube_to_equirect(data, 48)
+    np.testing.assert_array_equal(img.pixels[..., :3], truth[..., :3])
+    assert np.all(img.pixels[..., 3] == 1.0)  # a panorama fills its whole frame
     assert all((tmp_path / r).exists() for r in rel)
+    task = _task(a, rel, ("pano2.exr",))
+    task = Task(**{**task.__dict__, "params": {**task.params, "passes": ("rgb", "coverage")}})
+    run_assemble(task, str(tmp_path))
+    img = read_image(tmp_path / "pano2.exr")
+    assert img.channels == ("R", "G", "B", "coverage")
+    np.testing.assert_array_equal(img.pixels, truth)  # the terrain matte is its own pass
+
+
+def _with_passes(task, passes):
+    return Task(**{**task.__dict__, "params": {**task.params, "passes": tuple(passes)}})
+
+
+def _render_like_faces(tmp_path, letters, n=16):
+    """Faces as the builtin renderer writes them: R G B A(coverage) Z N.X N.Y N.Z; sky in the top half."""
+    rel, data = [], {}
+    rng = np.random.default_rng(5)
+    for f in letters:
+        px = np.zeros((n, n, 8), np.float32)
+        px[..., :3] = rng.random((n, n, 3)) * 0.8
+        px[n // 2:, :, 3] = 1.0  # terrain below, sky above: a terrain matte that is not the dome's circle
+        px[..., 4] = np.where(px[..., 3] > 0, 100.0 + rng.random((n, n)), np.inf)
+        px[..., 5:8] = (0.0, 0.0, 1.0)
+        path = f"views/d.{f}.exr"
+        write_image(tmp_path / path, px, ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z"))
+        rel.append(path)
+        data[f] = px
+    return data, tuple(rel)
+
+
+def test_dome_alpha_is_the_circle_not_the_terrain_matte(tmp_path):
+    rig = FisheyeRig(size=40, face_size=16, keep_faces=True, supersample=2)
+    a = rig.assembly()
+    data, rel = _render_like_faces(tmp_path, a["faces"])
+    run_assemble(_with_passes(_task(a, rel, ("dome.exr",)), ["rgb", "alpha", "coverage", "depth"]), str(tmp_path))
+    img = read_image(tmp_path / "dome.exr")
+    assert img.channels == ("R", "G", "B", "A", "Z", "coverage")
+    rgb_only = {f: d[..., :3] for f, d in data.items()}
+    circle = cube_to_fisheye(rgb_only, 40, supersample=2)[..., 3]  # the coverage of the dome's circle alone
+    np.testing.assert_array_equal(img.channel("A"), circle)
+    matte = cube_to_fisheye({f: d[..., 3:4] for f, d in data.items()}, 40, supersample=2, alpha=None)[..., 0]
+    np.testing.assert_array_equal(img.channel("coverage"), matte)
+    assert 0 < (img.channel("A") > 0.5).sum() and (matte < img.channel("A")).any()  # two different mattes
+
+
+@pytest.mark.parametrize("ext,bits,mode", [(".png", 8, "RGBA"), (".tif", 16, "RGBA")])
+def test_master_from_render_views_is_rgba_in_the_formats_layout(tmp_path, ext, bits, mode):
+    from PIL import Image as PILImage
+
+    from projections import image_format
+
+    a = FisheyeRig(size=32, face_size=16, keep_faces=True).assembly()
+    _, rel = _render_like_faces(tmp_path, a["faces"])
+    run_assemble(_task(a, rel, ("dome" + ext,)), str(tmp_path))  # 8-channel views: failed with "8-channel" before
+    path = tmp_path / ("dome" + ext)
+    assert image_format(path) == f"uint{bits}"
+    with PILImage.open(path) as im:
+        im.load()
+        assert im.mode == mode and im.size == (32, 32)
+        if ext == ".tif":
+            assert tuple(im.tag_v2[258]) == (16, 16, 16, 16) and im.tag_v2[338] in (2, (2,))  # straight alpha
+        alpha = np.asarray(im)[..., 3]
+    assert alpha[0, 0] == 0 and alpha[16, 16] == 255
+
+
+def test_png_dome_rim_has_straight_alpha(tmp_path):
+    faces = {f: np.full((8, 8, 3), 0.2, np.float32) for f in "frblt"}
+    rel = []
+    for f, px in faces.items():
+        write_image(tmp_path / f"{f}.exr", px)
+        rel.append(f"{f}.exr")
+    a = Assembly.make("fisheye", size=32, supersample=4, faces=tuple("frblt"))
+    run_assemble(_task(a, tuple(rel), ("d.png",)), str(tmp_path))
+    px = read_image(tmp_path / "d.png").pixels
+    rim = (px[..., 3] > 0.1) & (px[..., 3] < 0.9)
+    assert rim.sum() > 8
+    # the colour of the part inside the circle, not darkened by the alpha a second time
+    expect = round((1.055 * 0.2 ** (1 / 2.4) - 0.055) * 255) / 255
+    np.testing.assert_allclose(px[rim][:, :3], expect, atol=1.5 / 255)
+
+
+def test_a_pass_the_views_lack_names_the_view(tmp_path):
+    _, rel = _faces(tmp_path, "frblt")  # R G B only
+    a = FisheyeRig(size=32, face_size=16).assembly()
+    with pytest.raises(TaskInputError, match=r"f\.0003\.f\.exr: view 'f' has no depth pass"):
+        run_assemble(_with_passes(_task(a, rel, ("dome.exr",), a["faces"]), ["rgb", "depth"]), str(tmp_path))
+    assert not (tmp_path / "dome.exr").exists()
 
 
 def test_png_output_is_srgb_encoded(tmp_path):
@@ -111,8 +199,11 @@ def test_stereo_crop_task(tmp_path):
     task = _task(rig.assembly(), ("views/s.L.exr", "views/s.R.exr"), ("s.L.exr", "s.R.exr"), ("L", "R"), keep=False)
     meta = run_task(task, str(tmp_path))["meta"]
     assert meta["size"] == [30, 10] and meta["deleted"] == 2
-    np.testing.assert_array_equal(read_image(tmp_path / "s.L.exr").pixels, left[:, d:])
-    np.testing.assert_array_equal(read_image(tmp_path / "s.R.exr").pixels, right[:, :30])
+    eyes = read_image(tmp_path / "s.L.exr"), read_image(tmp_path / "s.R.exr")
+    assert [e.channels for e in eyes] == [("R", "G", "B", "A")] * 2
+    np.testing.assert_array_equal(eyes[0].pixels[..., :3], left[:, d:])
+    np.testing.assert_array_equal(eyes[1].pixels[..., :3], right[:, :30])
+    assert all(np.all(e.channel("A") == 1.0) for e in eyes)  # an eye fills its frame
 
 
 def test_stereo_eyes_of_different_sizes(tmp_path):
