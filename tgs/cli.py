@@ -39,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="split: 0 one file, 1 one per frame and view, 2 one per eye, 6 one per cube face (default: 0)")
     p.add_argument("-z", type=float, default=0.0, metavar="DZ", dest="height",
                    help="add DZ to the camera height (default: 0)")
-    p.add_argument("-o", default=".", metavar="DIR", dest="outdir", help="output directory (default: .)")
+    p.add_argument("-o", default=".", metavar="DIR", dest="outdir",
+                   help="output directory (default: .); the names never collide with the input's "
+                        "(-f 0 writes <stem>.interp.tgs)")
     p.add_argument("--width", type=int, default=None, metavar="W",
                    help="final stereo image width in pixels, for render-wider-then-crop (with --zero-parallax)")
     p.add_argument("--zero-parallax", type=float, default=None, metavar="F", dest="zero_parallax",
@@ -52,6 +54,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="metres per terrain unit, for the sidecar's positions (default: 30)")
     p.add_argument("--image-prefix", default="", metavar="PREFIX", dest="image_prefix",
                    help="put PREFIX before every InitAnim image name (e.g. a directory)")
+    p.add_argument("--force-tween", action="store_true", dest="force_tween",
+                   help="tween a script whose frames are the cube views of one place (a skybox script), which is "
+                        "refused otherwise: the in-between views belong to no face")
     p.add_argument("-q", "--quiet", action="store_true", help="print no summary")
     return p
 
@@ -62,7 +67,8 @@ def main(argv: list[str] | None = None) -> int:
     opts = InterpOptions(tweens=args.tweens, cube=args.cube, eye_separation=args.eye_separation,
                          pitch_offset=args.pitch_offset, split=args.split, height=args.height, width=args.width,
                          zero_parallax=args.zero_parallax, interp=args.interp,
-                         constant_speed=args.constant_speed, spacing=args.spacing, image_prefix=args.image_prefix)
+                         constant_speed=args.constant_speed, spacing=args.spacing, image_prefix=args.image_prefix,
+                         force_tween=args.force_tween)
     try:
         script = read_script(args.tgsfile)
         for w in list(script.warnings) + state_warnings(script):

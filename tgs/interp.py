@@ -18,21 +18,38 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from projections.camera import fov_to_zoom, zoom_to_fov
+from projections.files import overlapping_paths
 
-from .errors import TgsError, TgsWriteError
+from .errors import TgsError, TgsWarning, TgsWriteError
 from .keyframes import interpolate_path, keys_from_states, tween_frames
-from .script import Script, read_script, write_text_atomic
+from .limits import MAX_FRAMES, MAX_IMAGES, MAX_NUMBER, MAX_WIDTH
+from .outputs import write_all
+from .script import Script, read_script
 from .state import FrameState, script_from_states
-from .views import cube_faces, exact_zero_parallax, face_angles, rig_basis, stereo_positions, stereo_widen, view_angles
+from .views import (cube_faces, exact_zero_parallax, face_angles, is_cube_view_script, rig_basis, stereo_positions,
+                    stereo_widen, view_angles)
 
-__all__ = ["InterpOptions", "Image", "InterpResult", "plan_interp", "write_interp", "tgs_interp", "script_stem"]
+__all__ = ["InterpOptions", "Image", "InterpResult", "plan_interp", "render_outputs", "write_interp", "tgs_interp",
+           "script_stem", "image_base"]
 
 SPLIT_MODES = (0, 1, 2, 6)
+#: Characters that end a directory or a name part in an InitAnim base (no separator is added after them).
+_SEPARATORS = "\\/._-"
+
+
+def _is_whole(x) -> bool:
+    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
 
 
 @dataclass(frozen=True)
@@ -45,7 +62,9 @@ class InterpOptions:
     ``zero_parallax`` widen the stereo eyes for the later crop; ``interp``
     "spline" or "linear"; ``constant_speed`` reparameterises by arc length;
     ``spacing`` metres per terrain unit (sidecar only); ``image_prefix`` is put
-    before every InitAnim base name (a directory for the images, say).
+    before every InitAnim base name (a directory for the images, say);
+    ``force_tween`` tweens a script whose frames are cube views of one place
+    (refused otherwise: the in-between views belong to no face).
     """
 
     tweens: int = 1
@@ -60,15 +79,18 @@ class InterpOptions:
     constant_speed: bool = False
     spacing: float = 30.0
     image_prefix: str = ""
+    force_tween: bool = False
 
     def validate(self) -> None:
-        """Raise :class:`TgsError` for options that do not go together."""
-        if int(self.tweens) != self.tweens or self.tweens < 0:
-            raise TgsError(f"-n: tweens must be a whole number ≥ 0, got {self.tweens}")
+        """Raise :class:`TgsError` for options that are out of range or do not go together."""
+        if not _is_whole(self.tweens) or not 0 <= self.tweens < MAX_FRAMES:
+            raise TgsError(f"-n: tweens must be a whole number from 0 to {MAX_FRAMES - 1}, got {self.tweens}")
         if self.cube not in (None, 5, 6):
             raise TgsError(f"-c: cube views must be 5 or 6, got {self.cube}")
-        if self.eye_separation is not None and not (self.eye_separation > 0 and math.isfinite(self.eye_separation)):
-            raise TgsError(f"-s: eye separation must be a positive distance, got {self.eye_separation}")
+        if self.eye_separation is not None and not (_finite(self.eye_separation)
+                                                    and 0 < self.eye_separation <= MAX_NUMBER):
+            raise TgsError(f"-s: eye separation must be a positive distance up to {MAX_NUMBER:.0e} terrain units, "
+                           f"got {self.eye_separation}")
         if self.cube is not None and self.eye_separation is not None:
             raise TgsError("-c and -s cannot be combined: parallel stereo cubes do not make a correct stereo dome")
         if self.split not in SPLIT_MODES:
@@ -81,19 +103,23 @@ class InterpOptions:
             raise TgsError("--width and --zero-parallax go together (stereo widening needs both)")
         if self.width is not None and self.eye_separation is None:
             raise TgsError("--width/--zero-parallax widen stereo pairs and need -s")
-        if self.width is not None and self.width < 1:
-            raise TgsError(f"--width must be a positive number of pixels, got {self.width}")
-        if self.zero_parallax is not None and not self.zero_parallax > 0:
-            raise TgsError(f"--zero-parallax must be a positive distance, got {self.zero_parallax}")
+        if self.width is not None and not (_is_whole(self.width) and 1 <= self.width <= MAX_WIDTH):
+            raise TgsError(f"--width must be a number of pixels from 1 to {MAX_WIDTH}, got {self.width}")
+        if self.zero_parallax is not None and not (_finite(self.zero_parallax)
+                                                   and 0 < self.zero_parallax <= MAX_NUMBER):
+            raise TgsError(f"--zero-parallax must be a positive distance up to {MAX_NUMBER:.0e} terrain units, "
+                           f"got {self.zero_parallax}")
         if self.interp not in ("spline", "linear"):
             raise TgsError(f"--interp must be 'spline' or 'linear', got {self.interp!r}")
-        if not (self.spacing > 0 and math.isfinite(self.spacing)):
-            raise TgsError(f"--spacing must be a positive number of metres, got {self.spacing}")
-        for name in ("pitch_offset", "height"):
-            if not math.isfinite(getattr(self, name)):
-                raise TgsError(f"{name} must be a finite number")
-        if '"' in self.image_prefix:
-            raise TgsError("the image prefix cannot contain double quotes")
+        if not (_finite(self.spacing) and 0 < self.spacing <= 1e6):
+            raise TgsError(f"--spacing must be a positive number of metres up to 1e6, got {self.spacing}")
+        if not (_finite(self.pitch_offset) and abs(self.pitch_offset) <= 180.0):
+            raise TgsError(f"-p: pitch offset must be a number of degrees from -180 to 180, got {self.pitch_offset}")
+        if not (_finite(self.height) and abs(self.height) <= MAX_NUMBER):
+            raise TgsError(f"-z: height offset must be a number of terrain units within ±{MAX_NUMBER:.0e}, "
+                           f"got {self.height}")
+        if not isinstance(self.image_prefix, str) or any(c == '"' or ord(c) < 32 for c in self.image_prefix):
+            raise TgsError("--image-prefix cannot contain double quotes or control characters")
 
 
 @dataclass(frozen=True)
@@ -116,9 +142,14 @@ class Image:
     zero_parallax: float | None = None
 
     @property
-    def name(self) -> str:
-        """The image name Terragen writes, without its extension: base + 4-digit frame."""
+    def path(self) -> str:
+        """Where Terragen writes the image, without its extension: InitAnim base + 4-digit frame."""
         return f"{self.state.base}{self.state.frame:04d}"
+
+    @property
+    def name(self) -> str:
+        """The image's file name without its extension (the base's directory, ``\\`` or ``/``, left off)."""
+        return self.path.replace("\\", "/").rsplit("/", 1)[-1]
 
 
 @dataclass(frozen=True)
@@ -135,6 +166,25 @@ def script_stem(file: str | None) -> str:
     """The input's name without ``.tgs`` (any case)."""
     name = Path(file or "script").name
     return name[:-4] if name.lower().endswith(".tgs") else name
+
+
+def image_base(base: str | None, stem: str, view: str | None = None, prefix: str = "") -> str:
+    """The InitAnim base of an output image: the script's own base, plus the view when there is one.
+
+    The script's directory and name are kept (Terragen appends the frame
+    number); only a view (eye or face) is added, after a ``.`` unless the
+    base already ends in a separator. A script without InitAnim uses
+    ``<stem>.``. ``prefix`` goes first.
+
+    >>> image_base("C:\\\\myskybox", "quadropolis"), image_base("C:\\\\myskybox", "quadropolis", "f")
+    ('C:\\\\myskybox', 'C:\\\\myskybox.f.')
+    >>> image_base(None, "flight", "L"), image_base("renders/", "flight", "t", "D:/")
+    ('flight.L.', 'D:/renders/t.')
+    """
+    b = f"{stem}." if base is None else base
+    if view:
+        b = f"{b}{view}." if not b or b[-1] in _SEPARATORS else f"{b}.{view}."
+    return prefix + b
 
 
 def _zoom(fov: float) -> float:
@@ -173,15 +223,39 @@ def _views(key, opts: InterpOptions, no_position: bool):
             ("R", dict(base, position=right, heading=h, pitch=p, bank=b, zoom=zoom), crop_r, width, zp)]
 
 
+def _views_per_frame(opts: InterpOptions) -> int:
+    if opts.cube is not None:
+        return len(cube_faces(opts.cube))
+    return 2 if opts.eye_separation is not None else 1
+
+
+def _check_skybox(states, opts: InterpOptions, file) -> None:
+    """Refuse to tween (and warn about cubes of) a script whose frames are cube views of one place."""
+    if not is_cube_view_script(states):
+        return
+    what = (f"its {len(states)} frames are the cube views of one camera position (a skybox script)")
+    if opts.tweens and not opts.force_tween:
+        raise TgsError(f"{what}: tweening them (-n {opts.tweens}) would render views between the faces that belong "
+                       "to no face; use -n 0 to keep the views as they are, or --force-tween to tween anyway", file)
+    if opts.cube is not None:
+        warnings.warn(TgsWarning(f"{file or 'script'}: {what}; -c {opts.cube} renders a whole cube around each "
+                                 "of them: for one cube, give a single keyframe"), stacklevel=3)
+
+
 def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> InterpResult:
     """Plan the output scripts of tgs_interp for a parsed script (no I/O).
+
+    Every size is checked before anything is built: the frames the tweens
+    make, frame numbers, and the images (frames × views) are bounded by
+    :mod:`tgs.limits`.
 
     Raises
     ------
     TgsError
-        Options that do not go together, a script without FRend, fewer than two
-        keyframes to tween, or stereo/height offsets for a script that never
-        places its camera.
+        Options that are out of range or do not go together, a script without
+        FRend, fewer than two keyframes to tween, too many frames or images, a
+        skybox script to tween (without ``force_tween``), or stereo/height
+        offsets for a script that never places its camera.
     """
     opts = options
     opts.validate()
@@ -192,6 +266,12 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
     if opts.tweens > 0 and len(states) < 2:
         raise TgsError(f"tweening (-n {opts.tweens}) needs at least 2 keyframes (FRend), the script has 1; "
                        "use -n 0 for views of a single frame", file)
+    n_frames = (len(states) - 1) * (opts.tweens + 1) + 1
+    n_images = n_frames * _views_per_frame(opts)
+    if n_images > MAX_IMAGES:
+        raise TgsError(f"{len(states)} keyframes with -n {opts.tweens} give {n_frames} frames and {n_images} images; "
+                       f"one run is limited to {MAX_IMAGES} images: use fewer tweens or split the script", file)
+    _check_skybox(states, opts, file)
     no_position = all(s.position is None for s in states)
     if no_position and (opts.eye_separation is not None or opts.height):
         raise TgsError("the script never sets the camera position (CamPos), so -s and -z cannot move it", file)
@@ -206,9 +286,12 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
                                                                     k.cloud_vel[1])) for k in path]
 
     stem = script_stem(file)
-    per_frame = [(k.frame, _views(k, opts, no_position)) for k in path]
+    start = keys[0].frame
+    # each frame keeps the InitAnim base of the keyframe it follows
+    bases = [states[min((k.frame - start) // (opts.tweens + 1), len(states) - 1)].base for k in path]
+    per_frame = [(k.frame, b, _views(k, opts, no_position)) for k, b in zip(path, bases)]
     if opts.width is not None:
-        crops = {v[2][0] + v[2][1] for _, vs in per_frame for v in vs}
+        crops = {v[2][0] + v[2][1] for _, _, vs in per_frame for v in vs}
         if len(crops) > 1:
             raise TgsError(f"the zoom changes along the path, so the stereo widening changes from frame to frame "
                            f"({min(crops)} to {max(crops)} columns) but Terragen renders one image size per "
@@ -216,22 +299,25 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
 
     images: list[Image] = []
     counter = frames[0]
-    for frame, vs in per_frame:
+    for frame, user_base, vs in per_frame:
         for view, st, crop, rwidth, zp in vs:
             vpart = f"{view}." if view else ""
             if opts.split == 0:
-                name, base, sframe = f"{stem}.tgs", f"{opts.image_prefix}{stem}.", counter
+                # one script: Terragen numbers the images in order, so views share the script's base
+                name, base, sframe = f"{stem}.interp.tgs", image_base(user_base, stem, None, opts.image_prefix), counter
                 if view is None:
                     sframe = frame
                 counter += 1
             elif opts.split == 1:
                 name = f"{stem}.{frame:04d}.{vpart}tgs"
-                base, sframe = f"{opts.image_prefix}{stem}.{vpart}", frame
+                base, sframe = image_base(user_base, stem, view, opts.image_prefix), frame
             else:
-                name, base, sframe = f"{stem}.{vpart}tgs", f"{opts.image_prefix}{stem}.{vpart}", frame
+                name, base, sframe = f"{stem}.{vpart}tgs", image_base(user_base, stem, view, opts.image_prefix), frame
             images.append(Image(frame, view, FrameState(frame=sframe, base=base, **st), name, crop, rwidth, zp))
+    _check_unique_images(images, file)
 
-    header = [f" written by tgs_interp from {Path(file).name if file else 'a script'}: "
+    source_name = (Path(file).name if file else "a script").replace("\r", " ").replace("\n", " ")
+    header = [f" written by tgs_interp from {source_name}: "
               f"{len(keys)} keyframes, {opts.tweens} tweens, {opts.interp}"
               + (f", cube {opts.cube}" if opts.cube else "") + (f", stereo {opts.eye_separation}" if
                                                                opts.eye_separation else "")]
@@ -245,6 +331,17 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
         grouped.setdefault(im.script, []).append(im.state)
     scripts = {name: script_from_states(sts, header=header) for name, sts in grouped.items()}
     return InterpResult(scripts, tuple(images), _sidecar(images, opts, file, stem, no_position), stem)
+
+
+def _check_unique_images(images, file) -> None:
+    # Windows (Terragen's home) does not tell names apart by case
+    seen: dict[str, Image] = {}
+    for im in images:
+        key = im.path.casefold()
+        if key in seen:
+            raise TgsError(f"two images would both be written as {im.path!r} (frames {seen[key].frame} and "
+                           f"{im.frame}): give InitAnim bases that differ by more than digits", file)
+        seen[key] = im
 
 
 def _num(x: float | None):
@@ -262,8 +359,9 @@ def _sidecar(images, opts: InterpOptions, file, stem, no_position) -> dict:
             "fov": zoom_to_fov(s.zoom), "zoom": s.zoom,
         }
         out.append({
-            "image": im.name, "script": im.script, "script_frame": s.frame, "frame": im.frame, "view": im.view,
-            "camera": cam, "render_width": im.render_width, "final_width": opts.width if im.crop else None,
+            "image": im.name, "image_path": im.path, "script": im.script, "script_frame": s.frame, "frame": im.frame,
+            "view": im.view, "camera": cam, "render_width": im.render_width,
+            "final_width": opts.width if im.crop else None,
             "crop": list(im.crop) if im.crop else None, "zero_parallax_tu": _num(im.zero_parallax),
         })
     return {
@@ -272,35 +370,60 @@ def _sidecar(images, opts: InterpOptions, file, stem, no_position) -> dict:
                     "pitch_offset": opts.pitch_offset, "split": opts.split, "height": opts.height,
                     "width": opts.width, "zero_parallax": opts.zero_parallax, "interp": opts.interp,
                     "constant_speed": opts.constant_speed},
-        "notes": "positions: metres (position_m) and terrain units (position_tu); image names lack Terragen's "
-                 "extension; crop is [left, right] columns to drop after rendering",
+        "notes": "positions: metres (position_m) and terrain units (position_tu); image is the file name Terragen "
+                 "writes without its extension, image_path the same with the InitAnim base's directory; crop is "
+                 "[left, right] columns to drop after rendering",
         "images": out,
     }
 
 
-def write_interp(result: InterpResult, outdir: str | os.PathLike = ".") -> list[Path]:
-    """Write the scripts (CRLF) and ``<stem>.views.json``, each atomically; returns the paths."""
-    outdir = Path(outdir)
+def sidecar_name(result: InterpResult) -> str:
+    """The sidecar's file name, ``<stem>.views.json``."""
+    return f"{result.stem}.views.json"
+
+
+def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
+    """Every output file's text and line end, in memory: ``{name: (text, newline)}`` (scripts CRLF, sidecar LF).
+
+    Raises :class:`TgsWriteError` when a script or the sidecar cannot be
+    written as text (so nothing is written at all).
+    """
+    out: dict[str, tuple[str, str]] = {}
+    for name, script in result.scripts.items():
+        out[name] = (script.to_text(), "\r\n")
     try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise TgsWriteError(f"cannot create the output directory: {e.strerror or e}", str(outdir)) from None
-    if not outdir.is_dir():
+        side = json.dumps(result.sidecar, indent=1, allow_nan=False) + "\n"
+    except (TypeError, ValueError) as exc:
+        raise TgsWriteError(f"the sidecar cannot be written as JSON: {exc}", sidecar_name(result)) from None
+    out[sidecar_name(result)] = (side, "\n")
+    return out
+
+
+def write_interp(result: InterpResult, outdir: str | os.PathLike = ".") -> list[Path]:
+    """Write the scripts (CRLF) and ``<stem>.views.json``, all or nothing; returns the paths.
+
+    Every text is made in memory first; then each file is written atomically.
+    When one cannot be written, the files this call wrote are removed and the
+    ones it replaced are restored (:func:`tgs.outputs.write_all`), so a sidecar
+    always matches the scripts beside it.
+
+    Raises
+    ------
+    TgsWriteError
+        The output directory is a file, an output is the input script, or a
+        file cannot be written.
+    """
+    outdir = Path(outdir)
+    texts = render_outputs(result)
+    if outdir.exists() and not outdir.is_dir():
         raise TgsWriteError("the output path is not a directory", str(outdir))
     source = result.sidecar.get("source")
-    for name in result.scripts:
-        if source and (outdir / name).resolve() == Path(source).resolve():
-            raise TgsWriteError("would overwrite the input script with its interpolation; give another "
-                                "directory with -o", str(outdir / name))
-    written = []
-    for name, script in result.scripts.items():
-        p = outdir / name
-        write_text_atomic(p, script.to_text())
-        written.append(p)
-    p = outdir / f"{result.stem}.views.json"
-    write_text_atomic(p, json.dumps(result.sidecar, indent=1, allow_nan=False) + "\n", newline="\n")
-    written.append(p)
-    return written
+    targets = {outdir / name: content for name, content in texts.items()}
+    if source:
+        clash = overlapping_paths(targets, [source])
+        if clash:
+            raise TgsWriteError("would overwrite the input script; give another directory with -o", clash[0][0])
+    return [Path(p) for p in write_all(targets)]
 
 
 def tgs_interp(path: str | os.PathLike, outdir: str | os.PathLike = ".",

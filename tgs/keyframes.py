@@ -36,6 +36,7 @@ from scipy.interpolate import CubicHermiteSpline
 from projections.camera import Camera, fov_to_zoom, zoom_to_fov
 
 from .errors import TgsError, TgsWarning
+from .limits import MAX_FRAME_NUMBER, MAX_FRAMES, MAX_ZOOM, MIN_ZOOM
 from .script import read_script
 from .state import FrameState, state_warnings
 
@@ -214,11 +215,21 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
 
 
 def tween_frames(keys: Sequence[CameraKey]) -> list[int]:
-    """Every frame number from the first key's to the last key's, inclusive."""
+    """Every frame number from the first key's to the last key's, inclusive.
+
+    Raises :class:`TgsError` when that is more than ``MAX_FRAMES`` frames (before making the list).
+    """
     if not keys:
         return []
     fr = [k.frame for k in keys]
+    _check_span(min(fr), max(fr))
     return list(range(min(fr), max(fr) + 1))
+
+
+def _check_span(first: int, last: int, file: str | None = None) -> None:
+    if last - first + 1 > MAX_FRAMES:
+        raise TgsError(f"the keyframes span {last - first + 1} frames ({first} to {last}); one run is limited to "
+                       f"{MAX_FRAMES} frames: use fewer tweens or split the script", file)
 
 
 def keys_from_states(states: Sequence[FrameState], spacing: float = 30.0, tweens: int = 0,
@@ -241,9 +252,19 @@ def keys_from_states(states: Sequence[FrameState], spacing: float = 30.0, tweens
         raise TgsError(f"tweens must be a whole number ≥ 0, got {tweens}", file)
     keys = []
     start = states[0].frame if states else 0
+    if states:
+        # bounded before any key is made: -n 1000000000 must not build a billion-frame path later
+        last = start + (len(states) - 1) * (int(tweens) + 1)
+        if last > MAX_FRAME_NUMBER:
+            raise TgsError(f"{len(states)} keyframes from frame {start} with {tweens} tweens end at frame {last}; "
+                           f"frame numbers go up to {MAX_FRAME_NUMBER}", file)
+        _check_span(start, last, file)
     for k, s in enumerate(states):
-        if s.zoom <= 0 or not math.isfinite(s.zoom):
+        if not (s.zoom > 0 and math.isfinite(s.zoom)):
             raise TgsError(f"zoom must be positive at this FRend, got {s.zoom}", file, s.line or None)
+        if not MIN_ZOOM <= s.zoom <= MAX_ZOOM:
+            raise TgsError(f"zoom {s.zoom:g} at this FRend is out of range: zoom goes from {MIN_ZOOM:g} to "
+                           f"{MAX_ZOOM:g}", file, s.line or None)
         if s.position is None:
             warnings.warn(TgsWarning(f"{file or 'script'}:{s.line}: no CamPos before this FRend; "
                                      "the camera is placed at the origin"), stacklevel=3)

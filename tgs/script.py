@@ -19,14 +19,15 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Union
 
 import numpy as np
 
+from projections.files import atomic_write_text
+
 from .errors import ScriptWarning, TgsError, TgsParseError, TgsWriteError
+from .limits import MAX_FRAME_NUMBER, MAX_NUMBER, MAX_SCRIPT_BYTES
 
 __all__ = [
     "Command", "Comment", "Blank", "Line", "Script", "COMMANDS",
@@ -101,6 +102,10 @@ class Command:
                     raise TgsWriteError(f"{self.name}: a string cannot contain quotes or line ends: {a!r}")
                 parts.append(f'"{a}"')
             else:
+                if not (math.isfinite(a) and abs(a) <= MAX_NUMBER):
+                    # the reader refuses it, so a script with it could never be read back
+                    raise TgsWriteError(f"{self.name}: {a} is out of range for a script (finite, within "
+                                        f"±{MAX_NUMBER:.0e})", line=self.line or None)
                 parts.append(format_number(a))
         text = self.name + (" " + ", ".join(parts) if parts else "")
         if self.comment is not None:
@@ -165,6 +170,9 @@ def _number(tok: str, quoted: bool, what: str, file, lineno) -> float:
     v = float(tok)
     if not math.isfinite(v):
         raise TgsParseError(f"{what}: expected a finite number, got {tok!r}", file, lineno)
+    if abs(v) > MAX_NUMBER:
+        raise TgsParseError(f"{what}: {tok} is out of range: numbers in a script are limited to "
+                            f"±{MAX_NUMBER:.0e}", file, lineno)
     return v
 
 
@@ -199,6 +207,9 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
             v = _number(tok, q, what, file, lineno)
             if v != int(v):
                 raise TgsParseError(f"{what}: expected an integer frame number, got {tok!r}", file, lineno)
+            if not 0 <= v <= MAX_FRAME_NUMBER:
+                raise TgsParseError(f"{what}: frame number {tok} is out of range: frame numbers go from 0 "
+                                    f"to {MAX_FRAME_NUMBER}", file, lineno)
             args.append(int(v))
         else:
             args.append(_number(tok, q, what, file, lineno))
@@ -248,9 +259,13 @@ def read_script(path: str | os.PathLike) -> "Script":
     """
     path = str(path)
     try:
-        data = Path(path).read_bytes()
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_SCRIPT_BYTES + 1)
     except OSError as e:
         raise TgsError(f"cannot read script: {e.strerror or e}", file=path) from None
+    if len(data) > MAX_SCRIPT_BYTES:
+        raise TgsError(f"the script is larger than {MAX_SCRIPT_BYTES // 2**20} MiB; real scripts are kilobytes",
+                       file=path)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -259,22 +274,11 @@ def read_script(path: str | os.PathLike) -> "Script":
 
 
 def write_text_atomic(path: str | os.PathLike, text: str, newline: str = "\r\n") -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename, so nothing partial is left."""
-    path = Path(path)
-    data = text.replace("\r\n", "\n").replace("\n", newline).encode("utf-8")
+    """Write ``text`` through :func:`projections.files.atomic_write_text` (a temporary file renamed over
+    ``path``: nothing partial is left, the file gets the usual mode 0666 & ~umask)."""
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        atomic_write_text(path, text, newline=newline)
     except OSError as e:
-        raise TgsWriteError(f"cannot write: {e.strerror or e}", file=str(path)) from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except OSError as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
         raise TgsWriteError(f"cannot write: {e.strerror or e}", file=str(path)) from None
 
 

@@ -27,7 +27,7 @@ from projections.stereo import stereo_widen as _stereo_widen
 from .errors import TgsError
 
 __all__ = ["CUBE_ORDER", "cube_faces", "rig_basis", "view_angles", "face_angles",
-           "stereo_positions", "stereo_widen", "exact_zero_parallax"]
+           "stereo_positions", "stereo_widen", "exact_zero_parallax", "is_cube_view_script"]
 
 CUBE_ORDER = ("f", "r", "b", "l", "t", "d")
 
@@ -113,3 +113,33 @@ def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: f
         return tuple(_stereo_widen(width, fov, eye_separation, zero_parallax))
     except ProjectionError as exc:
         raise TgsError(str(exc)) from None
+
+
+def is_cube_view_script(states) -> bool:
+    """Whether a script's frames are the cube views of one position (a skybox script).
+
+    True when every FRend is at the same place with zoom 1 (90°) and the views
+    look along at least five different directions, each pair at right angles
+    or opposite: the six views of the quadropolis and castle-game samples.
+    Tweening such frames gives views between faces that belong to no face.
+
+    >>> from tgs.state import FrameState
+    >>> faces = [(0, 0), (90, 0), (180, 0), (270, 0), (0, 90), (0, -90)]
+    >>> is_cube_view_script([FrameState(frame=i, heading=h, pitch=p) for i, (h, p) in enumerate(faces)])
+    True
+    >>> is_cube_view_script([FrameState(frame=i, heading=30.0 * i) for i in range(6)])
+    False
+    """
+    if len(states) < 5 or len({s.position for s in states}) != 1:
+        return False
+    if any(abs(s.zoom - 1.0) > 1e-9 for s in states):
+        return False
+    dirs: list[np.ndarray] = []
+    for s in states:
+        fwd = np.asarray(camera_basis(s.heading, s.pitch, s.bank)[2], dtype=float)
+        if not any(np.allclose(fwd, d, atol=1e-6) for d in dirs):
+            dirs.append(fwd)
+    if len(dirs) < 5:
+        return False
+    return all(abs(float(a @ b)) < 1e-6 or abs(float(a @ b) + 1.0) < 1e-6
+               for i, a in enumerate(dirs) for b in dirs[i + 1:])

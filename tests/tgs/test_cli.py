@@ -14,7 +14,7 @@ from projections.camera import camera_basis, fov_to_zoom
 from tgs import read_script
 from tgs.cli import main
 
-SAMPLES = Path("/work/shared/samples/tgs")
+SAMPLES = Path(__file__).resolve().parent / "data"  # copies of shared/samples/tgs
 REPO = Path(__file__).resolve().parents[2]
 FLIGHT = 'InitAnim "flight", 1\nCamPos 10 20 5\nCamH 90\nZoom 1\nFRend\nCamPos 30 20 5\nFRend\n'
 
@@ -44,17 +44,18 @@ def test_mode0_tweens(flight, tmp_path, capsys):
     out = tmp_path / "out"
     code, so, se = run([flight, "-n", 3, "-o", out, "--spacing", 10], capsys)
     assert code == 0, se
-    assert sorted(p.name for p in out.iterdir()) == ["flight.tgs", "flight.views.json"]
-    raw = (out / "flight.tgs").read_bytes()
+    assert sorted(p.name for p in out.iterdir()) == ["flight.interp.tgs", "flight.views.json"]
+    raw = (out / "flight.interp.tgs").read_bytes()
     assert b"\r\n" in raw and b"\n" not in raw.replace(b"\r\n", b"")
-    s = read_script(out / "flight.tgs")
+    s = read_script(out / "flight.interp.tgs")
     states = s.states()
     assert len(states) == (2 - 1) * (3 + 1) + 1
-    assert [x.frame for x in states] == [1, 2, 3, 4, 5] and states[0].base == "flight."
+    # InitAnim "flight", 1 is kept: Terragen writes flight0001 ... as the original script would
+    assert [x.frame for x in states] == [1, 2, 3, 4, 5] and states[0].base == "flight"
     assert [x.position[0] for x in states] == pytest.approx([10, 15, 20, 25, 30])
     assert all(x.heading == 90.0 and x.zoom == 1.0 for x in states)
     side = sidecar(out)
-    assert [im["image"] for im in side["images"]] == [f"flight.{i:04d}" for i in range(1, 6)]
+    assert [im["image"] for im in side["images"]] == [f"flight{i:04d}" for i in range(1, 6)]
     cam = side["images"][1]["camera"]
     assert cam["position_tu"] == pytest.approx([15, 20, 5]) and cam["position_m"] == pytest.approx([150, 200, 50])
     assert cam["fov"] == pytest.approx(90.0) and side["images"][1]["view"] is None and side["images"][1]["crop"] is None
@@ -114,7 +115,7 @@ def test_mode0_cube_numbers_images(flight, tmp_path, capsys):
     out = tmp_path / "out"
     code, _, se = run([flight, "-n", 0, "-c", 6, "-z", 2, "-o", out], capsys)
     assert code == 0, se
-    s = read_script(out / "flight.tgs")
+    s = read_script(out / "flight.interp.tgs")
     states = s.states()
     assert [x.frame for x in states] == list(range(1, 13))
     assert sum(1 for c in s.commands if c.name == "InitAnim") == 1
@@ -126,20 +127,42 @@ def test_mode0_cube_numbers_images(flight, tmp_path, capsys):
 def test_skybox_sample_keeps_world_position(tmp_path, capsys):
     code, _, se = run([SAMPLES / "quadropolis_2339_skybox_render.tgs", "-n", 0, "-o", tmp_path], capsys)
     assert code == 0, se
-    s = read_script(tmp_path / "quadropolis_2339_skybox_render.tgs")
+    s = read_script(tmp_path / "quadropolis_2339_skybox_render.interp.tgs")
     assert not any(c.name == "CamPos" for c in s.commands)
     assert [(x.heading, x.pitch) for x in s.states()] == [(0, 0), (180, 0), (90, 0), (270, 0), (270, -90), (270, 90)]
     code, _, se = run([SAMPLES / "quadropolis_2339_skybox_render.tgs", "-n", 0, "-s", 1, "-o", tmp_path], capsys)
     assert code == 2 and "never sets the camera position" in se
 
 
-def test_castle_sample_tweens(tmp_path, capsys):
-    code, _, se = run([SAMPLES / "castle-game_sunset_background_render_script.tgs", "-n", 1, "-o", tmp_path], capsys)
+def test_skybox_scripts_are_not_tweened_unless_forced(tmp_path, capsys):
+    for name in ("castle-game_sunset_background_render_script.tgs", "quadropolis_2339_skybox_render.tgs"):
+        code, _, se = run([SAMPLES / name, "-o", tmp_path / "x"], capsys)  # default -n 1
+        assert code == 2 and "cube views of one camera position" in se and "--force-tween" in se, se
+        assert se.startswith(f"{SAMPLES / name}: ") and "Traceback" not in se
+        assert not (tmp_path / "x").exists()
+    code, _, se = run([SAMPLES / "castle-game_sunset_background_render_script.tgs", "-n", 1, "--force-tween",
+                       "-o", tmp_path], capsys)
     assert code == 0, se
-    states = read_script(tmp_path / "castle-game_sunset_background_render_script.tgs").states()
+    states = read_script(tmp_path / "castle-game_sunset_background_render_script.interp.tgs").states()
     assert len(states) == 11
     # keyframe headings 0 → 270 go the short way (through 315)
     assert states[1].heading == pytest.approx(315.0, abs=20) and states[2].heading == 270.0
+    # a cube around each of the six views is allowed, with a warning
+    code, _, se = run([SAMPLES / "castle-game_sunset_background_render_script.tgs", "-n", 0, "-c", 6,
+                       "-o", tmp_path / "c"], capsys)
+    assert code == 0 and "a whole cube around each" in se and "(warning)" in se
+
+
+def test_a_flight_with_right_angle_turns_is_not_a_skybox(tmp_path, capsys):
+    p = tmp_path / "pan.tgs"
+    # a tripod pan in 90° steps (no up/down views): tweening it is a pan, not a skybox
+    p.write_text("CamPos 1 2 3\nZoom 1\n" + "".join(f"CamH {h}\nFRend\n" for h in (0, 90, 180, 270, 0)))
+    code, _, se = run([p, "-n", 4, "-o", tmp_path / "o"], capsys)
+    assert code == 0 and "warning" not in se, se
+    p.write_text("CamPos 1 2 3\nZoom 2\n" + "".join(f"CamH {h}\nCamP {q}\nFRend\n" for h, q in
+                                                 ((0, 0), (90, 0), (180, 0), (270, 0), (0, 90), (0, -90))))
+    code, _, se = run([p, "-n", 4, "-o", tmp_path / "o"], capsys)
+    assert code == 0, se  # zoom 2 (53°) views are not cube faces
 
 
 @pytest.mark.parametrize("args, message", [
@@ -209,8 +232,21 @@ def test_sidecar_matches_scripts(flight, tmp_path, capsys):
         assert st[0].zoom == pytest.approx(fov_to_zoom(cam["fov"])) and math.isclose(cam["fov"], 90.0)
 
 
-def test_never_overwrites_the_input_script(flight, tmp_path, capsys):
+def test_default_names_never_collide_with_the_input(flight, tmp_path, capsys):
     before = flight.read_bytes()
-    code, _, se = run([flight, "-n", 2, "-o", flight.parent], capsys)
+    for mode in (["-f", 0], ["-f", 1], ["-s", 1, "-f", 2], ["-c", 6, "-f", 6]):
+        code, _, se = run([flight, "-n", 2, "-o", flight.parent, *mode], capsys)
+        assert code == 0, se
+        assert flight.read_bytes() == before
+    assert (tmp_path / "flight.interp.tgs").exists() and (tmp_path / "flight.0001.tgs").exists()
+
+
+def test_never_overwrites_the_input_script(flight, tmp_path, capsys):
+    # an output name that is a link to the input is still the input
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "flight.interp.tgs").symlink_to(flight)
+    before = flight.read_bytes()
+    code, _, se = run([flight, "-n", 2, "-o", out], capsys)
     assert code == 2 and "would overwrite the input script" in se
-    assert flight.read_bytes() == before
+    assert flight.read_bytes() == before and sorted(p.name for p in out.iterdir()) == ["flight.interp.tgs"]

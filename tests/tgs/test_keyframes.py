@@ -11,7 +11,7 @@ import pytest
 from tgs import CameraKey, TgsError, interpolate_path, load_camera_path, tween_frames
 from tgs.errors import TgsParseError
 
-SAMPLES = Path("/work/shared/samples/tgs")
+SAMPLES = Path(__file__).resolve().parent / "data"  # copies of shared/samples/tgs
 
 
 def write(tmp_path, text, name="s.tgs"):

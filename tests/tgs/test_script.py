@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 from tgs import (Blank, Command, Comment, FrameState, Script, TgsParseError, parse_script, read_script,
                  script_from_states)
 from tgs.errors import ScriptWarning, TgsWriteError
+from tgs.limits import MAX_FRAME_NUMBER, MAX_NUMBER
 from tgs.script import COMMANDS, format_number
 
-SAMPLES = Path("/work/shared/samples/tgs")
+SAMPLES = Path(__file__).resolve().parent / "data"  # copies of shared/samples/tgs
 
 
 def test_castle_sample_lines_and_states():
@@ -114,8 +115,13 @@ def test_write_is_crlf_and_atomic(tmp_path):
     s.write(p)
     assert p.read_bytes() == b"; hello\r\nCamPos 1, 2, 3\r\nFRend\r\n"
     assert [x.name for x in tmp_path.iterdir()] == ["o.tgs"]
-    with pytest.raises(TgsWriteError, match="cannot write"):
-        s.write(tmp_path / "missing-dir" / "o.tgs")
+    s.write(tmp_path / "new-dir" / "o.tgs")  # the one atomic writer makes missing folders
+    assert (tmp_path / "new-dir" / "o.tgs").read_bytes() == p.read_bytes()
+    (tmp_path / "a-dir.tgs").mkdir()
+    with pytest.raises(TgsWriteError, match="cannot write") as exc:
+        s.write(tmp_path / "a-dir.tgs")
+    assert exc.value.file == str(tmp_path / "a-dir.tgs")
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a-dir.tgs", "new-dir", "o.tgs"]  # no temporary left
     with pytest.raises(TgsWriteError, match="quotes"):
         Script((Command("InitAnim", ('a"b', 1)),)).to_text()
 
@@ -127,7 +133,7 @@ def test_format_number_round_trips():
 
 # ---- hypothesis round trips -------------------------------------------------------------------------
 
-finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+finite = st.floats(-MAX_NUMBER, MAX_NUMBER, allow_nan=False, allow_infinity=False, width=64)
 no_eol = st.text(st.characters(blacklist_characters="\r\n", blacklist_categories=("Cs",)), max_size=20)
 path_text = st.text(st.characters(blacklist_characters='"\r\n', blacklist_categories=("Cs",)), max_size=20)
 
@@ -139,7 +145,7 @@ def commands(draw):
     n = draw(st.integers(required, len(kinds)))
     args = []
     for k in kinds[:n]:
-        args.append(draw(path_text) if k == "s" else draw(st.integers(-10**6, 10**6)) if k == "i" else draw(finite))
+        args.append(draw(path_text) if k == "s" else draw(st.integers(0, MAX_FRAME_NUMBER)) if k == "i" else draw(finite))
     comment = draw(st.none() | no_eol)
     return Command(name, tuple(args), comment)
 
@@ -171,10 +177,10 @@ pair = st.tuples(finite, finite)
 def state_lists(draw):
     n = draw(st.integers(1, 8))
     opt = {name: draw(st.booleans()) for name in ("exposure", "sun", "cloud_pos", "cloud_vel")}
-    frame = draw(st.integers(-5, 50))
+    frame = draw(st.integers(0, 50))
     out = []
     for _ in range(n):
-        frame = frame + 1 if draw(st.booleans()) else draw(st.integers(-5, 500))
+        frame = frame + 1 if draw(st.booleans()) else draw(st.integers(0, 500))
         out.append(FrameState(
             frame=frame, base=draw(st.sampled_from(["a", "b.", "C:\\x y\\z"])), position=draw(vec3),
             heading=draw(angle), pitch=draw(st.floats(-90, 90)), bank=draw(angle),
