@@ -1,111 +1,116 @@
-"""The journal: the truth about a job, on disk, in its output directory.
+"""The journal: the truth about a job, on disk, in its state directory.
 
-An append-only JSON-lines file, written by the one process that drives the
-job and flushed at every event, so a crash leaves at worst a half line at the
-end (ignored on reading). Replaying it gives each task's last state, its
-attempts, worker, times and output files with size and checksum.
+An append-only JSON-lines file of typed events (``farm.events``), written by
+the one process that drives the job. Every event is flushed at once, so a
+crash of the driver leaves at worst a half line at the end; it is skipped on
+reading, and the next writer starts on a fresh line so it never glues its
+first event to the fragment. ``farm.state.fold`` turns the events into a
+job's state; nothing else interprets them.
+
+Example
+-------
+>>> with Journal(state_dir(root, "flight")) as j:                       # doctest: +SKIP
+...     j.append(Submitted(time.time(), "render.0001.main", attempt=1))
+>>> fold(Journal(state_dir(root, "flight")).events()).tasks["render.0001.main"].state   # doctest: +SKIP
+'running'
 """
 from __future__ import annotations
 
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
+from typing import Iterator
 
+from .errors import FarmError
+from .events import Event, EventError
+from .layout import JOURNAL_NAME, STATE_DIR
 from .verify import FileRecord
 
-__all__ = ["Journal", "TaskRecord", "JOURNAL_NAME", "STATE_DIR"]
-
-STATE_DIR = ".farm"
-JOURNAL_NAME = "journal.jsonl"
+__all__ = ["Journal", "JournalError", "TaskRecord", "JOURNAL_NAME", "STATE_DIR"]
 
 
-@dataclass
-class TaskRecord:
-    """A task's history as the journal tells it."""
+class JournalError(FarmError):
+    """A journal line that decodes but is not an event (not a crash's half line: a foreign or damaged file)."""
 
-    id: str
-    state: str = "pending"  # pending | running | done | failed
-    attempts: int = 0
-    worker: str | None = None
-    start: float | None = None
-    end: float | None = None
-    outputs: list[FileRecord] = field(default_factory=list)
-    error: str | None = None
-    log: str | None = None
-    meta: dict = field(default_factory=dict)
-    runs: int = 0  # completed executions ever (a finished task that ran twice shows 2)
+    retryable = False
+
+    def __init__(self, path: str, line: int, message: str):
+        super().__init__(f"{path}:{line}: {message}")
+        self.path, self.line, self.message = path, line, message
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.line, self.message))
 
 
 class Journal:
-    """Reads and appends the journal of the job whose output directory is ``root``."""
+    """Reads and appends the journal in ``state_dir`` (``farm.layout.state_dir(root, namespace)``).
 
-    def __init__(self, root: str):
-        self.root = root
-        self.path = os.path.join(root, STATE_DIR, JOURNAL_NAME)
-        self._fh = None
+    ``skipped`` lists, after reading, the numbers of lines that were cut
+    short by a crash (each one event lost, which a resume redoes).
+    """
 
-    # -- reading ----------------------------------------------------------------------------
-    def events(self) -> list[dict]:
-        if not os.path.exists(self.path):
-            return []
-        out = []
-        with open(self.path, encoding="utf-8") as fh:
-            for line in fh:
-                try:
-                    out.append(json.loads(line))
-                except json.JSONDecodeError:
-                    continue  # a line cut short by a crash
-        return out
-
-    def replay(self) -> dict[str, TaskRecord]:
-        records: dict[str, TaskRecord] = {}
-        for e in self.events():
-            tid = e.get("task")
-            if tid is None:
-                continue
-            r = records.setdefault(tid, TaskRecord(tid))
-            kind = e.get("event")
-            if kind == "submit":
-                r.attempts = e.get("attempt", r.attempts + 1)
-                r.state = "running"
-            elif kind == "done":
-                r.state = "done"
-                r.runs += 1
-                r.worker, r.start, r.end = e.get("worker"), e.get("start"), e.get("end")
-                r.outputs = [FileRecord(**o) for o in e.get("outputs", [])]
-                r.meta = e.get("meta", {})
-                r.error = None
-            elif kind == "failed":
-                r.state = "failed"
-                r.worker, r.error, r.log = e.get("worker"), e.get("error"), e.get("log")
-                r.end = e.get("end", e.get("time"))
-            elif kind == "invalid":
-                r.state = "pending"
-                r.error = e.get("reason")
-        # A task submitted but never finished (the driver stopped) is not done.
-        for r in records.values():
-            if r.state == "running":
-                r.state = "pending"
-        return records
-
-    # -- writing ----------------------------------------------------------------------------
     #: Seconds between fsyncs. Every event is flushed at once (a crash of the driver loses
     #: nothing); only a crash of the machine itself can lose the last fraction of a second,
     #: and what it loses is redone, never half-kept, because outputs are written atomically.
     SYNC_INTERVAL = 0.5
 
-    def append(self, event: str, **fields) -> None:
+    def __init__(self, state_dir: str):
+        self.state_dir = _compat_state_dir(state_dir)
+        self.path = os.path.join(self.state_dir, JOURNAL_NAME)
+        self.skipped: list[int] = []
+        self._fh = None
+        self._synced = 0.0
+
+    # -- reading ----------------------------------------------------------------------------
+    def events(self) -> Iterator[Event]:
+        """The journal's events in order, schema-1 lines upgraded; half lines left by a crash are skipped."""
+        self.skipped = []
+        try:
+            fh = open(self.path, encoding="utf-8", errors="replace")
+        except FileNotFoundError:
+            return
+        with fh:
+            for n, line in enumerate(fh, start=1):
+                if not line.strip():
+                    continue
+                data = _decode(line)
+                if data is None:
+                    self.skipped.append(n)
+                    continue
+                try:
+                    yield Event.from_json(data)
+                except EventError as exc:
+                    raise JournalError(self.path, n, exc.message if not exc.field else str(exc)) from None
+
+    # -- writing ----------------------------------------------------------------------------
+    def append(self, event: Event | str, **fields) -> None:
+        """Append ``event`` (typed). Transitional: ``append("done", task=..., ...)`` as the first executor
+        wrote it is still taken (upgraded to the typed event) until the driver writes typed events."""
+        if isinstance(event, str):
+            event = Event.from_json({"event": event, "time": time.time(), **_plain(fields)})
+        elif not isinstance(event, Event):
+            raise TypeError(f"expected a farm.events event, got {type(event).__name__}")
         if self._fh is None:
-            os.makedirs(os.path.dirname(self.path), exist_ok=True)
-            self._fh = open(self.path, "a", encoding="utf-8")
-            self._synced = time.monotonic()
-        record = {"event": event, "time": time.time(), **fields}
-        self._fh.write(json.dumps(record, default=_jsonable) + "\n")
+            self._open()
+        self._fh.write(json.dumps(event.to_json(), separators=(",", ":"), default=str) + "\n")
         self._fh.flush()
         if time.monotonic() - self._synced >= self.SYNC_INTERVAL:
             os.fsync(self._fh.fileno())
             self._synced = time.monotonic()
+
+    def _open(self) -> None:
+        os.makedirs(self.state_dir, exist_ok=True)
+        self._fh = open(self.path, "a+b")
+        # A crash can leave a half line at the end: start on a fresh line, or the first event of this
+        # writer would be glued to the fragment and lost with it.
+        if self._fh.tell() > 0:
+            self._fh.seek(-1, os.SEEK_END)
+            if self._fh.read(1) != b"\n":
+                self._fh.write(b"\n")
+        self._fh.close()
+        self._fh = open(self.path, "a", encoding="utf-8")
+        self._synced = time.monotonic()
 
     def close(self) -> None:
         if self._fh is not None:
@@ -120,8 +125,83 @@ class Journal:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    # -- transitional ---------------------------------------------------------------------------
+    def replay(self) -> dict[str, "TaskRecord"]:
+        """Each task's record as the first executor's resume read it; a thin view of ``farm.state.fold``.
 
-def _jsonable(value):
-    if isinstance(value, FileRecord):
-        return asdict(value)
-    return str(value)
+        Goes once the driver resumes from ``fold`` itself.
+        """
+        from .state import fold
+
+        state = fold(self.events())
+        out = {}
+        for tid, t in state.tasks.items():
+            last = t.last_done
+            meta = dict(last.meta) if last is not None else {}
+            if last is not None and last.fingerprint is not None:
+                meta["fingerprint"] = last.fingerprint
+            done = t.state == "done"
+            out[tid] = TaskRecord(
+                tid, {"done": "done", "failed": "failed"}.get(t.state, "pending"), t.attempts,
+                t.worker, last.start if done and last else None, (last.end if done and last else t.failed_at),
+                list(last.outputs) if done and last else [], None if done else t.error, t.log,
+                meta if done else {}, t.executions)
+        return out
+
+
+@dataclass
+class TaskRecord:
+    """Transitional: a task's history in the shape the first executor's resume reads (see ``Journal.replay``)."""
+
+    id: str
+    state: str = "pending"  # pending | done | failed
+    attempts: int = 0
+    worker: str | None = None
+    start: float | None = None
+    end: float | None = None
+    outputs: list[FileRecord] = field(default_factory=list)
+    error: str | None = None
+    log: str | None = None
+    meta: dict = field(default_factory=dict)
+    runs: int = 0  # completed executions ever (a finished task that ran twice shows 2)
+
+
+def _decode(line: str) -> dict | None:
+    """The JSON object on ``line``, or None for a crash's half line.
+
+    A line a crash cut short and an older writer then continued holds the
+    fragment and a whole event after it; the event is recovered.
+    """
+    try:
+        return json.loads(line)
+    except ValueError:
+        pass
+    for marker in ('{"v"', '{"event"'):
+        start = line.rfind(marker)
+        if start > 0:
+            try:
+                return json.loads(line[start:])
+            except ValueError:
+                continue
+    return None
+
+
+def _plain(fields: dict) -> dict:
+    # Records the first executor passed (FileRecord objects inside ``outputs``) as JSON values.
+    outputs = fields.get("outputs")
+    if outputs is not None:
+        fields = {**fields, "outputs": [o if isinstance(o, dict) else {"path": o.path, "size": o.size, "sha256": o.sha256}
+                                        for o in outputs]}
+    return fields
+
+
+def _compat_state_dir(path: str) -> str:
+    """Transitional: the first executor passes the job's output directory; that is the legacy namespace.
+
+    A state directory is ``OUTPUT/.farm`` or ``OUTPUT/.farm/<namespace>``;
+    anything else is taken as an output directory (``OUTPUT/.farm``).
+    """
+    norm = os.path.normpath(path)
+    if os.path.basename(norm) == STATE_DIR or os.path.basename(os.path.dirname(norm)) == STATE_DIR:
+        return norm
+    return os.path.join(norm, STATE_DIR)
