@@ -106,7 +106,7 @@ def plan(spec: Spec) -> TaskGraph:
             tasks.append(Task(
                 id=tid, kind="render", frame=frame,
                 params={"engine": spec.render.engine, "renderer": spec.render.renderer, "camera": view.camera,
-                        "view": view.name, "sun": getattr(key, "sun", None)},
+                        "view": view.name, "sun": getattr(key, "sun", None), "passes": spec.render.passes},
                 inputs=terrain.outputs, outputs=(out,), deps=(terrain.id,),
                 intermediate=assembly is not None, expect=(view.camera.width, view.camera.height), priority=prio,
             ))
@@ -117,7 +117,7 @@ def plan(spec: Spec) -> TaskGraph:
             tasks.append(Task(
                 id=f"assemble.{frame:04d}", kind="assemble", frame=frame,
                 params={"assembly": assembly, "views": tuple(v.name for v in views),
-                        "keep_inputs": bool(assembly.get("keep_faces", True))},
+                        "keep_inputs": bool(assembly.get("keep_faces", True)), "passes": spec.render.passes},
                 inputs=tuple(render_outs), outputs=outs, deps=tuple(render_ids),
                 expect=_assembly_size(assembly), priority=prio + 1,
             ))

@@ -117,15 +117,30 @@ class ViewSection:
 
 @dataclass(frozen=True)
 class RenderSection:
-    """The renderer (``engine``), the image format, and the engine's own settings."""
+    """The renderer (``engine``), the image format, the passes each frame carries, and the engine's own settings.
+
+    ``passes`` are names from ``projections.imageio.PASSES`` (rgb, alpha, depth,
+    coverage, normal; default rgb and alpha); ``validate`` refuses what the
+    format cannot hold (``projections.imageio.pass_problems``), before anything renders.
+    """
 
     engine: str
     format: str
     renderer: Any
+    passes: tuple[str, ...] = ("rgb", "alpha")
 
     @property
     def extension(self) -> str:
         return IMAGE_EXTENSIONS[self.format]
+
+    def validate(self) -> list[tuple[str, str]]:
+        from projections.imageio import pass_problems
+
+        out = [("passes", p) for p in pass_problems(self.format, self.passes)]
+        if getattr(self.renderer, "alpha", False) is True:
+            out.append(("alpha", "a job chooses its channels with render.passes: [rgb, coverage] gives the "
+                                 "terrain matte (0 for sky) as alpha"))
+        return out
 
 
 @dataclass(frozen=True)
@@ -393,10 +408,18 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
             ok = False
         if not ok and not (isinstance(engine, str) and engine in renderers):
             raise _Invalid  # the settings cannot be checked without knowing the engine
-        settings = b.build(renderers[engine], {k: x for k, x in v.items() if k not in ("engine", "format")}, "render")
+        settings = b.build(renderers[engine], {k: x for k, x in v.items() if k not in ("engine", "format", "passes")},
+                           "render")
+        passes = v.get("passes", ["rgb", "alpha"])
+        if not isinstance(passes, list) or not all(isinstance(p, str) for p in passes):
+            b.fail("render.passes", f"expected a list of pass names such as [rgb, alpha, depth], got {_show(passes)}")
+            raise _Invalid
         if not ok:
             raise _Invalid
-        return RenderSection(engine, fmt, settings)
+        section = RenderSection(engine, fmt, settings, tuple(passes))
+        for key, message in section.validate():
+            b.fail(f"render.{key}", message)
+        return section
 
     section("name", make_name)
     output_default = None

@@ -1,10 +1,34 @@
-"""The render task: one view of one frame, through the spec's renderer."""
+"""The render task: one view of one frame, through the spec's renderer.
+
+A view that an assembly reads later (a cube face, a wide stereo eye) is the
+renderer's own EXR with every pass it has. A frame the job delivers (a mono
+or stereo frame, a cube face the user keeps) is written with the passes the
+job chose (``task.params["passes"]``, the spec's ``render.passes``) in the
+layout of its format, by ``projections.imageio.write_frame``. Renderers that
+hand over their passes as arrays (``render_layers``, as the builtin one does)
+are written straight from memory; any other renders an EXR beside the job's
+views first, which is then converted.
+"""
 from __future__ import annotations
 
+import dataclasses
 import os
 
+from projections.errors import ImageIOError
+from projections.imageio import DEFAULT_PASSES, layers_of, read_image, write_frame
+
+from ..errors import TaskInputError
 from ..renderers import RenderRequest
 from .paths import input_path, output_path
+
+__all__ = ["run_render"]
+
+
+def _metadata(task, request: RenderRequest) -> dict:
+    cam = request.camera
+    return {"software": f"tgs-farm {task.params.get('engine') or type(task.params['renderer']).__name__}",
+            "frame": int(request.frame), "view": str(request.view), "fov": float(cam.fov),
+            "camera": f"{cam.position} h={cam.heading} p={cam.pitch} b={cam.bank} shift={cam.shift}"}
 
 
 def run_render(task, root: str) -> dict:
@@ -21,5 +45,24 @@ def run_render(task, root: str) -> dict:
         timeout=task.params.get("timeout"),
         sun=task.params.get("sun"),
     )
-    renderer.render(request)
-    return {"view": task.params["view"]}
+    if task.intermediate:  # an assembly reads it: everything the renderer has
+        renderer.render(request)
+        return {"view": task.params["view"]}
+    passes = tuple(task.params.get("passes") or DEFAULT_PASSES)
+    half = bool(getattr(renderer, "half", False))
+    render_layers = getattr(renderer, "render_layers", None)
+    if render_layers is not None:
+        layers = render_layers(request)
+    else:
+        raw = os.path.join(root, "views", f"{task.id}.raw.exr")
+        try:
+            renderer.render(dataclasses.replace(request, output=raw))
+            layers = layers_of(read_image(raw))
+        finally:
+            if os.path.exists(raw):
+                os.unlink(raw)
+    try:
+        write_frame(out, layers, passes, _metadata(task, request), half=half)
+    except ImageIOError as exc:
+        raise TaskInputError(exc.path, exc.message) from None
+    return {"view": task.params["view"], "passes": list(passes)}

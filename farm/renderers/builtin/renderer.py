@@ -60,7 +60,7 @@ class BuiltinRenderer:
     surroundings: Literal["ground", "sky"] = field(default="ground", metadata={"doc": "what lies beyond the terrain's edges: 'ground' (level ground at its lowest point, or the sea at water_level) or 'sky'"})
     exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
     half: bool = field(default=False, metadata={"doc": "write the EXR as half floats (half the size; depth then keeps only about 3 significant digits)"})
-    alpha: bool = field(default=False, metadata={"doc": "add an alpha channel (0 for sky) to PNG and TIFF output (EXR always has one)"})
+    alpha: bool = field(default=False, metadata={"doc": "outside a job: add the terrain coverage (0 for sky) as alpha to PNG and TIFF output; a job chooses with render.passes instead"})
 
     def validate(self) -> list[tuple[str, str]]:
         problems = []
@@ -96,6 +96,14 @@ class BuiltinRenderer:
 
     def render(self, request: RenderRequest) -> None:
         """Render ``request`` and write ``request.output`` atomically (EXR passes or sRGB PNG/TIFF)."""
+        write_passes(request.output, self.render_layers(request), self, request)
+
+    def render_layers(self, request: RenderRequest) -> dict[str, np.ndarray]:
+        """Render ``request`` without writing it: linear passes by name (``projections.imageio.PASSES``).
+
+        ``rgb``, ``coverage`` (the terrain matte: 0 for sky), ``depth`` and
+        ``normal``; the farm writes the ones a job chose (``render.passes``).
+        """
         import time
 
         start = time.perf_counter()
@@ -103,18 +111,18 @@ class BuiltinRenderer:
         loaded = time.perf_counter()
         passes = render_heightfield(prepared, request.camera, self, sun=request.sun)
         rendered = time.perf_counter()
-        write_passes(request.output, passes, self, request)
         if request.log:
             cam = request.camera
             line = (f"builtin: frame {request.frame} view {request.view} {cam.width}x{cam.height} "
-                    f"{self.samples} spp: terrain {loaded - start:.2f} s, render {rendered - loaded:.2f} s, "
-                    f"write {time.perf_counter() - rendered:.2f} s -> {request.output}\n")
+                    f"{self.samples} spp: terrain {loaded - start:.2f} s, render {rendered - loaded:.2f} s "
+                    f"-> {request.output}\n")
             try:
                 os.makedirs(os.path.dirname(os.path.abspath(request.log)), exist_ok=True)
                 with open(request.log, "a") as f:
                     f.write(line)
             except OSError:
                 pass  # the log is a courtesy; the image is what the task promised
+        return {"rgb": passes["rgb"], "coverage": passes["alpha"], "depth": passes["depth"], "normal": passes["normal"]}
 
     def __call__(self, request: RenderRequest) -> None:
         self.render(request)
@@ -326,33 +334,38 @@ def render_heightfield(
     return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
 
 
-def write_passes(path: str, passes: dict[str, np.ndarray], settings: BuiltinRenderer, request: RenderRequest | None = None) -> None:
-    """Write rendered passes: EXR gets R G B A Z N.X N.Y N.Z (linear); PNG/TIFF get sRGB RGB or RGBA."""
-    from projections.imageio import write_image
+def write_passes(path: str, layers: dict[str, np.ndarray], settings: BuiltinRenderer,
+                 request: RenderRequest | None = None) -> None:
+    """Write a view as ``render()`` does: EXR gets every pass as R G B A Z N.X N.Y N.Z (A the terrain
+    coverage, linear: what the farm's assembly reads); PNG/TIFF get sRGB RGB, or RGBA with ``alpha``.
+
+    ``layers`` are :meth:`BuiltinRenderer.render_layers`' passes. A job's own frames are written by
+    the farm with the passes it chose (``projections.imageio.write_frame``).
+    """
+    from projections.imageio import write_frame, write_image
 
     meta = {"software": "tgs-farm builtin renderer"}
     if request is not None:
-        cam = request.camera
-        meta.update(frame=int(request.frame), view=str(request.view), fov=float(cam.fov),
-                    camera=f"{cam.position} h={cam.heading} p={cam.pitch} b={cam.bank} shift={cam.shift}")
+        meta.update(view_metadata(request))
     ext = os.path.splitext(path)[1].lower()
     try:
         if ext == ".exr":
-            px = np.concatenate([passes["rgb"], passes["alpha"][..., None], passes["depth"][..., None], passes["normal"]], axis=-1)
+            px = np.concatenate([layers["rgb"], layers["coverage"][..., None], layers["depth"][..., None],
+                                 layers["normal"]], axis=-1)
             write_image(path, px, ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z"), meta, half=settings.half)
         else:
-            if settings.alpha:
-                px = np.concatenate([passes["rgb"], passes["alpha"][..., None]], axis=-1)
-                names = ("R", "G", "B", "A")
-            else:
-                px, names = passes["rgb"], ("R", "G", "B")
-            # 16-bit TIFF: imageio keeps float TIFFs linear unless given a bit depth
-            bits = 16 if ext in (".tif", ".tiff") else None
-            write_image(path, px, names, meta, bits=bits, encode_srgb=True)
+            write_frame(path, layers, ("rgb", "coverage") if settings.alpha else ("rgb",), meta)
     except RenderError:
         raise
     except Exception as exc:
         raise RenderError(f"cannot write the image: {exc}", path=path) from exc
+
+
+def view_metadata(request: RenderRequest) -> dict:
+    """The camera of a rendered view, as image metadata."""
+    cam = request.camera
+    return {"frame": int(request.frame), "view": str(request.view), "fov": float(cam.fov),
+            "camera": f"{cam.position} h={cam.heading} p={cam.pitch} b={cam.bank} shift={cam.shift}"}
 
 
 def warm_up() -> None:
