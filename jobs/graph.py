@@ -16,7 +16,7 @@ GRAPH_FORMAT = "tgs-farm-graph"
 GRAPH_VERSION = 2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Task:
     """One unit of work: a plain function of its parameters and input files that writes its outputs.
 

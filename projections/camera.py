@@ -18,6 +18,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .errors import ProjectionParameterError
+
 __all__ = [
     "Camera",
     "camera_basis",
@@ -40,13 +42,25 @@ def fov_to_zoom(fov: float) -> float:
 
 def camera_basis(heading: float, pitch: float, bank: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World-space (right, up, forward) unit vectors for the given angles in degrees."""
-    h, p, b = (math.radians(v) for v in (heading, pitch, bank))
-    forward = np.array([math.sin(h) * math.cos(p), math.cos(h) * math.cos(p), math.sin(p)])
-    right = np.array([math.cos(h), -math.sin(h), 0.0])
-    up = np.cross(right, forward)
+    return tuple(np.array(v) for v in _basis(heading, pitch, bank))
+
+
+def _cross(a, b) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _basis(heading: float, pitch: float, bank: float = 0.0):
+    # Plain floats: a planner builds a camera per view per frame (120,000 for a long cube job),
+    # and numpy's per-call overhead on 3-vectors is ten times the arithmetic.
+    h, p, b = math.radians(heading), math.radians(pitch), math.radians(bank)
+    ch, sh, cp, sp = math.cos(h), math.sin(h), math.cos(p), math.sin(p)
+    forward = (sh * cp, ch * cp, sp)
+    right = (ch, -sh, 0.0)
+    up = _cross(right, forward)
     if b != 0.0:
-        right = math.cos(b) * right - math.sin(b) * up
-        up = np.cross(right, forward)
+        cb, sb = math.cos(b), math.sin(b)
+        right = tuple(cb * r - sb * u for r, u in zip(right, up))
+        up = _cross(right, forward)
     return right, up, forward
 
 
@@ -64,7 +78,7 @@ def basis_to_angles(right, up, forward) -> tuple[float, float, float]:
     At pitch ±90° heading and bank are one rotation; the heading is then taken
     from the camera's up vector (bank 0) so that the basis is still exact.
     """
-    right, up, forward = (np.asarray(v, dtype=float) for v in (right, up, forward))
+    right, up, forward = (tuple(float(x) for x in v) for v in (right, up, forward))
     heading, pitch = direction_to_angles(forward)
     if abs(abs(pitch) - 90.0) < 1e-9 or math.hypot(forward[0], forward[1]) < 1e-12:
         pitch = 90.0 if forward[2] > 0 else -90.0
@@ -72,13 +86,13 @@ def basis_to_angles(right, up, forward) -> tuple[float, float, float]:
         sign = -1.0 if pitch > 0 else 1.0
         heading = math.degrees(math.atan2(sign * up[0], sign * up[1])) % 360.0
         return heading, pitch, 0.0
-    r0, u0, _ = camera_basis(heading, pitch, 0.0)
+    r0, u0, _ = _basis(heading, pitch, 0.0)
     # right' = cos b · r0 − sin b · u0
-    bank = math.degrees(math.atan2(-float(np.dot(right, u0)), float(np.dot(right, r0))))
+    bank = math.degrees(math.atan2(-sum(a * b for a, b in zip(right, u0)), sum(a * b for a, b in zip(right, r0))))
     return heading, pitch, bank
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Camera:
     """A pinhole camera in world metres.
 
@@ -100,9 +114,10 @@ class Camera:
 
     def __post_init__(self) -> None:
         if not (0.0 < self.fov < 180.0):
-            raise ValueError(f"camera fov must be in (0, 180) degrees, got {self.fov}")
+            raise ProjectionParameterError("fov", f"a camera's field of view must be in (0, 180) degrees, got {self.fov}")
         if self.width < 1 or self.height < 1:
-            raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
+            raise ProjectionParameterError("width" if self.width < 1 else "height",
+                                           f"a camera's size must be positive, got {self.width}x{self.height}")
 
     @property
     def zoom(self) -> float:
