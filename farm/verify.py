@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from projections.errors import ImageIOError
-from projections.imageio import is_image_path, read_image
+from projections.imageio import image_format, is_image_path, read_image
 
 __all__ = ["FileRecord", "file_record", "check_output", "Finding", "verify_job"]
 
@@ -46,11 +46,33 @@ def check_output(full: str, expect: tuple[int, int] | None = None, allow_constan
     h, w = image.pixels.shape[:2]
     if expect is not None and (w, h) != tuple(expect):
         return f"is {w}x{h}, expected {expect[0]}x{expect[1]}"
+    layout = _layout_problem(full, image.channels)
+    if layout:
+        return layout
     colour = [i for i, c in enumerate(image.channels) if c in ("R", "G", "B", "Y")] or list(range(len(image.channels)))
     pixels = image.pixels[..., colour]
     finite = pixels[np.isfinite(pixels)]
     if not allow_constant and (finite.size == 0 or float(finite.max()) == float(finite.min())):
         return "every pixel has the same value"
+    return None
+
+
+# What image viewers, PIL and ffmpeg read in each integer format: grey, grey+alpha, RGB or RGBA at this depth.
+_INTEGER_LAYOUTS = {".png": ("uint8", "8-bit"), ".tif": ("uint16", "16-bit"), ".tiff": ("uint16", "16-bit")}
+_NORMAL_CHANNELS = {("Y",), ("Y", "A"), ("R", "G", "B"), ("R", "G", "B", "A")}
+
+
+def _layout_problem(full: str, channels: tuple[str, ...]) -> str | None:
+    """Why a PNG or TIFF output is not in its format's normal layout (None when it is, or for other formats)."""
+    ext = os.path.splitext(full)[1].lower()
+    if ext not in _INTEGER_LAYOUTS:
+        return None
+    want, words = _INTEGER_LAYOUTS[ext]
+    if tuple(channels) not in _NORMAL_CHANNELS:
+        return f"has channels {' '.join(channels)}; a {ext[1:]} frame is RGB or RGBA"
+    stored = image_format(full)
+    if stored != want:
+        return f"stores {stored} pixels; a {ext[1:]} frame is {words}"
     return None
 
 

@@ -228,3 +228,18 @@ def test_half_float_views_give_a_half_float_result(tmp_path):
     write_image(tmp_path / "f.exr", np.full((8, 8, 3), 0.3, np.float32))  # one full-float face: float out
     run_assemble(_task(a, tuple(rel), ("e.exr", )), str(tmp_path))
     assert image_format(tmp_path / "e.exr") == "float"
+
+
+@pytest.mark.parametrize("name,pixels,kw,problem", [
+    ("eight.tif", np.random.default_rng(1).random((4, 4, 8), dtype=np.float32), {}, "a tif frame is RGB or RGBA"),
+    ("float.tif", np.random.default_rng(1).random((4, 4, 3), dtype=np.float32), {}, "stores float pixels"),
+    ("wide.png", np.random.default_rng(1).random((4, 4, 3), dtype=np.float32), {"bits": 16}, "a png frame is 8-bit"),
+    ("good.tif", np.random.default_rng(1).random((4, 4, 4), dtype=np.float32), {"bits": 16}, None),
+    ("good.png", np.random.default_rng(1).random((4, 4, 3), dtype=np.float32), {}, None),
+])
+def test_output_check_holds_png_and_tiff_to_their_normal_layout(tmp_path, name, pixels, kw, problem):
+    from farm.verify import check_output
+
+    write_image(tmp_path / name, pixels, **kw)
+    got = check_output(str(tmp_path / name))
+    assert (got is None) if problem is None else (problem in got)
