@@ -32,7 +32,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from .errors import SketchError
-from .strokes import MODES, Stroke, StrokeSet
+from .strokes import MAX_COORDINATE, MAX_STROKES, MODES, Stroke, StrokeSet
 
 __all__ = ["parse_svg", "parse_path_data"]
 
@@ -188,32 +188,45 @@ def parse_path_data(d: str) -> list[np.ndarray]:
 
 
 _TRANSFORM = re.compile(r"(matrix|translate|scale|rotate|skewX|skewY)\s*\(([^)]*)\)")
+_ARGS = {"matrix": (6,), "translate": (1, 2), "scale": (1, 2), "rotate": (1, 3), "skewX": (1,), "skewY": (1,)}
+_MAX_SKEW = 1e6  # tan of the skew angle: 89.99994°; at 90° the plane collapses onto a line
 
 
 def _transform(text: str | None) -> np.ndarray:
+    """The 3 × 3 matrix of an SVG ``transform`` attribute; ValueError naming the bad part."""
     m = np.eye(3)
     if not text:
         return m
+    rest = _TRANSFORM.sub("", text).replace(",", " ").strip()
+    if rest:
+        raise ValueError(f"transform: unexpected {rest[:40]!r} (expected matrix, translate, scale, rotate, "
+                         "skewX or skewY with arguments in parentheses)")
     for name, args in _TRANSFORM.findall(text):
         v = [float(a) for a in re.findall(_NUM, args)]
-        if name == "matrix" and len(v) == 6:
+        if len(v) not in _ARGS[name]:
+            raise ValueError(f"transform: {name}({args.strip()}) takes "
+                             f"{' or '.join(map(str, _ARGS[name]))} numbers, got {len(v)}")
+        if not all(math.isfinite(x) and abs(x) <= 1e12 for x in v):
+            raise ValueError(f"transform: {name}({args.strip()}) has a number outside ±1e12")
+        if name == "matrix":
             t = np.array([[v[0], v[2], v[4]], [v[1], v[3], v[5]], [0, 0, 1]])
-        elif name == "translate" and v:
+        elif name == "translate":
             t = np.array([[1, 0, v[0]], [0, 1, v[1] if len(v) > 1 else 0.0], [0, 0, 1]])
-        elif name == "scale" and v:
+        elif name == "scale":
             t = np.diag([v[0], v[1] if len(v) > 1 else v[0], 1.0])
-        elif name == "rotate" and v:
+        elif name == "rotate":
             a = math.radians(v[0])
             r = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
             if len(v) == 3:
                 r = _transform(f"translate({v[1]},{v[2]})") @ r @ _transform(f"translate({-v[1]},{-v[2]})")
             t = r
-        elif name in ("skewX", "skewY") and v:
+        else:
             k = math.tan(math.radians(v[0]))
+            if not abs(k) <= _MAX_SKEW:
+                raise ValueError(f"transform: {name}({args.strip()}): the angle must lie strictly between -90 and "
+                                 "90 degrees (modulo 180); at ±90 the skew is infinite")
             t = np.eye(3)
             t[(0, 1) if name == "skewX" else (1, 0)] = k
-        else:
-            raise ValueError(f"malformed transform {name}({args})")
         m = m @ t
     return m
 
@@ -222,8 +235,15 @@ def _local(tag: str) -> str:
     return tag.rsplit("}", 1)[-1]
 
 
+def _chain(node):
+    """The element of a chain node, then its groups outwards (a chain node is ``(element, parent node)``)."""
+    while node is not None:
+        yield node[0]
+        node = node[1]
+
+
 def _mode_of(chain) -> str | None:
-    for el in reversed(chain):  # the element itself first, then its groups outwards
+    for el in _chain(chain):  # the element itself first, then its groups outwards
         explicit = el.get("data-mode")
         if explicit:
             return explicit.strip().lower()
@@ -235,7 +255,7 @@ def _mode_of(chain) -> str | None:
 
 
 def _is_blue(chain) -> bool:
-    for el in reversed(chain):
+    for el in _chain(chain):
         style = el.get("style") or ""
         colour = el.get("stroke") or dict(
             kv.split(":", 1) for kv in (s.strip() for s in style.split(";")) if ":" in kv).get("stroke")
@@ -260,51 +280,76 @@ def _length(v: str | None) -> float | None:
     return float(m.group(1)) if m else None
 
 
+def _qname(name: str) -> str:
+    """expat's ``namespace}local`` as ElementTree's ``{namespace}local``."""
+    return "{" + name if "}" in name else name
+
+
+def _parse_xml(text: str, path: str | None):
+    """The element tree and each element's line (ElementTree keeps no line numbers)."""
+    from xml.parsers import expat
+
+    builder = ET.TreeBuilder()
+    lines: dict = {}
+    parser = expat.ParserCreate(namespace_separator="}")
+
+    def start(tag, attrs):
+        el = builder.start(_qname(tag), {_qname(k): v for k, v in attrs.items()})
+        lines[el] = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: builder.end(_qname(tag))
+    try:
+        parser.Parse(text, True)
+        root = builder.close()
+    except expat.ExpatError as exc:
+        raise SketchError(f"not valid SVG/XML: {expat.ErrorString(exc.code)} (column {exc.offset + 1})",
+                          path, exc.lineno) from None
+    except (AssertionError, RecursionError):  # TreeBuilder on a document without a root element
+        raise SketchError("not valid SVG/XML: no root element", path) from None
+    return root, lines
+
+
+_SKIPPED = ("defs", "clipPath", "mask", "symbol", "metadata", "title", "desc")
+
+
 def parse_svg(text: str, path: str | None = None) -> StrokeSet:
     """Strokes from SVG text. See the module docstring for what is read."""
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise SketchError(f"not valid SVG/XML: {exc}", path, exc.position[0]) from None
+    root, lines = _parse_xml(text, path)
     if _local(root.tag) != "svg":
-        raise SketchError(f"expected an <svg> root element, got <{_local(root.tag)}>", path)
+        raise SketchError(f"expected an <svg> root element, got <{_local(root.tag)}>", path, lines.get(root))
     canvas = None
     vb = root.get("viewBox")
     origin = np.zeros(2)
     if vb:
         v = [float(a) for a in re.findall(_NUM, vb)]
-        if len(v) != 4 or v[2] <= 0 or v[3] <= 0:
-            raise SketchError(f"malformed viewBox {vb!r}", path)
+        if (len(v) != 4 or not all(math.isfinite(x) and abs(x) <= MAX_COORDINATE for x in v)
+                or v[2] <= 0 or v[3] <= 0):
+            raise SketchError(f"<svg viewBox={vb!r}>: expected four numbers 'x y width height', width and height "
+                              f"positive, each within ±{MAX_COORDINATE:g}", path, lines.get(root))
         origin, canvas = np.array(v[:2]), (v[2], v[3])
     elif _length(root.get("width")) and _length(root.get("height")):
         canvas = (_length(root.get("width")), _length(root.get("height")))
+        if not all(0 < c <= MAX_COORDINATE for c in canvas):
+            raise SketchError(f"<svg width={root.get('width')!r} height={root.get('height')!r}>: expected sizes in "
+                              f"(0, {MAX_COORDINATE:g}] pixels", path, lines.get(root))
     strokes: list[Stroke] = []
-
-    def visit(el, chain, m):
+    stroke_lines: list[int | None] = []
+    stack = [(root, None, np.eye(3))]  # iterative: a deeply nested drawing must not exhaust Python's stack
+    while stack:
+        el, parent, m = stack.pop()
+        tag = _local(el.tag)
+        line = lines.get(el)
+        what = f"<{tag}" + (f" id={el.get('id')!r}" if el.get("id") else "") + ">"
         try:
             m = m @ _transform(el.get("transform"))
         except ValueError as exc:
-            raise SketchError(f"<{_local(el.tag)} id={el.get('id')!r}>: {exc}", path) from None
-        chain = chain + [el]
-        tag = _local(el.tag)
-        polylines: list[np.ndarray] = []
-        try:
-            if tag in ("polyline", "polygon"):
-                v = [float(a) for a in re.findall(_NUM, el.get("points", ""))]
-                if len(v) % 2:
-                    raise ValueError("points has an odd number of coordinates")
-                pts = np.array(v).reshape(-1, 2)
-                if tag == "polygon" and len(pts):
-                    pts = np.vstack([pts, pts[:1]])
-                polylines = [pts]
-            elif tag == "line":
-                polylines = [np.array([[float(el.get(k, 0)) for k in ("x1", "y1")],
-                                       [float(el.get(k, 0)) for k in ("x2", "y2")]])]
-            elif tag == "path":
-                polylines = parse_path_data(el.get("d", ""))
-        except ValueError as exc:
-            raise SketchError(f"<{tag} id={el.get('id')!r}>: {exc}", path) from None
-        for pts in polylines:
+            raise SketchError(f"{what}: {exc}", path, line) from None
+        if not (np.isfinite(m).all() and np.abs(m).max() <= 1e12):
+            raise SketchError(f"{what}: transform: the transforms of this element and its groups together scale "
+                              "beyond ±1e12", path, line)
+        chain = (el, parent)
+        for pts in _polylines(el, tag, what, path, line):
             if len(pts) < 2:
                 continue
             xy = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :2] - origin
@@ -316,17 +361,42 @@ def parse_svg(text: str, path: str | None = None) -> StrokeSet:
                     try:
                         extra[key] = float(raw)
                     except ValueError:
-                        raise SketchError(f"<{tag} id={el.get('id')!r}>: data-{key}={raw!r} is not a number",
-                                          path, stroke=len(strokes)) from None
+                        raise SketchError(f"{what}: data-{key}={raw!r} is not a number",
+                                          path, line, stroke=len(strokes)) from None
             stroke = Stroke(mode, tuple(map(tuple, xy.tolist())), **extra)
             problems = stroke.validate()
             if problems:
-                raise SketchError(f"<{tag} id={el.get('id')!r}>: {problems[0][0]}: {problems[0][1]}", path,
-                                  stroke=len(strokes))
+                field_, message = problems[0]
+                coords = {"polyline": "points", "polygon": "points", "path": "d"}.get(tag, "x1/y1/x2/y2")
+                attr = f"data-{field_}" if field_ in extra else ("data-mode" if field_ == "mode" else
+                                                                  f"{coords} (after transforms)")
+                raise SketchError(f"{what}: {attr}: {message}", path, line, stroke=len(strokes))
+            if len(strokes) >= MAX_STROKES:
+                raise SketchError(f"more than {MAX_STROKES:,} strokes in one file", path, line)
             strokes.append(stroke)
-        for child in el:
-            if _local(child.tag) not in ("defs", "clipPath", "mask", "symbol", "metadata", "title", "desc"):
-                visit(child, chain, m)
+            stroke_lines.append(line)
+        children = [c for c in el if isinstance(c.tag, str) and _local(c.tag) not in _SKIPPED]
+        stack.extend((c, chain, m) for c in reversed(children))  # document order
+    return StrokeSet(tuple(strokes), canvas, path, tuple(stroke_lines))
 
-    visit(root, [], np.eye(3))
-    return StrokeSet(tuple(strokes), canvas, path)
+
+def _polylines(el, tag: str, what: str, path, line) -> list[np.ndarray]:
+    """The polylines an element draws (none for elements that draw no stroke)."""
+    try:
+        if tag in ("polyline", "polygon"):
+            v = [float(a) for a in re.findall(_NUM, el.get("points", ""))]
+            if len(v) % 2:
+                raise ValueError("points has an odd number of coordinates")
+            pts = np.array(v).reshape(-1, 2)
+            if tag == "polygon" and len(pts):
+                pts = np.vstack([pts, pts[:1]])
+            return [pts]
+        if tag == "line":
+            return [np.array([[float(el.get(k, 0)) for k in ("x1", "y1")],
+                              [float(el.get(k, 0)) for k in ("x2", "y2")]])]
+        if tag == "path":
+            return parse_path_data(el.get("d", ""))
+    except (ValueError, OverflowError, ZeroDivisionError) as exc:
+        attr = {"polyline": "points", "polygon": "points", "path": "d"}.get(tag, "x1/y1/x2/y2")
+        raise SketchError(f"{what}: {attr}: {exc}", path, line) from None
+    return []
