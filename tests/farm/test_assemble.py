@@ -1,6 +1,7 @@
 """The assemble task on real files: faces → dome/panorama, wide eyes → pair, checks before writing."""
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -60,16 +61,14 @@ def test_equirect_keeps_faces_and_is_opaque(tmp_path):
     np.testing.assert_array_equal(img.pixels[..., :3], truth[..., :3])
     assert np.all(img.pixels[..., 3] == 1.0)  # a panorama fills its whole frame
     assert all((tmp_path / r).exists() for r in rel)
-    task = _task(a, rel, ("pano2.exr",))
-    task = Task(**{**task.__dict__, "params": {**task.params, "passes": ("rgb", "coverage")}})
-    run_assemble(task, str(tmp_path))
+    run_assemble(_with_passes(_task(a, rel, ("pano2.exr",)), ["rgb", "coverage"]), str(tmp_path))
     img = read_image(tmp_path / "pano2.exr")
     assert img.channels == ("R", "G", "B", "coverage")
     np.testing.assert_array_equal(img.pixels, truth)  # the terrain matte is its own pass
 
 
 def _with_passes(task, passes):
-    return Task(**{**task.__dict__, "params": {**task.params, "passes": tuple(passes)}})
+    return dataclasses.replace(task, params={**task.params, "passes": tuple(passes)})
 
 
 def _render_like_faces(tmp_path, letters, n=16):
