@@ -153,11 +153,15 @@ def generate(kind, out, params):
 @click.option("--plunge-feed", type=float, default=300.0, show_default=True, help="Plunge feed, mm/min.")
 @click.option("--spindle", type=float, default=18000.0, show_default=True, help="Spindle speed, rpm.")
 @click.option("--no-roughing", is_flag=True, help="Finishing pass only.")
+@click.option("--nodata", type=click.Choice(["refuse", "fill", "skip"]), default="refuse", show_default=True,
+              help="Points without a height: refuse, fill (a smooth surface over each hole) or skip (leave the stock).")
+@click.option("--margin", type=float, default=0.0, show_default=True,
+              help="Stock top left uncut on every side to set Z0 on, mm [0: Z is set on the spoilboard].")
 @click.option("--picture", type=click.Path(dir_okay=False), default=None, help="Toolpath picture (PNG) [OUT with .png].")
 @click.option("--no-picture", is_flag=True, help="Do not draw the toolpath picture.")
 @handle_errors
 def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, stepover, rough_stepover, stepdown,
-         allowance, safe_height, resolution, feed, plunge_feed, spindle, no_roughing, picture, no_picture):
+         allowance, safe_height, resolution, feed, plunge_feed, spindle, no_roughing, nodata, margin, picture, no_picture):
     """G-code that mills the terrain IN from a block with a ball-end cutter (roughing, then finishing)."""
     from terrain import read_heightfield
     from terrain.milling import MillSettings, plan_milling, render_toolpath, write_gcode
@@ -165,11 +169,14 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
     settings = MillSettings(stock=stock, exaggeration=exaggeration, base=base, tool_radius=tool_radius,
                             rough_tool_radius=rough_tool_radius, stepover=stepover, rough_stepover=rough_stepover,
                             stepdown=stepdown, allowance=allowance, safe_height=safe_height, resolution=resolution,
-                            feed=feed, plunge_feed=plunge_feed, spindle=spindle, roughing=not no_roughing)
+                            feed=feed, plunge_feed=plunge_feed, spindle=spindle, roughing=not no_roughing,
+                            nodata=nodata, margin=margin)
     problems = settings.validate()
     if problems:
         raise click.BadParameter("; ".join(f"{k.replace('_', '-')}: {m}" for k, m in problems))
     job = plan_milling(read_heightfield(src), settings)
+    for warning in job.warnings:
+        click.echo(f"warning: {warning}", err=True)
     write_gcode(out, job)
     st = job.stats()
     mx, my, relief = st["model_mm"]

@@ -1,0 +1,79 @@
+"""A picture of a milling job: plan view of the passes over the model, and a section."""
+from __future__ import annotations
+
+import os
+import typing
+
+import numpy as np
+
+if typing.TYPE_CHECKING:
+    from .plan import MillJob
+
+__all__ = ["render_toolpath"]
+
+
+def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) -> None:
+    """A PNG of the job: plan view of both passes over the surface, and a section through the middle."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    from projections.imageio import write_image
+
+    from matplotlib.patches import Rectangle
+
+    s = job.settings
+    rx, ry = job.steps
+    ox, oy = job.offset
+    ny, nx = job.surface.shape
+    mx, my = job.size[0], job.size[1]
+    sx, sy = s.stock[0], s.stock[1]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1, 1.2]})
+    ax.imshow(job.surface, origin="lower", extent=(ox, ox + mx, oy, oy + my), cmap="terrain")
+    ax.add_patch(Rectangle((0, 0), sx, sy, fill=False, color="tab:brown", lw=0.8, label="stock"))
+    colours = {"roughing": "tab:orange", "finishing": "black"}
+    for p in job.passes:
+        for k, cut in enumerate(p.cuts):
+            ax.plot(cut[:, 0], cut[:, 1], lw=0.25 if p.name == "finishing" else 0.6, color=colours.get(p.name, "blue"),
+                    label=f"{p.name} (r {p.tool_radius:g} mm)" if k == 0 else None)
+    ax.set(title="toolpath, plan view (mm)", xlabel="X", ylabel="Y", xlim=(-2, sx + 2), ylim=(-2, sy + 2))
+    rapids = []
+    for p in job.passes:
+        for cut in p.cuts:
+            rapids.append(cut[0, :2])
+            rapids.append(cut[-1, :2])
+    if len(rapids) > 2:
+        r = np.array(rapids[1:-1]).reshape(-1, 2, 2)
+        for seg in r:
+            ax.plot(seg[:, 0], seg[:, 1], color="tab:red", lw=0.8, ls="--")
+        ax.plot([], [], color="tab:red", lw=0.8, ls="--", label=f"rapids at Z {s.safe_height:g}")
+    ax.legend(loc="upper right", fontsize=8)
+    fin = job.passes[-1]
+    lines_y = np.unique(np.concatenate([c[:, 1] for c in fin.cuts]))
+    y_mid = float(lines_y[np.argmin(np.abs(lines_y - (oy + my / 2)))])
+    row = min(max(int(round((y_mid - oy) / ry)), 0), ny - 1)
+    xs = ox + np.arange(nx) * rx
+    bx.fill_between(xs, -s.stock[2], job.surface[row], color="0.85", label="terrain (model)")
+    bx.plot(xs, job.surface[row], color="k", lw=0.8)
+    for p in job.passes:
+        pts = np.concatenate(p.cuts)
+        ys = np.unique(pts[:, 1])
+        y_line = ys[np.argmin(np.abs(ys - y_mid))]
+        sel = pts[pts[:, 1] == y_line]
+        ux, inv = np.unique(sel[:, 0], return_inverse=True)
+        deepest = np.full(ux.size, np.inf)
+        np.minimum.at(deepest, inv, sel[:, 2])  # the lowest the tool got at each X over all layers
+        bx.plot(ux, deepest, lw=0.7, color=colours.get(p.name, "blue"), label=f"{p.name} tool tip (Y {y_line:.1f})")
+    bx.axhline(0, color="tab:brown", lw=0.8, label="stock top")
+    bx.axhline(s.safe_height, color="tab:red", lw=0.8, ls="--", label="safe height (rapids)")
+    bx.set(title=f"section at Y = {y_mid:.1f} mm", xlabel="X (mm)", ylabel="Z (mm)")
+    bx.legend(loc="lower right", fontsize=8)
+    st = job.stats()
+    fig.suptitle(f"model {st['model_mm'][0]:.0f}×{st['model_mm'][1]:.0f} mm, relief {st['model_mm'][2]:.1f} mm, "
+                 f"{st['cuts']} cuts, {st['feed_length_mm'] / 1000:.1f} m of feed, ≈{st['estimated_minutes']:.0f} min")
+    fig.tight_layout()
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    write_image(os.fspath(path), rgba.astype(np.uint8), channels=("R", "G", "B"), bits=8)
