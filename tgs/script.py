@@ -164,13 +164,13 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
     return tokens, None
 
 
-def _number(tok: str, quoted: bool, what: str, file, lineno) -> float:
+def _number(tok: str, quoted: bool, what: str, file, lineno, limit: float | None = MAX_NUMBER) -> float:
     if quoted or not _NUMBER.fullmatch(tok):
         raise TgsParseError(f"{what}: expected a number, got {tok!r}", file, lineno)
     v = float(tok)
     if not math.isfinite(v):
         raise TgsParseError(f"{what}: expected a finite number, got {tok!r}", file, lineno)
-    if abs(v) > MAX_NUMBER:
+    if limit is not None and abs(v) > limit:
         raise TgsParseError(f"{what}: {tok} is out of range: numbers in a script are limited to "
                             f"±{MAX_NUMBER:.0e}", file, lineno)
     return v
@@ -204,7 +204,7 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
         if k == "s":
             args.append(tok)
         elif k == "i":
-            v = _number(tok, q, what, file, lineno)
+            v = _number(tok, q, what, file, lineno, limit=None)
             if v != int(v):
                 raise TgsParseError(f"{what}: expected an integer frame number, got {tok!r}", file, lineno)
             if not 0 <= v <= MAX_FRAME_NUMBER:
@@ -260,10 +260,12 @@ def read_script(path: str | os.PathLike) -> "Script":
     path = str(path)
     try:
         with open(path, "rb") as fh:
-            data = fh.read(MAX_SCRIPT_BYTES + 1)
+            # refused by its size before a byte is read; the bounded read covers pipes and growing files
+            data = b"" if os.fstat(fh.fileno()).st_size > MAX_SCRIPT_BYTES else fh.read(MAX_SCRIPT_BYTES + 1)
+            too_big = not data and os.fstat(fh.fileno()).st_size > MAX_SCRIPT_BYTES
     except OSError as e:
         raise TgsError(f"cannot read script: {e.strerror or e}", file=path) from None
-    if len(data) > MAX_SCRIPT_BYTES:
+    if too_big or len(data) > MAX_SCRIPT_BYTES:
         raise TgsError(f"the script is larger than {MAX_SCRIPT_BYTES // 2**20} MiB; real scripts are kilobytes",
                        file=path)
     try:
