@@ -165,7 +165,7 @@ def load_located(text: str, file: str) -> Located:
         def scalar(n: yaml.Node) -> object:
             try:
                 return loader.construct_object(n, deep=True)
-            except (ValueError, TypeError, OverflowError) as exc:  # e.g. !!timestamp 2020-13-45, a 5000-digit int
+            except (ValueError, TypeError, OverflowError, AttributeError) as exc:  # !!timestamp 2020-13-45, 5000 digits
                 raise yaml.MarkedYAMLError(problem=f"cannot read the value {n.value[:40]!r} ({exc})",
                                            problem_mark=n.start_mark) from None
 

@@ -5,11 +5,12 @@ import sys
 
 import click
 
-from .errors import EXIT_INPUT
+from .errors import EXIT_INPUT, handle_errors
 
 
 @click.command("validate")
 @click.argument("spec", type=click.Path(dir_okay=False))
+@handle_errors
 def command(spec):
     """Check SPEC; print each problem and exit 2 if there are any."""
     from jobs import SpecValidationError

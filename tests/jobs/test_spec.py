@@ -126,3 +126,59 @@ def test_output_that_is_a_file(tmp_path):
     (tmp_path / "out").write_text("not a directory")
     got = problems(GOOD, tmp_path)
     assert got[0].startswith(f"output: expected a directory, but {tmp_path / 'out'} is a file")
+
+
+MANY = """\
+name: demo
+output: out
+frames: 5-1
+terrain:
+  fbm: {seed: 1, size: -3, cell: 30, height: 500}
+  erode:
+    - thermal: {iterations: -1}
+camera:
+  keyframes:
+    - {frame: 0, position: [100, 100], heading: north, pitch: -20}
+    - {frame: 3, position: [900, 900, 800], heading: 50, pitch: -200}
+  tweens: -1
+view:
+  fisheye: {size: 0, aperture: 400, widht: 3}
+render:
+  engine: builtin
+  format: jpg
+  samples: 0
+  sun_elevaton: 30
+execution: {retries: -1, bogus: 1}
+"""
+
+
+def test_every_problem_in_every_section_in_one_go(tmp_path):
+    # Each section is checked on its own: a bad key beside a bad value, a bad format beside bad
+    # engine settings, a bad source beside a bad eroder all report both (they came in 3 rounds).
+    got = problems(MANY, tmp_path)
+    f = str(tmp_path / "job.yaml")
+    expected = [
+        ("frames", 3), ("terrain.fbm.size", 5), ("terrain.erode[0].thermal.iterations", 7),
+        ("camera.keyframes[0].position", 10), ("camera.keyframes[0].heading", 10), ("camera.keyframes[1].pitch", 11),
+        ("camera.tweens", 12), ("view.fisheye.size", 14), ("view.fisheye.aperture", 14), ("view.fisheye.widht", 14),
+        ("render.format", 17), ("render.samples", 18), ("render.sun_elevaton", 19),
+        ("execution.retries", 20), ("execution.bogus", 20),
+    ]
+    assert sorted((g.split(":")[0], int(g.rsplit(":", 1)[1].rstrip(")"))) for g in got) == sorted(expected)
+    assert all(g.endswith(")") and f in g for g in got)
+    assert [int(g.rsplit(":", 1)[1].rstrip(")")) for g in got] == sorted(int(g.rsplit(":", 1)[1].rstrip(")")) for g in got)
+
+
+def test_cross_field_checks_run_beside_a_bad_field(tmp_path):
+    # The keyframe's own check (pitch) runs although its position is bad; the rig's although a key is unknown.
+    bad = GOOD.replace("[100, 100, 900], heading: 45, pitch: -20", "[100, 100], heading: 45, pitch: -120") \
+              .replace("mono: {width: 64", "mono: {widht: 1, width: 0")
+    got = [g.split(" (")[0] for g in problems(bad, tmp_path)]
+    assert "camera.keyframes[0].pitch: expected a pitch between -90 and 90 degrees, got -120.0" in got
+    assert "view.mono.width: must be a positive integer, got 0" in got
+    assert len(got) == 4
+
+
+def test_unknown_engine_and_format_together(tmp_path):
+    got = problems(GOOD.replace("engine: builtin", "engine: bultin").replace("format: png", "format: jpg"), tmp_path)
+    assert [g.split(":")[0] for g in got] == ["render.engine", "render.format"]
