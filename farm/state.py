@@ -9,7 +9,7 @@ table.
 States are those of the latest run: a ``RunStarted`` sends what an earlier run
 left failed, blocked, lost, invalid or unfinished back to ``pending`` (a resume
 redoes it); ``done`` stays done (a resume may still refuse it when its inputs
-changed: then it is submitted again and goes ``done → pending → running``).
+changed: then it is submitted again and goes ``done → invalid → pending → running``).
 
 Example
 -------
@@ -58,7 +58,6 @@ TRANSITIONS: dict[tuple[TaskStatus, TaskStatus], str] = {
     ("failed", "pending"): "tried again",
     ("blocked", "pending"): "a new run",
     ("done", "invalid"): "a journaled output no longer verifies",
-    ("done", "pending"): "a later run did not accept it (its inputs changed)",
     ("invalid", "pending"): "to be done again",
 }
 
@@ -321,8 +320,8 @@ class _Folder:
 
     def submitted(self, t: _Task, e: Submitted) -> None:
         if t.state == "done" and t.done_run < self.run:
-            self.move(t, "pending", e, "redone: this run did not accept its earlier result")
-        elif t.state in ("lost", "invalid", "failed"):
+            self.move(t, "invalid", e, "this run did not accept its earlier result (its inputs changed)")
+        if t.state in ("lost", "invalid", "failed"):
             self.move(t, "pending", e, "requeued")
         t.attempts = e.attempt if e.attempt > 0 else t.attempts + 1
         self.move(t, "running", e, f"attempt {t.attempts}")
