@@ -4,6 +4,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections import abc
 from dataclasses import dataclass, field, fields, is_dataclass
 from functools import cached_property
 from typing import Any, Iterator, Mapping
@@ -90,16 +91,49 @@ class TaskGraph:
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(to_jsonable(self), indent=indent, sort_keys=False)
 
+    def write_json(self, fh) -> None:
+        """Write ``to_json(indent=None)``'s document to a text stream task by task, in bounded memory.
+
+        Parameters shared by many tasks (the renderer, the terrain source) are converted once.
+        """
+        memo: dict[int, Any] = {}
+        dumps = json.JSONEncoder(separators=(", ", ": ")).encode
+
+        def convert(value: Any) -> Any:
+            if type(value) in _PLAIN:
+                return value
+            key = id(value)
+            if key not in memo:
+                memo[key] = to_jsonable(value)
+            return memo[key]
+
+        names = [f.name for f in fields(Task)]
+        fh.write('{"type": "TaskGraph", "tasks": [')
+        for i, t in enumerate(self.tasks):
+            row = {"type": "Task"}
+            for name in names:
+                v = getattr(t, name)
+                row[name] = {str(k): convert(x) for k, x in v.items()} if name == "params" else to_jsonable(v)
+            fh.write((", " if i else "") + dumps(row))
+        fh.write(f'], "name": {dumps(self.name)}, "meta": {dumps(to_jsonable(self.meta))}}}\n')
+
 
 def to_jsonable(value: Any) -> Any:
     """Dataclasses, tuples and mappings → plain JSON values (the dataclass type name kept as ``type``)."""
+    kind = type(value)
+    if kind in _PLAIN:
+        return value
+    if kind is float:
+        return round(value, 9)
+    if kind is tuple or kind is list:
+        return [to_jsonable(v) for v in value]
+    if kind is dict or isinstance(value, abc.Mapping):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
     if is_dataclass(value) and not isinstance(value, type):
-        out = {"type": type(value).__name__}
+        out = {"type": kind.__name__}
         for f in fields(value):
             out[f.name] = to_jsonable(getattr(value, f.name))
         return out
-    if isinstance(value, Mapping):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [to_jsonable(v) for v in value]
     if isinstance(value, float):
@@ -107,6 +141,9 @@ def to_jsonable(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return value
+
+
+_PLAIN = (str, int, bool, type(None))
 
 
 def fingerprints(graph: TaskGraph) -> dict[str, str]:

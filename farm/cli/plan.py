@@ -16,7 +16,7 @@ def command(spec, as_json):
 
     job, graph = plan_spec(spec)
     if as_json:
-        click.echo(graph.to_json())
+        graph.write_json(click.get_text_stream("stdout"))  # streamed: a 120,000-task graph in bounded memory
         return
     from rich.console import Console
     from rich.table import Table
