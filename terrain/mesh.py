@@ -7,10 +7,15 @@ is interpolated (the mean of the four corners, which is the bilinear surface's
 height at the cell centre). Faces are counter-clockwise seen from above, so
 their normals point up.
 
-:func:`pyramid` builds levels of detail by halving the resolution; a level's
-grid points are grid points of the level below (the nesting that LOD schemes
-rely on to avoid cracks). Grids of 2^k + 1 points a side halve without losing
-their far edges.
+:func:`lod_meshes` builds levels of detail by halving the resolution; a
+level's vertices are vertices of the level below (the nesting that LOD schemes
+rely on to avoid cracks) and every level keeps the last row and column, so each
+covers the terrain's full extent. :func:`pyramid` gives the regular heightfields
+of every 2^k-th point; only grids of 2^k + 1 points a side halve that way
+without losing their north and east edges.
+
+:func:`close_mesh` turns an open surface into a closed solid for 3D printing:
+walls straight down from its rim and a flat base (``write_mesh(..., closed=True)``).
 
 Writers pick the format by extension (:func:`write_mesh`), apply vertical
 exaggeration (z × factor) as they write, and write atomically (a temporary file
@@ -39,8 +44,8 @@ from .errors import TerrainError, TerrainFormatError, TerrainParameterError
 from .formats._atomic import atomic_path
 from .heightfield import Heightfield
 
-__all__ = ["Mesh", "grid_mesh", "pyramid", "write_mesh", "write_obj", "write_ply", "write_stl",
-           "MESH_WRITERS"]
+__all__ = ["Mesh", "grid_mesh", "pyramid", "lod_meshes", "close_mesh", "write_mesh", "write_obj", "write_ply",
+           "write_stl", "MESH_WRITERS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,6 +81,11 @@ class Mesh:
         v[:, 2] *= float(factor)
         return Mesh(v, self.faces)
 
+    def volume(self) -> float:
+        """Signed volume enclosed (divergence theorem): positive for a closed mesh whose normals point out."""
+        a, b, c = (self.vertices[self.faces[:, k]] for k in range(3))
+        return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
     def face_normals(self) -> np.ndarray:
         """Unit normals (m, 3) by the right-hand rule; zero for degenerate faces."""
         a, b, c = (self.vertices[self.faces[:, k]] for k in range(3))
@@ -99,19 +109,25 @@ def grid_mesh(hf: Heightfield, split: int = 2) -> Mesh:
     >>> m.vertices[-1].tolist()   # the interpolated midpoint
     [1.0, 1.0, 1.0]
     """
+    xs, ys = hf.coordinates()
+    return _rectilinear_mesh(xs, ys, hf.heights, hf.nodata, split)
+
+
+def _rectilinear_mesh(xs: np.ndarray, ys: np.ndarray, heights: np.ndarray, nodata: np.ndarray | None,
+                      split: int) -> Mesh:
+    """:func:`grid_mesh` of a grid whose columns sit at ``xs`` and rows at ``ys`` (any increasing spacing)."""
     if split not in (2, 4):
         raise TerrainParameterError("split", f"must be 2 or 4 triangles per cell, got {split}")
-    ny, nx = hf.shape
-    s = hf.spacing
-    ii, jj = np.meshgrid(np.arange(nx), np.arange(ny))
-    h = hf.heights.astype(np.float64)
-    verts = np.column_stack([(hf.origin[0] + ii * s).ravel(), (hf.origin[1] + jj * s).ravel(), h.ravel()])
+    ny, nx = heights.shape
+    xx, yy = np.meshgrid(np.asarray(xs, np.float64), np.asarray(ys, np.float64))
+    h = heights.astype(np.float64)
+    verts = np.column_stack([xx.ravel(), yy.ravel(), h.ravel()])
     idx = np.arange(ny * nx).reshape(ny, nx)
     a, b = idx[:-1, :-1], idx[:-1, 1:]  # south-west, south-east corners of each cell
     c, d = idx[1:, 1:], idx[1:, :-1]  # north-east, north-west
     full = np.ones((ny - 1, nx - 1), bool)
-    if hf.nodata is not None:
-        m = hf.nodata
+    if nodata is not None:
+        m = nodata
         full = ~(m[:-1, :-1] | m[:-1, 1:] | m[1:, 1:] | m[1:, :-1])
     a, b, c, d = a[full], b[full], c[full], d[full]
     if split == 2:
@@ -122,7 +138,7 @@ def grid_mesh(hf: Heightfield, split: int = 2) -> Mesh:
         verts = np.vstack([verts, centre])
         faces = np.stack([np.column_stack([a, b, mid]), np.column_stack([b, c, mid]),
                           np.column_stack([c, d, mid]), np.column_stack([d, a, mid])], axis=1).reshape(-1, 3)
-    if hf.nodata is not None:  # drop the vertices no face uses (no-data heights among them)
+    if nodata is not None:  # drop the vertices no face uses (no-data heights among them)
         used = np.zeros(verts.shape[0], bool)
         used[faces.ravel()] = True
         renumber = np.cumsum(used) - 1
@@ -151,7 +167,9 @@ def pyramid(hf: Heightfield, levels: int | None = None, *, smooth: bool = False)
     low-passes with a [1 2 1]/4 binomial filter before each halving (less
     aliasing, but the coarse heights are then averages, not samples).
     ``levels`` counts all levels including ``hf`` itself; by default halving
-    goes on while both sides keep at least 2 points.
+    goes on while both sides keep at least 2 points. Unless a side has 2^k + 1
+    points, level k stops short of the north or east edge (by less than one
+    of its cells): :func:`lod_meshes` gives meshes that cover the full extent.
 
     Example
     -------
@@ -178,16 +196,153 @@ def pyramid(hf: Heightfield, levels: int | None = None, *, smooth: bool = False)
     return tuple(out)
 
 
+def _kept(n: int, step: int) -> np.ndarray:
+    """Indices 0, step, 2·step, … and always the last: a level's rows or columns."""
+    idx = np.arange(0, n, step)
+    return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
+
+
+def lod_meshes(hf: Heightfield, levels: int | None = None, split: int = 2, *, smooth: bool = False) -> tuple[Mesh, ...]:
+    """Meshes of ``hf`` at successively halved resolution, each covering the terrain's full extent.
+
+    Level k keeps the rows and columns 0, 2^k, 2·2^k, … of ``hf`` and always its
+    last row and column, so every level's vertices are vertices of every finer
+    level (no cracks between levels) and every level's bounding box is the
+    terrain's. On a grid of 2^k + 1 points these are :func:`pyramid`'s levels;
+    on any other the last row and column of cells are narrower. ``smooth=True``
+    low-passes with a [1 2 1]/4 binomial filter before each halving. ``levels``
+    counts all levels including the full one; by default halving goes on while
+    both sides keep at least 2 points.
+
+    Example
+    -------
+    >>> hf = Heightfield(np.zeros((70, 100), np.float32), spacing=10.0)
+    >>> [m.vertices[:, :2].max(axis=0).tolist() for m in lod_meshes(hf, 3)]
+    [[990.0, 690.0], [990.0, 690.0], [990.0, 690.0]]
+    """
+    xs, ys = hf.coordinates()
+    cols, rows = np.arange(hf.shape[1]), np.arange(hf.shape[0])
+    h = hf.heights.astype(np.float64)
+    mask = hf.nodata
+    out = [_rectilinear_mesh(xs, ys, hf.heights, mask, split)]
+    while levels is None or len(out) < levels:
+        if rows.size < 3 or cols.size < 3:
+            if levels is not None:
+                raise TerrainParameterError("levels", f"{levels} asked for, but a {hf.shape[0]}×{hf.shape[1]} grid "
+                                                      f"halves only {len(out) - 1} times")
+            break
+        if smooth:
+            h = _binomial_halve(h, np.ones(h.shape, bool) if mask is None else ~mask)
+        keep_r, keep_c = _kept(rows.size, 2), _kept(cols.size, 2)
+        rows, cols = rows[keep_r], cols[keep_c]
+        h = h[np.ix_(keep_r, keep_c)]
+        mask = None if mask is None else mask[np.ix_(keep_r, keep_c)]
+        out.append(_rectilinear_mesh(xs[cols], ys[rows], h.astype(np.float32), mask, split))
+    return tuple(out)
+
+
+# -- closed solids ---------------------------------------------------------------------------
+def _rim(mesh: Mesh) -> np.ndarray:
+    """The surface's one boundary loop as vertex indices, in the faces' direction (counter-clockwise)."""
+    f = mesh.faces
+    n = mesh.n_vertices
+    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = edges[:, 0] * n + edges[:, 1]
+    order = np.sort(key)
+    if order.size > 1 and (order[1:] == order[:-1]).any():
+        raise TerrainError("mesh has an edge used twice in the same direction (inconsistent or overlapping faces); "
+                           "cannot close it")
+    reverse = edges[:, 1] * n + edges[:, 0]
+    at = np.minimum(np.searchsorted(order, reverse), order.size - 1)
+    rim = edges[order[at] != reverse]  # directed edges whose reverse no face has
+    if rim.size == 0:
+        raise TerrainError("mesh has no open edges: it is closed already")
+    nxt = np.full(n, -1, np.int64)
+    if np.unique(rim[:, 0]).size != rim.shape[0]:
+        raise TerrainError("the surface's rim touches itself at a vertex (no-data cells meeting at a corner?); "
+                           "fill the no-data first to close it")
+    nxt[rim[:, 0]] = rim[:, 1]
+    loop = [int(rim[0, 0])]
+    while True:
+        step = int(nxt[loop[-1]])
+        if step == loop[0]:
+            break
+        if step < 0 or len(loop) > rim.shape[0]:
+            raise TerrainError("the surface's rim is not a closed loop; cannot close it")
+        loop.append(step)
+    if len(loop) != rim.shape[0]:
+        raise TerrainError(f"the surface has more than one rim ({rim.shape[0] - len(loop)} of its {rim.shape[0]} open "
+                           "edges are not on the outer one: no-data holes or separate pieces); fill the no-data "
+                           "first to close it")
+    return np.array(loop, np.int64)
+
+
+def close_mesh(mesh: Mesh, base: float | None = None) -> Mesh:
+    """A closed solid for 3D printing: the surface ``mesh``, walls straight down from its rim, a flat base.
+
+    ``mesh`` is an open surface with its faces counter-clockwise seen from above
+    and one rim (a grid mesh without no-data holes, a TIN). Walls run from each
+    rim edge down to z = ``base`` and the base is the rim's outline triangulated
+    (Shewchuk's Triangle, constrained to the rim, no new vertices), facing down.
+    Every edge of the result is shared by exactly two faces, in opposite
+    directions, the normals point outwards, and the enclosed volume is that
+    under the surface down to ``base``. ``base`` defaults to the lowest vertex
+    less a tenth of the height range (a twentieth of the plan's shorter side if
+    the surface is flat). Writers apply exaggeration after closing, so it scales
+    the base's z too.
+
+    Example
+    -------
+    >>> solid = close_mesh(grid_mesh(Heightfield(np.full((3, 4), 2.0, np.float32), spacing=1.0)), base=0.0)
+    >>> round(solid.volume(), 9)   # 3 × 2 m of plan, 2 m high
+    12.0
+    """
+    import triangle
+
+    loop = _rim(mesh)
+    v = mesh.vertices
+    xy = v[loop, :2]
+    area = 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
+    if not area > 0:
+        raise TerrainError("the surface's rim runs clockwise seen from above: its faces must face up to close it")
+    lowest = float(v[:, 2].min())
+    if base is None:
+        relief = float(v[:, 2].max()) - lowest
+        span = xy.max(axis=0) - xy.min(axis=0)
+        base = lowest - (0.1 * relief if relief > 0 else 0.05 * float(span.min()))
+    base = float(base)
+    if not (np.isfinite(base) and base < lowest):
+        raise TerrainParameterError("base", f"must be below the surface's lowest point {lowest:g}, got {base:g}")
+    n, k = mesh.n_vertices, loop.size
+    bottom = np.column_stack([xy, np.full(k, base)])
+    top_a, top_b = loop, np.roll(loop, -1)
+    low_a = n + np.arange(k)
+    low_b = np.roll(low_a, -1)
+    walls = np.concatenate([np.column_stack([top_b, top_a, low_a]), np.column_stack([top_b, low_a, low_b])])
+    seg = np.column_stack([np.arange(k), np.roll(np.arange(k), -1)])
+    tri = triangle.triangulate({"vertices": xy, "segments": seg}, "pQ")
+    if tri["vertices"].shape[0] != k:
+        raise TerrainError("the surface's rim crosses itself in plan; cannot close it")
+    t = tri["triangles"].astype(np.int64)
+    p0, p1, p2 = xy[t[:, 0]], xy[t[:, 1]], xy[t[:, 2]]
+    up = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p1[:, 1] - p0[:, 1]) * (p2[:, 0] - p0[:, 0]) > 0
+    t[up] = t[up][:, ::-1]  # the base faces down
+    return Mesh(np.vstack([v, bottom]), np.concatenate([mesh.faces, walls, n + t]))
+
+
 # -- writers ---------------------------------------------------------------------------------
-def _prepare(mesh: Mesh, exaggeration: float, path) -> Mesh:
+def _prepare(mesh: Mesh, exaggeration: float, path, closed: bool = False, base: float | None = None) -> Mesh:
     if not np.isfinite(exaggeration):
         raise TerrainParameterError("exaggeration", f"must be a finite number, got {exaggeration}")
     if not np.isfinite(mesh.vertices).all():
         raise TerrainFormatError(path, "mesh has non-finite vertices (no-data heights?); nothing written")
+    if closed:
+        mesh = close_mesh(mesh, base)
     return mesh if exaggeration == 1.0 else mesh.exaggerated(exaggeration)
 
 
-def write_obj(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
+def write_obj(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0, *, closed: bool = False,
+              base: float | None = None) -> None:
     """Wavefront OBJ: ``v x y z`` lines (metres, z × exaggeration) then 1-based ``f a b c``.
 
     Example
@@ -198,7 +353,7 @@ def write_obj(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
     >>> open(p).read().splitlines()[1:3]
     ['v 0 0 3', 'v 5 0 3']
     """
-    m = _prepare(mesh, exaggeration, path)
+    m = _prepare(mesh, exaggeration, path, closed, base)
     head = (f"# tgs-farm terrain mesh: {m.n_vertices} vertices, {m.n_faces} triangles, "
             f"z exaggeration {exaggeration:g}\n")
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as fh:
@@ -214,7 +369,8 @@ def _write_rows(fh, fmt: str, rows: np.ndarray, chunk: int = 65536) -> None:
         fh.write((fmt * block.shape[0]) % tuple(block.ravel().tolist()))
 
 
-def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
+def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0, *, closed: bool = False,
+              base: float | None = None) -> None:
     """Binary little-endian PLY: float32 x y z per vertex, uint8 count + int32 indices per face.
 
     Example
@@ -225,7 +381,7 @@ def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
     >>> open(p, "rb").read().split(b"end_header")[0].count(b"element")
     2
     """
-    m = _prepare(mesh, exaggeration, path)
+    m = _prepare(mesh, exaggeration, path, closed, base)
     header = ("ply\nformat binary_little_endian 1.0\n"
               f"comment tgs-farm terrain mesh, z exaggeration {exaggeration:g}\n"
               f"element vertex {m.n_vertices}\nproperty float x\nproperty float y\nproperty float z\n"
@@ -242,7 +398,8 @@ def write_ply(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
 _STL_FACET = np.dtype([("normal", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
 
-def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
+def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0, *, closed: bool = False,
+              base: float | None = None) -> None:
     """Binary STL: 80-byte header, uint32 facet count, then per facet normal, 3 vertices, uint16 0.
 
     Example
@@ -253,7 +410,7 @@ def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
     >>> int(np.frombuffer(open(p, "rb").read()[80:84], "<u4")[0])
     8
     """
-    m = _prepare(mesh, exaggeration, path)
+    m = _prepare(mesh, exaggeration, path, closed, base)
     if m.n_faces >= 2**32:
         raise TerrainError(f"{m.n_faces} triangles exceed binary STL's uint32 count")
     # The header must not start with "solid", or readers take the file for ASCII STL.
@@ -272,8 +429,12 @@ def write_stl(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) ->
 MESH_WRITERS: dict[str, Callable[..., None]] = {".obj": write_obj, ".ply": write_ply, ".stl": write_stl}
 
 
-def write_mesh(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -> None:
+def write_mesh(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0, *, closed: bool = False,
+               base: float | None = None) -> None:
     """Write ``mesh`` as OBJ, PLY or binary STL, chosen by the extension of ``path``.
+
+    ``closed=True`` writes the closed solid of :func:`close_mesh` (walls and a
+    base at z = ``base``), watertight for 3D printing.
 
     Example
     -------
@@ -290,4 +451,4 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh, exaggeration: float = 1.0) -
     except KeyError:
         raise TerrainFormatError(path, f"unknown mesh format {ext or '(no extension)'!r}; "
                                         f"known: {', '.join(sorted(MESH_WRITERS))}") from None
-    writer(path, mesh, exaggeration)
+    writer(path, mesh, exaggeration, closed=closed, base=base)

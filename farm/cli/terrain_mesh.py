@@ -19,27 +19,35 @@ from .errors import handle_errors
               help="Write this many levels of detail, OUT_lod0 … (each halving the resolution).")
 @click.option("--smooth-lod", is_flag=True, help="Low-pass (binomial) before each halving.")
 @click.option("--tin", is_flag=True, help="IN is an XYZ spot-height file: write its Delaunay TIN.")
+@click.option("--solid", is_flag=True, help="A closed solid for 3D printing: walls down from the rim and a flat base.")
+@click.option("--base", type=float, default=None,
+              help="Height of the solid's base in metres, before exaggeration [the lowest point less a tenth of the relief].")
 @handle_errors
-def command(terrain_in, out, split, exaggeration, lod, smooth_lod, tin):
-    """Write the terrain IN as a triangle mesh OUT (.obj, .ply or binary .stl)."""
+def command(terrain_in, out, split, exaggeration, lod, smooth_lod, tin, solid, base):
+    """Write the terrain IN as a triangle mesh OUT (.obj, .ply or binary .stl).
+
+    Every level of detail covers the terrain's full extent.
+    """
     from terrain import read_heightfield
-    from terrain.mesh import grid_mesh, pyramid, write_mesh
+    from terrain.mesh import lod_meshes, write_mesh
     from terrain.points import read_spot_heights
     from terrain.tin import triangulate
+
+    if base is not None and not solid:
+        raise click.UsageError("--base applies to --solid")
+    what = "closed solid, " if solid else ""
 
     if tin:
         if lod != 1:
             raise click.UsageError("--lod applies to heightfields, not to --tin")
         t = triangulate(read_spot_heights(terrain_in))
-        write_mesh(out, t.to_mesh(), exaggeration)
-        click.echo(f"{out}: TIN of {len(t.points)} spot heights, {t.n_triangles} triangles")
+        write_mesh(out, t.to_mesh(), exaggeration, closed=solid, base=base)
+        click.echo(f"{out}: {what}TIN of {len(t.points)} spot heights, {t.n_triangles} triangles")
         return
-    levels = pyramid(read_heightfield(terrain_in), lod, smooth=smooth_lod)
+    hf = read_heightfield(terrain_in)
     stem, ext = os.path.splitext(out)
-    for k, hf in enumerate(levels):
+    for k, m in enumerate(lod_meshes(hf, lod, int(split), smooth=smooth_lod)):
         path = out if lod == 1 else f"{stem}_lod{k}{ext}"
-        m = grid_mesh(hf, int(split))
-        write_mesh(path, m, exaggeration)
-        ny, nx = hf.shape
-        click.echo(f"{path}: {nx}×{ny} grid at {hf.spacing:g} m, {m.n_vertices} vertices, "
-                   f"{m.n_faces} triangles, z × {exaggeration:g}")
+        write_mesh(path, m, exaggeration, closed=solid, base=base)
+        click.echo(f"{path}: {what}level {k}, {m.n_vertices} vertices, {m.n_faces} triangles on the surface, "
+                   f"z × {exaggeration:g}")

@@ -233,3 +233,149 @@ def test_farm_terrain_mesh_subprocess(tmp_path):
     res = run(str(tmp_path / "absent.ter"), "x.stl")
     assert res.returncode == 2 and "absent.ter" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "x.stl").exists()
+
+
+# -- levels of detail that cover the terrain, closed solids (issue 12) -------------------------
+def bbox(m: Mesh) -> tuple[float, ...]:
+    return tuple(m.vertices[:, :2].min(axis=0).tolist() + m.vertices[:, :2].max(axis=0).tolist())
+
+
+@pytest.mark.parametrize("split", [2, 4])
+def test_every_level_of_a_100_by_70_grid_covers_the_terrain(split):
+    from terrain.mesh import lod_meshes
+
+    hf = Heightfield(np.random.default_rng(2).normal(0, 5, (70, 100)).astype(np.float32), spacing=3.0,
+                     origin=(500.0, -20.0))
+    levels = lod_meshes(hf, split=split)
+    assert len(levels) == 8  # 100 → 51 → 26 → 14 → 8 → 5 → 3 → 2 columns
+    finer = None
+    for k, m in enumerate(levels):
+        assert bbox(m) == hf.extent, f"level {k} covers {bbox(m)}, the terrain {hf.extent}"
+        a, b, c = (m.vertices[m.faces[:, q], :2] for q in range(3))
+        area = 0.5 * ((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+        assert area.min() > 0 and area.sum() == pytest.approx(99 * 3.0 * 69 * 3.0)  # tiles the whole plan
+        corners = m.vertices[: m.n_vertices - (split == 4) * (m.n_faces // 4)]
+        if finer is not None:  # nested: every vertex of a level is a vertex of the finer one, same height
+            known = {tuple(p) for p in finer.tolist()}
+            assert all(tuple(p) in known for p in corners.tolist())
+        else:
+            np.testing.assert_array_equal(corners[:, 2], hf.heights.ravel())
+        finer = corners
+    # level k keeps the columns 0, 2^k, 2·2^k, … and the last one
+    xs = np.unique(levels[3].vertices[:, 0]) if split == 2 else None
+    if xs is not None:
+        np.testing.assert_array_equal(xs, 500.0 + 3.0 * np.r_[0:100:8, 99])
+
+
+def test_the_old_pyramid_levels_do_shrink():
+    hf = Heightfield(np.zeros((70, 100), np.float32), spacing=3.0)
+    assert pyramid(hf)[1].extent == (0.0, 0.0, 294.0, 204.0)  # why meshes are built by lod_meshes
+
+
+def watertight(m: Mesh) -> None:
+    edges = np.concatenate([m.faces[:, [0, 1]], m.faces[:, [1, 2]], m.faces[:, [2, 0]]])
+    directed = {tuple(e) for e in edges.tolist()}
+    assert len(directed) == len(edges), "an edge is used twice in the same direction"
+    assert all((b, a) in directed for a, b in directed), "an edge belongs to one face only"
+    _, counts = np.unique(np.sort(edges, axis=1), axis=0, return_counts=True)
+    assert (counts == 2).all()
+    normals = m.face_normals()
+    assert (np.linalg.norm(normals, axis=1) > 0.5).all(), "degenerate faces"
+
+
+def signed_volume(tris: np.ndarray) -> float:
+    return float(np.einsum("ij,ij->i", tris[:, 0], np.cross(tris[:, 1], tris[:, 2])).sum() / 6.0)
+
+
+@pytest.mark.parametrize("split", [2, 4])
+def test_closed_solid_of_a_plane_is_watertight_with_the_analytic_volume(split):
+    from terrain.mesh import close_mesh
+
+    y, x = np.mgrid[0:21, 0:33].astype(float)
+    plane = Heightfield((0.3 * x * 5 - 0.2 * y * 5 + 40).astype(np.float32), spacing=5.0, origin=(100.0, 200.0))
+    m = close_mesh(grid_mesh(plane, split), base=10.0)
+    watertight(m)
+    mean_height = 40 + 0.3 * 80 - 0.2 * 50  # the plane at the centre of the 160 × 100 m plan
+    assert m.volume() == pytest.approx(160 * 100 * (mean_height - 10.0), rel=1e-12)
+    assert signed_volume(m.vertices[m.faces]) > 0  # normals out
+    flat = close_mesh(grid_mesh(Heightfield(np.full((4, 6), 7.0, np.float32), spacing=2.0)))
+    watertight(flat)
+    assert flat.vertices[:, 2].min() == pytest.approx(7.0 - 0.05 * 6.0)  # flat: a twentieth of the short side
+    assert flat.volume() == pytest.approx(10 * 6 * 0.3)
+    # a TIN of spot heights closes too (its rim is the convex hull)
+    from terrain.points import SpotHeights
+    from terrain.tin import triangulate
+
+    rng = np.random.default_rng(5)
+    px, py = rng.uniform(0, 100, 300), rng.uniform(0, 100, 300)
+    tin = triangulate(SpotHeights.from_arrays(px, py, 2 * px + py)).to_mesh()
+    solid = close_mesh(tin, base=-5.0)
+    watertight(solid)
+    a, b, c = (tin.vertices[tin.faces[:, q]] for q in range(3))
+    plan = 0.5 * np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+    prism = plan * ((a[:, 2] + b[:, 2] + c[:, 2]) / 3 + 5.0)  # exact for a plane over each triangle
+    assert solid.volume() == pytest.approx(prism.sum(), rel=1e-12)
+
+
+def test_closed_stl_read_back_is_watertight(tmp_path):
+    hf = read_heightfield(SUNSET)
+    small = Heightfield(hf.heights[:40, :57], hf.spacing, hf.origin)
+    write_mesh(tmp_path / "s.stl", grid_mesh(small), exaggeration=2.0, closed=True, base=-1000.0)
+    normals, tris = read_stl(tmp_path / "s.stl")
+    # weld the facets' corners by their exact float32 coordinates, then check the solid
+    verts, index = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
+    m = Mesh(verts, index.reshape(-1, 3))
+    watertight(m)
+    assert m.n_faces == 2 * 56 * 39 + 2 * 2 * (56 + 39) + (2 * (56 + 39) - 2)
+    cross = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    assert (np.einsum("ij,ij->i", cross, normals) > 0).all()  # stored normals agree with the winding
+    assert verts[:, 2].min() == -2000.0  # the base, exaggerated with the rest
+    h = small.heights.astype(np.float64) * 2
+    # volume of the bilinear-free split-2 surface: sum over triangles of plan area × mean height above the base
+    expect = sum(0.5 * 30 * 30 * ((h[j, i] + h[j, i + 1] + h[j + 1, i + 1]) + (h[j, i] + h[j + 1, i + 1] + h[j + 1, i])) / 3
+                 for j in range(39) for i in range(56)) + 56 * 39 * 900 * 2000
+    assert signed_volume(tris.astype(np.float64)) == pytest.approx(expect, rel=1e-6)
+
+
+def test_closing_refuses_what_it_cannot_close():
+    from terrain.mesh import close_mesh
+
+    h = np.zeros((6, 6), np.float32)
+    mask = np.zeros(h.shape, bool)
+    mask[2:4, 2:4] = True  # a hole inside: two rims
+    with pytest.raises(TerrainError, match="more than one rim"):
+        close_mesh(grid_mesh(Heightfield(h, 1.0, nodata=mask)))
+    with pytest.raises(TerrainError, match="below the surface's lowest point"):
+        close_mesh(grid_mesh(Heightfield(h, 1.0)), base=0.0)
+    closed = close_mesh(grid_mesh(Heightfield(h, 1.0)), base=-1.0)
+    with pytest.raises(TerrainError, match="closed already"):
+        close_mesh(closed)
+
+
+def test_cli_solid_and_lod_on_a_non_power_of_two_grid(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_mesh import command
+    from terrain import write_heightfield
+
+    hf = Heightfield(np.random.default_rng(7).uniform(0, 20, (70, 100)).astype(np.float32), spacing=3.0)
+    src = tmp_path / "t.exr"
+    write_heightfield(src, hf)
+    res = CliRunner().invoke(command, [str(src), str(tmp_path / "t.stl"), "--lod", "3", "--solid", "--base", "-5"])
+    assert res.exit_code == 0, res.output
+    for k in range(3):
+        normals, tris = read_stl(tmp_path / f"t_lod{k}.stl")
+        verts, index = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
+        watertight(Mesh(verts, index.reshape(-1, 3)))
+        assert verts[:, :2].min(axis=0).tolist() == [0, 0] and verts[:, :2].max(axis=0).tolist() == [297, 207]
+        assert verts[:, 2].min() == -5.0
+    res = CliRunner().invoke(command, [str(src), str(tmp_path / "u.stl"), "--base", "-5"])
+    assert res.exit_code == 2 and "--base applies to --solid" in res.output
+
+
+def test_docstring_examples():
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module("terrain.mesh"), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
