@@ -56,6 +56,7 @@ TRANSITIONS: dict[tuple[TaskStatus, TaskStatus], str] = {
     ("lost", "failed"): "lost too often",
     ("lost", "done"): "its result arrived after all",
     ("failed", "pending"): "tried again",
+    ("failed", "done"): "a verified result arrived after the verdict (adopted)",
     ("blocked", "pending"): "a new run",
     ("done", "invalid"): "a journaled output no longer verifies",
     ("invalid", "pending"): "to be done again",
