@@ -327,7 +327,7 @@ def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passe
     """Write a frame's chosen passes in the layout of the format its extension names.
 
     ``layers`` maps pass names to (H, W) or (H, W, k) float arrays; a missing
-    ``alpha`` is opaque. PNG and TIFF get R G B (+ A: the alpha or the
+    ``alpha`` is opaque, and alpha and coverage are clamped to [0, 1]. PNG and TIFF get R G B (+ A: the alpha or the
     coverage pass), 8 and 16 bits, with the sRGB transfer applied to linear
     colour (``linear``; integer sources are display colour already) — the one
     place that decides it — and straight alpha: colour ``premultiplied`` by the
@@ -358,6 +358,9 @@ def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passe
             raise ImageIOError(path, f"pass {name} is {a.shape}, expected {shape + (want,)}")
     if "alpha" not in arrays:
         arrays["alpha"] = np.ones(shape + (1,), np.float32)
+    for m in _MATTES:  # fractions of a pixel: resampling may leave them a rounding error outside [0, 1]
+        if m in arrays:
+            arrays[m] = np.clip(arrays[m], 0.0, 1.0)
     missing = [p for p in passes if p not in arrays]
     if missing:
         have = ", ".join(p for p in PASSES if p in arrays)
