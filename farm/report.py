@@ -6,7 +6,7 @@ SVG: a row per worker, a bar per finished task, coloured by kind, with the
 task in its tooltip). It needs nothing but a browser: no script, no network.
 
 Thumbnails are PNGs made by ``projections.imageio`` (the one image I/O module)
-and cached in ``OUTPUT/.farm/thumbs/`` under a key of the frame's path, size,
+and cached in the job's state folder (``OUTPUT/.farm/<job>/thumbs/``) under a key of the frame's path, size,
 mtime and the thumbnail size, so a report during a long job decodes only the
 new frames. They are embedded as data URIs by default, so the page can be
 moved, mailed or kept as a CI artifact without broken links; ``link=True``
@@ -32,10 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from projections.errors import ImageIOError
+from projections.files import atomic_write_text
 from projections.imageio import image_spec, linear_to_srgb, read_image, srgb_to_linear, write_image
 
 from .errors import FarmError
-from .journal import STATE_DIR
+from .layout import state_dir
 from .status import STATES, Execution, JobStatus, _natural, format_status, job_status
 from .tasks.paths import output_path
 from projections.imageio import is_image_path
@@ -106,7 +107,7 @@ def thumbnail(path: str, size: int = 160) -> np.ndarray:
 
 
 def write_report(root: str, path: str | None = None, *, size: int = 160, link: bool = False,
-                 now: float | None = None) -> ReportInfo:
+                 now: float | None = None, job: str | None = None) -> ReportInfo:
     """Write the report of the job in ``root`` to ``path`` (default ``root/report.html``), atomically.
 
     Example
@@ -114,22 +115,12 @@ def write_report(root: str, path: str | None = None, *, size: int = 160, link: b
     >>> write_report("renders/flight").thumbnails      # doctest: +SKIP
     48
     """
-    st = job_status(root, now=now)
+    st = job_status(root, now=now, job=job)
     path = os.path.abspath(path or os.path.join(st.root, "report.html"))
     thumbs, unreadable = _thumbnails(st, size, link, os.path.dirname(path))
     page = render_report(st, thumbs, size)
-    directory = os.path.dirname(path)
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(page)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    atomic_write_text(path, page)
     return ReportInfo(path, sum(1 for t in thumbs if t.src), tuple(unreadable), len(st.failures), len(st.executions))
 
 
@@ -147,7 +138,7 @@ def _final_outputs(st: JobStatus) -> list[tuple[int | None, str]]:
 
 def _thumbnails(st: JobStatus, size: int, link: bool, page_dir: str):
     """A ``Thumb`` per final output, and the paths that would not show."""
-    cache = os.path.join(st.root, STATE_DIR, THUMBS_DIR)
+    cache = os.path.join(state_dir(st.root, st.namespace), THUMBS_DIR)
     scratch = None
     if not link and not _writable(cache):  # someone else's job: make the thumbnails in a temporary folder
         scratch = tempfile.TemporaryDirectory(prefix="farm-thumbs-")

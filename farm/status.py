@@ -1,14 +1,16 @@
 """Where a job stands, from its journal (and planned graph) alone: safe to read while it runs.
 
-``job_status(OUTPUT)`` replays ``OUTPUT/.farm/journal.jsonl`` as another
-process appends to it and, when the driver wrote it, ``OUTPUT/.farm/graph.json``
-(the planned graph: the total, and which tasks have not started). It never
-writes anything, never talks to dask, and needs no spec.
+``job_status(OUTPUT)`` folds the job's journal (``farm.state.fold``, the one
+reader of journals) as another process appends to it and, when the driver
+wrote it, reads the planned graph (``graph.jsonl``: the total, kinds, frames,
+and which tasks have not started). It never writes anything, never talks to
+dask, and needs no spec. The job's state directory is found with
+``farm.layout.namespaces``: the only job in OUTPUT, or the one ``job`` names.
 
-States are those of the latest run: a ``run`` event starts a new one, and what
-an earlier run left failed, blocked or unfinished counts as pending again until
-the new run says otherwise (resume redoes it). A task submitted and not
-finished is running while the driving process lives, pending once it is gone.
+States are those of the latest run (see ``farm.state``). A task submitted and
+not finished is running while the driving process lives, pending once it is
+gone. A journal without a graph file (written by an older farm) still gives
+the counts, failures, runs and workers; kinds and frames need the graph.
 
 Example
 -------
@@ -18,39 +20,83 @@ Example
 """
 from __future__ import annotations
 
-import json
+import difflib
 import os
 import re
 import socket
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from jobs.frames import format_frames
+from jobs.graph import GraphFileError, TaskGraph, read_graph
 
 from .errors import FarmError
-from .journal import STATE_DIR, Journal
+from .journal import Journal
+from .layout import GRAPH_NAME, JOURNAL_NAME, STATE_DIR, namespaces, state_dir
+from .state import JobState, StoryLine, fold
 from .verify import FileRecord
 
 __all__ = ["job_status", "format_status", "JobStatus", "TaskState", "Execution", "FailedAttempt", "Failure", "RunInfo",
-           "NoJobError", "GRAPH_NAME", "STATES"]
+           "NoJobError", "AmbiguousJobError", "UnknownTaskError", "GRAPH_NAME", "STATES", "find_job", "load_job",
+           "task_story", "format_story", "LoadedJob"]
 
-GRAPH_NAME = "graph.json"
 STATES = ("done", "failed", "running", "pending", "blocked")
+# How the fold's states show: handed out is running; lost (requeued) and invalid (to be redone) are pending.
+_SHOWN = {"done": "done", "failed": "failed", "running": "running", "queued": "running", "pending": "pending",
+          "lost": "pending", "invalid": "pending", "blocked": "blocked"}
 # Process start times are rounded; a driver started this long after its own run event cannot be it.
 _PID_SLACK_S = 2.0
+UNKNOWN_KIND = "task"  # the kind shown for tasks of a journal without its graph file
 
 
 class NoJobError(FarmError):
-    """The directory holds neither a journal nor a planned graph: no job has run there."""
+    """The directory holds neither a journal nor a planned graph (of the job asked for): no job has run there."""
 
     retryable = False
 
-    def __init__(self, root: str):
-        super().__init__(f"{root}: no farm journal ({STATE_DIR}/journal.jsonl) here; is it a job's output directory?")
-        self.root = root
+    def __init__(self, root: str, job: str | None = None, known: tuple[str, ...] = ()):
+        if job is None:
+            text = f"{root}: no farm journal ({STATE_DIR}/<job>/{JOURNAL_NAME}) here; is it a job's output directory?"
+        else:
+            text = (f"{root}: no job {job!r} here (no farm journal {STATE_DIR}/{job}/{JOURNAL_NAME}); "
+                    + (f"jobs here: {', '.join(_label(n) for n in known)}" if known else "no jobs here"))
+        super().__init__(text)
+        self.root, self.job, self.known = root, job, tuple(known)
 
     def __reduce__(self):
-        return (type(self), (self.root,))
+        return (type(self), (self.root, self.job, self.known))
+
+
+class AmbiguousJobError(FarmError):
+    """The directory holds several jobs (namespaces) and none was named."""
+
+    retryable = False
+
+    def __init__(self, root: str, known: tuple[str, ...]):
+        super().__init__(f"{root}: holds {len(known)} jobs ({', '.join(_label(n) for n in known)}); "
+                         "name one with --job NAME")
+        self.root, self.known = root, tuple(known)
+
+    def __reduce__(self):
+        return (type(self), (self.root, self.known))
+
+
+class UnknownTaskError(FarmError):
+    """A task id the job does not have (``close`` lists the nearest ones)."""
+
+    retryable = False
+
+    def __init__(self, job: str, task: str, close: tuple[str, ...] = ()):
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        super().__init__(f"{job}: no task {task!r} in this job{hint}")
+        self.job, self.task, self.close = job, task, tuple(close)
+
+    def __reduce__(self):
+        return (type(self), (self.job, self.task, self.close))
+
+
+def _label(namespace: str) -> str:
+    return namespace or f"(the legacy {STATE_DIR}/{JOURNAL_NAME})"
 
 
 @dataclass(frozen=True)
@@ -71,7 +117,7 @@ class TaskState:
 
 @dataclass(frozen=True)
 class Execution:
-    """One finished execution of a task (a ``done`` event): who ran it, from when to when."""
+    """One finished execution of a task (``Done`` or ``Adopted``): who ran it, from when to when."""
 
     task: str
     kind: str
@@ -88,7 +134,7 @@ class Execution:
 
 @dataclass(frozen=True)
 class FailedAttempt:
-    """One ``failed`` event: an attempt that raised (``final``: no retry followed in its run)."""
+    """One ``Failed`` event: an attempt that raised (``final``: no retry followed in its run)."""
 
     task: str
     kind: str
@@ -134,7 +180,8 @@ class JobStatus:
     ``driver`` is ``running``, ``finished``, ``interrupted``, ``stopped`` (no
     end record and the process is gone: killed), ``unknown`` (it ran on another
     host) or ``not started``. ``eta`` (seconds) is None unless the driver runs
-    and a task has finished.
+    and a task has finished. ``namespace`` is the job's folder in ``.farm``
+    (``""``: a journal from before namespaces).
     """
 
     root: str
@@ -165,6 +212,9 @@ class JobStatus:
     tasks: tuple[TaskState, ...] = field(repr=False, default=())
     graph: bool = False
     warnings: tuple[str, ...] = ()
+    namespace: str = ""
+    lost_attempts: int = 0
+    adopted: int = 0
 
     @property
     def frames_range(self) -> str:
@@ -177,7 +227,7 @@ class JobStatus:
 
     def to_dict(self, tasks: bool = False) -> dict:
         """Plain JSON values (``--json``); per-task states and executions only when ``tasks``."""
-        out = asdict(self)
+        out = asdict(self if tasks else replace(self, tasks=(), executions=(), failed_events=()))
         out["frames_done_range"] = self.frames_range
         out["frames_failed_range"] = format_frames(self.frames_failed)
         out["finished"] = self.finished
@@ -190,23 +240,63 @@ class JobStatus:
         return out
 
 
-@dataclass
-class _Task:  # the mutable record while replaying
-    id: str
-    kind: str
-    frame: int | None
-    intermediate: bool
-    planned: tuple[str, ...] = ()
-    state: str = "pending"
-    attempts: int = 0
-    outputs: tuple[FileRecord, ...] = ()
-    worker: str | None = None
-    error: str | None = None
-    log: str | None = None
-    failed_at: float | None = None
+# -- finding and folding a job -------------------------------------------------------------------------
+def find_job(root: str, job: str | None = None) -> str:
+    """The namespace of the job in ``root``: the one ``job`` names, or the only one there.
+
+    Raises ``NoJobError`` (none, or not the one named) or ``AmbiguousJobError`` (several, none named).
+    """
+    known = tuple(namespaces(root))
+    if job is not None:
+        if job in known:
+            return job
+        raise NoJobError(root, job, known)
+    if not known:
+        raise NoJobError(root)
+    if len(known) > 1:
+        raise AmbiguousJobError(root, known)
+    return known[0]
 
 
-def job_status(root: str, now: float | None = None) -> JobStatus:
+@dataclass(frozen=True)
+class LoadedJob:
+    """A job's folded journal and planned graph (None without a readable graph file), as every reader sees it."""
+
+    root: str
+    namespace: str
+    state_dir: str
+    state: JobState
+    graph: TaskGraph | None
+    warnings: tuple[str, ...] = ()
+
+
+def load_job(root: str, job: str | None = None) -> LoadedJob:
+    """Find the job in ``root`` (see ``find_job``), read its graph file and fold its journal."""
+    root = os.path.abspath(root)
+    ns = find_job(root, job)
+    sd = state_dir(root, ns)
+    warnings: list[str] = []
+    graph = None
+    path = os.path.join(sd, GRAPH_NAME)
+    if os.path.exists(path):
+        try:
+            graph = read_graph(path)
+        except GraphFileError as exc:
+            warnings.append(f"unreadable planned graph ({exc}); counting from the journal alone")
+    journal = Journal(sd)
+    state = fold(journal.events(), graph)
+    if journal.skipped:
+        warnings.append(f"{len(journal.skipped)} journal line(s) cut short by a crash were skipped "
+                        f"(line {', '.join(map(str, journal.skipped[:5]))})")
+    if state.stale:
+        warnings.append(f"{len(state.stale)} journaled tasks are not in the planned graph (an older spec)")
+    if state.anomaly_count:
+        warnings.append(f"{state.anomaly_count} move(s) the task state table forbids, e.g. {state.anomalies[0]}"
+                        " (finished work redone by an older farm?)")
+    return LoadedJob(root, ns, sd, state, graph, tuple(warnings))
+
+
+def job_status(root: str, now: float | None = None, job: str | None = None) -> JobStatus:
     """The state of the job in output directory ``root``, from its journal and planned graph.
 
     Example
@@ -214,175 +304,127 @@ def job_status(root: str, now: float | None = None) -> JobStatus:
     >>> st = job_status("renders/flight")            # doctest: +SKIP
     >>> print(format_status(st))                     # doctest: +SKIP
     """
-    root = os.path.abspath(root)
     now = time.time() if now is None else float(now)
-    journal = Journal(root)
-    events = journal.events()
-    warnings: list[str] = []
-    planned, graph_name = _read_graph(root, warnings)
-    if not events and planned is None:
-        raise NoJobError(root)
+    return status_of(load_job(root, job), now)
 
-    tasks: dict[str, _Task] = {}
-    if planned is not None:
-        for t in planned:
-            tasks[t.id] = t
-    name = ""
-    runs: list[dict] = []
-    executions: list[Execution] = []
-    attempts_failed: list[FailedAttempt] = []
-    stale: set[str] = set()
 
-    def get(tid: str) -> _Task | None:
-        if tid in tasks:
-            return tasks[tid]
-        if planned is not None:  # a task of an older graph (the spec changed since)
-            stale.add(tid)
-            return None
-        kind, frame = _guess(tid)
-        tasks[tid] = _Task(tid, kind, frame, kind == "terrain")
-        return tasks[tid]
-
-    for e in events:
-        kind = e.get("event")
-        if kind == "run":
-            name = e.get("graph") or name
-            runs.append({"start": e.get("time"), "pid": e.get("pid"), "host": e.get("host"), "tasks": e.get("tasks"),
-                         "todo": e.get("todo"), "end": None, "interrupted": None})
-            for t in tasks.values():
-                if t.state in ("running", "failed", "blocked"):
-                    t.state = "pending"
-            continue
-        if kind == "end":
-            if runs:
-                runs[-1]["end"], runs[-1]["interrupted"] = e.get("time"), bool(e.get("interrupted"))
-            for t in tasks.values():
-                if t.state == "running":
-                    t.state = "pending"
-            continue
-        tid = e.get("task")
-        if tid is None or (t := get(tid)) is None:
-            continue
-        if kind == "submit":
-            t.state, t.attempts = "running", int(e.get("attempt", t.attempts + 1))
-        elif kind == "done":
-            t.state, t.worker, t.error = "done", e.get("worker"), None
-            t.outputs = tuple(FileRecord(str(o.get("path")), int(o.get("size") or 0), str(o.get("sha256") or ""))
-                              for o in e.get("outputs", ()) if isinstance(o, dict) and o.get("path"))
-            start, end = e.get("start"), e.get("end")
-            if isinstance(start, (int, float)) and isinstance(end, (int, float)):
-                executions.append(Execution(tid, t.kind, t.frame, t.worker, float(start), float(end), max(0, len(runs) - 1)))
-        elif kind == "failed":
-            t.error, t.log = e.get("error"), e.get("log")
-            t.failed_at = e.get("end", e.get("time"))
-            t.worker = e.get("worker", t.worker)
-            if isinstance(t.failed_at, (int, float)):
-                attempts_failed.append(FailedAttempt(tid, t.kind, e.get("worker"), float(t.failed_at), max(0, len(runs) - 1),
-                                                     str(t.error or "failed"), bool(e.get("final", True))))
-            # A failure that is not final is retried at once: the task is still under way.
-            t.state = "failed" if e.get("final", True) else "running"
-        elif kind == "blocked":
-            t.state, t.error = "blocked", f"blocked by {e.get('by')}"
-        elif kind == "invalid":
-            t.state, t.error = "pending", e.get("reason")
-
+def status_of(loaded: LoadedJob, now: float) -> JobStatus:
+    """``job_status`` of an already loaded job."""
+    root, state, graph = loaded.root, loaded.state, loaded.graph
+    planned = graph.by_id() if graph is not None else {}
+    runs = state.runs
     last = runs[-1] if runs else None
     driver, alive = _driver(last)
-    if alive is False:
-        for t in tasks.values():
-            if t.state == "running":  # its driver is gone: nobody will finish it
-                t.state = "pending"
-    if planned is None:
-        _mark_assembled_views(tasks)
-    if stale:
-        warnings.append(f"{len(stale)} journaled tasks are not in the planned graph (an older spec)")
+
+    def kind_frame(tid: str) -> tuple[str, int | None]:
+        t = planned.get(tid)
+        return (t.kind, t.frame) if t is not None else (UNKNOWN_KIND, None)
+
+    tasks: list[TaskState] = []
+    for tid, info in state.tasks.items():
+        shown = _SHOWN[info.state]
+        if shown == "running" and alive is False:
+            shown = "pending"  # its driver is gone: nobody will finish it
+        t = planned.get(tid)
+        kind, frame = kind_frame(tid)
+        last_done = info.last_done
+        tasks.append(TaskState(tid, kind, frame, shown, info.attempts, bool(t and t.intermediate),
+                               tuple(t.outputs) if t else (), tuple(last_done.outputs) if shown == "done" and last_done
+                               else (), info.worker, None if shown == "done" else info.error))
 
     total = len(tasks)
-    if planned is None and last and isinstance(last.get("tasks"), int):
-        total = max(total, last["tasks"])  # tasks never journaled are pending
+    if graph is None and last is not None:
+        total = max(total, last.started.tasks)  # tasks never journaled are pending
     counts = {s: 0 for s in STATES}
     by_kind: dict[str, dict[str, int]] = {}
-    for t in tasks.values():
+    for t in tasks:
         counts[t.state] += 1
         k = by_kind.setdefault(t.kind, {s: 0 for s in STATES})
         k[t.state] += 1
     counts["pending"] += total - len(tasks)
 
-    frames, frames_done, frames_failed = _frames(tasks.values())
-    started = last["start"] if last else None
-    ended = last["end"] if last else None
+    executions = tuple(Execution(x.task, *kind_frame(x.task), x.worker, float(x.start), float(x.end), max(0, x.run))
+                       for x in state.executions if x.start is not None and x.end is not None)
+    failed_events = tuple(FailedAttempt(f.task, kind_frame(f.task)[0], f.worker, f.time, max(0, f.run), f.error, f.final)
+                          for f in state.failures)
+    frames, frames_done, frames_failed = _frames(tasks)
+    started = last.started.time if last else None
+    ended = last.ended.time if last and last.ended else None
     if started is None:
         elapsed = None
     elif ended is not None:
         elapsed = ended - started
     else:
-        elapsed = (now if alive is not False else max(_last_time(events), started)) - started
-    current = [x for x in executions if x.run == len(runs) - 1] or executions
+        elapsed = (now if alive is not False else max(state.last_time or started, started)) - started
+    current = [x for x in executions if x.run == len(runs) - 1] or list(executions)
     slots = _max_overlap(current)
     mean = sum(x.seconds for x in current) / len(current) if current else None
     eta = None
     if driver in ("running", "unknown") and current:
-        eta = _eta(tasks.values(), current, slots, total - len(tasks))
+        eta = _eta(tasks, current, slots, total - len(tasks))
+    info = state.tasks
     failures = tuple(
-        Failure(t.id, t.kind, t.frame, t.attempts, t.error or "failed", *_logs(root, t), t.failed_at)
-        for t in sorted(tasks.values(), key=lambda t: (t.frame is None, t.frame or 0, t.id)) if t.state == "failed"
+        Failure(t.id, t.kind, t.frame, t.attempts, t.error or "failed", *_logs(root, t.id, info[t.id].log),
+                info[t.id].failed_at)
+        for t in sorted(tasks, key=lambda t: (t.frame is None, t.frame or 0, t.id)) if t.state == "failed"
     )
-    workers = tuple(sorted({x.worker for x in executions + attempts_failed if x.worker}, key=_natural))
+    workers = tuple(sorted({x.worker for x in executions + failed_events if x.worker}, key=_natural))
     latest = max(0, len(runs) - 1)
     by_worker = {w: {"done": sum(x.worker == w and x.run == latest for x in executions),
-                     "failed": sum(f.worker == w and f.run == latest for f in attempts_failed)} for w in workers}
+                     "failed": sum(f.worker == w and f.run == latest for f in failed_events)} for w in workers}
+    name = state.name or (graph.name if graph is not None else "") or loaded.namespace or os.path.basename(root)
     return JobStatus(
-        root=root, name=name or graph_name or os.path.basename(root), now=now, driver=driver,
-        pid=last["pid"] if last else None, alive=alive, started=started, ended=ended, elapsed=elapsed, eta=eta,
+        root=root, name=name, now=now, driver=driver,
+        pid=last.started.pid if last else None, alive=alive, started=started, ended=ended, elapsed=elapsed, eta=eta,
         mean_task_seconds=mean, slots=slots, total=total, counts=counts,
         by_kind={k: by_kind[k] for k in sorted(by_kind, key=_kind_order)}, frames=frames, frames_done=frames_done,
-        frames_failed=frames_failed, failures=failures, failed_attempts=len(attempts_failed), workers=workers,
+        frames_failed=frames_failed, failures=failures, failed_attempts=len(failed_events), workers=workers,
         by_worker={w: n for w, n in by_worker.items() if n["done"] or n["failed"]},
-        runs=tuple(RunInfo(i, r["start"], r["end"], r["pid"], r["host"], r["tasks"], r["todo"], r["interrupted"])
-                   for i, r in enumerate(runs)),
-        executions=tuple(executions), failed_events=tuple(attempts_failed),
-        tasks=tuple(TaskState(t.id, t.kind, t.frame, t.state, t.attempts, t.intermediate, t.planned, t.outputs,
-                              t.worker, t.error) for t in tasks.values()),
-        graph=planned is not None, warnings=tuple(warnings),
+        runs=tuple(RunInfo(r.index, r.started.time, r.ended.time if r.ended else None, r.started.pid, r.started.host,
+                           r.started.tasks, r.started.todo, r.ended.interrupted if r.ended else None) for r in runs),
+        executions=executions, failed_events=failed_events, tasks=tuple(tasks),
+        graph=graph is not None, warnings=loaded.warnings, namespace=loaded.namespace,
+        lost_attempts=len(state.lost), adopted=sum(x.adopted for x in state.executions),
     )
 
 
-def _read_graph(root: str, warnings: list[str]) -> tuple[list[_Task] | None, str]:
-    path = os.path.join(root, STATE_DIR, GRAPH_NAME)
-    if not os.path.exists(path):
-        return None, ""
+# -- a task's story ----------------------------------------------------------------------------------
+def task_story(root: str, task: str, job: str | None = None) -> tuple[LoadedJob, tuple[StoryLine, ...]]:
+    """The job and the story of ``task`` in it (every event and transition, with times, workers, errors)."""
+    loaded = load_job(root, job)
     try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-        items = data["tasks"] if isinstance(data, dict) else data
-        out = []
-        for t in items:
-            frame = t.get("frame")
-            out.append(_Task(str(t["id"]), str(t.get("kind") or _guess(t["id"])[0]),
-                             int(frame) if frame is not None else None, bool(t.get("intermediate", False)),
-                             tuple(t.get("outputs") or ())))
-        return out, str(data.get("name") or "") if isinstance(data, dict) else ""
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        warnings.append(f"{path}: unreadable planned graph ({exc}); counting from the journal alone")
-        return None, ""
+        return loaded, loaded.state.story(task)
+    except KeyError:
+        known = list(loaded.state.tasks) + sorted(loaded.state.stale)
+        close = tuple(difflib.get_close_matches(task, known, n=3, cutoff=0.6))
+        raise UnknownTaskError(loaded.namespace or loaded.root, task, close) from None
 
 
-_FRAME = re.compile(r"^\d+$")
-
-
-def _guess(tid: str) -> tuple[str, int | None]:
-    # Without graph.json: the planner's ids are '<kind>[.<frame>][.<view>]'.
-    parts = tid.split(".")
-    frame = next((int(p) for p in parts[1:] if _FRAME.match(p)), None)
-    return parts[0], frame
-
-
-def _mark_assembled_views(tasks: dict[str, _Task]) -> None:
-    # Without graph.json: a frame that has an assembly task has intermediate views.
-    assembled = {t.frame for t in tasks.values() if t.kind == "assemble"}
-    for t in tasks.values():
-        if t.kind == "render" and t.frame in assembled:
-            t.intermediate = True
+def format_story(loaded: LoadedJob, task: str, story: tuple[StoryLine, ...]) -> str:
+    """The text ``farm status OUTPUT --task ID`` prints."""
+    info = loaded.state.tasks.get(task)
+    t = loaded.graph.by_id().get(task) if loaded.graph is not None else None
+    head = f"task {task}"
+    if t is not None:
+        head += f" ({t.kind}" + (f", frame {t.frame}" if t.frame is not None else "") + ")"
+    if info is not None:
+        head += f"  {info.state}, {info.attempts} attempt{'s' * (info.attempts != 1)}, " \
+                f"{info.executions} completion{'s' * (info.executions != 1)}"
+    else:
+        head += "  not in the planned graph (an older spec)"
+    lines = [head]
+    for s in story:
+        move = f"{s.transition[0]} → {s.transition[1]}" if s.transition else ""
+        parts = [f"{_clock(s.time)}", f"run {s.run + 1}" if s.run >= 0 else "     ", f"{s.event:<8}", f"{move:<20}"]
+        extra = []
+        if s.attempt:
+            extra.append(f"attempt {s.attempt}")
+        if s.worker:
+            extra.append(f"on {s.worker}")
+        if s.detail:
+            extra.append(s.detail)
+        lines.append("  ".join(parts) + "  " + ", ".join(extra))
+    return "\n".join(line.rstrip() for line in lines)
 
 
 def _frames(tasks) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]:
@@ -400,15 +442,15 @@ def _frames(tasks) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]:
     return frames, done, tuple(sorted(bad))
 
 
-def _driver(run: dict | None) -> tuple[str, bool | None]:
+def _driver(run) -> tuple[str, bool | None]:
     if run is None:
         return "not started", None
-    if run["end"] is not None:
-        return ("interrupted" if run["interrupted"] else "finished"), False
-    host = run.get("host")
+    if run.ended is not None:
+        return ("interrupted" if run.ended.interrupted else "finished"), False
+    host = run.started.host
     if host and host != socket.gethostname():
         return "unknown", None
-    alive = _pid_alive(run.get("pid"), run.get("start"))
+    alive = _pid_alive(run.started.pid, run.started.time)
     return ("running" if alive else "stopped"), alive
 
 
@@ -455,16 +497,12 @@ def _eta(tasks, executions, slots: int, unseen: int) -> float:
     return work / slots
 
 
-def _logs(root: str, t: _Task) -> tuple[str | None, str | None]:
+def _logs(root: str, tid: str, journaled: str | None) -> tuple[str | None, str | None]:
     # The job's own logs/ first: the journaled path is absolute and goes stale when OUTPUT moves.
-    candidates = [os.path.join(root, "logs", f"{t.id}.log"), t.log]
+    candidates = [os.path.join(root, "logs", f"{tid}.log"), journaled]
     log = next((p for p in candidates if p and os.path.isfile(p)), None)
-    render = os.path.join(root, "logs", f"{t.id}.render.log")
+    render = os.path.join(root, "logs", f"{tid}.render.log")
     return log, render if os.path.isfile(render) else None
-
-
-def _last_time(events) -> float:
-    return max((e.get("time", 0.0) for e in events if isinstance(e.get("time"), (int, float))), default=0.0)
 
 
 def _natural(text: str):
@@ -488,7 +526,7 @@ def format_status(st: JobStatus) -> str:
     job flight  /renders/flight
     driver  finished (pid 4242) ...
     """
-    lines = [f"job {st.name}  {st.root}"]
+    lines = [f"job {st.name}  {st.root}" + (f"  ({STATE_DIR}/{st.namespace})" if st.namespace else "")]
     driver = st.driver
     if st.pid is not None:
         driver += f" (pid {st.pid}{', alive' if st.alive else ''})"
@@ -524,6 +562,10 @@ def format_status(st: JobStatus) -> str:
         lines.append("time     " + ", ".join(timing))
     if st.failed_attempts > len(st.failures):
         lines.append(f"retries  {st.failed_attempts} failed attempts in all")
+    if st.lost_attempts:
+        lines.append(f"lost     {st.lost_attempts} attempts lost with their workers (requeued)")
+    if st.adopted:
+        lines.append(f"adopted  {st.adopted} completions recorded by workers and adopted on resume")
     failing = {w: n for w, n in st.by_worker.items() if n["failed"]}
     if failing:  # a worker that fails many tasks is the likely culprit, not the tasks
         lines.append("workers  " + ", ".join(f"{w}: {n['done']} done, {n['failed']} failed attempts"

@@ -86,35 +86,42 @@ class Finding:
     problem: str
 
 
-def verify_job(root: str, *, checksums: bool = True, allow_constant: bool = False) -> tuple[int, list[Finding]]:
+def verify_job(root: str, *, checksums: bool = True, allow_constant: bool = False,
+               job: str | None = None) -> tuple[int, list[Finding]]:
     """(outputs checked, findings) for the job in ``root``, from its planned graph and journal.
 
-    Every final output of the last planned graph must exist, decode, have the
+    Every final output of the planned graph must exist, decode, have the
     expected size, not be constant, and match the size and checksum the
-    journal recorded when it was written.
+    journal recorded when it was written. A journal without a graph file
+    (an older farm) has its journaled outputs checked. ``job`` names the job
+    when ``root`` holds several (``farm.status.find_job``).
     """
-    import json
+    from .errors import FarmError
+    from .status import load_job
+    from .tasks.paths import output_path
 
-    from .journal import STATE_DIR, Journal
-
-    graph_path = os.path.join(root, STATE_DIR, "graph.json")
-    if not os.path.exists(graph_path):
-        raise FileNotFoundError(2, "no tgs-farm job here (no .farm/graph.json)", graph_path)
-    with open(graph_path, encoding="utf-8") as fh:
-        tasks = json.load(fh)["tasks"]
-    records = Journal(root).replay()
+    loaded = load_job(root, job)
+    root = loaded.root
+    tasks = loaded.state.tasks
+    if loaded.graph is not None:
+        wanted = [(t.id, t.frame, t.outputs, t.expect, t.kind) for t in loaded.graph if not t.intermediate]
+    else:
+        wanted = [(tid, None, tuple(o.path for o in t.last_done.outputs), None, "")
+                  for tid, t in tasks.items() if t.state == "done" and t.last_done is not None]
     findings: list[Finding] = []
     checked = 0
-    for t in tasks:
-        if t["intermediate"]:
-            continue
-        r = records.get(t["id"])
-        journaled = {o.path: o for o in r.outputs} if r is not None and r.state == "done" else {}
-        for rel in t["outputs"]:
+    for tid, frame, outputs, expect, kind in wanted:
+        info = tasks.get(tid)
+        done = info is not None and info.state == "done" and info.last_done is not None
+        journaled = {o.path: o for o in info.last_done.outputs} if done else {}
+        for rel in outputs:
             checked += 1
-            full = os.path.join(root, rel)
-            expect = tuple(t["expect"]) if t.get("expect") else None
-            problem = check_output(full, expect, allow_constant=allow_constant or t["kind"] == "terrain")
+            try:
+                full = output_path(root, rel)
+            except FarmError as exc:  # a journaled path that leaves OUTPUT
+                findings.append(Finding(tid, frame, rel, str(exc)))
+                continue
+            problem = check_output(full, expect, allow_constant=allow_constant or kind == "terrain")
             if problem is None and rel not in journaled:
                 problem = "not recorded as finished in the journal"
             elif problem is None and checksums:
@@ -122,5 +129,5 @@ def verify_job(root: str, *, checksums: bool = True, allow_constant: bool = Fals
                 if (now.size, now.sha256) != (journaled[rel].size, journaled[rel].sha256):
                     problem = "differs from what was written (size or checksum changed)"
             if problem:
-                findings.append(Finding(t["id"], t.get("frame"), rel, problem))
+                findings.append(Finding(tid, frame, rel, problem))
     return checked, findings

@@ -1,11 +1,9 @@
 """``farm report``: write one self-contained HTML page about a job (thumbnails, failures, timeline)."""
 from __future__ import annotations
 
-import sys
-
 import click
 
-from .errors import EXIT_INPUT, handle_errors
+from .errors import handle_errors
 
 
 @click.command("report")
@@ -14,22 +12,18 @@ from .errors import EXIT_INPUT, handle_errors
 @click.option("--size", type=click.IntRange(min=16, max=1024), default=160, show_default=True,
               help="longer side of the thumbnails in pixels")
 @click.option("--link-thumbs", is_flag=True,
-              help="refer to the thumbnails in OUTPUT/.farm/thumbs/ instead of embedding them (big jobs)")
+              help="refer to the thumbnails cached in OUTPUT/.farm/<job>/thumbs/ instead of embedding them (big jobs)")
+@click.option("--job", metavar="NAME", help="which job, when OUTPUT holds several (their names are listed)")
 @handle_errors
-def command(output, path, size, link_thumbs):
+def command(output, path, size, link_thumbs, job):
     """Write an HTML page about the job in OUTPUT.
 
     A summary, a thumbnail of every finished frame, the failures with their
     logs, and a per-worker timeline of the tasks; one self-contained file.
     """
     from ..report import write_report
-    from ..status import NoJobError
 
-    try:
-        info = write_report(output, path, size=size, link=link_thumbs)
-    except NoJobError as exc:
-        click.echo(f"error: {exc}", err=True)
-        sys.exit(EXIT_INPUT)
+    info = write_report(output, path, size=size, link=link_thumbs, job=job)
     note = f", {len(info.unreadable)} unreadable" if info.unreadable else ""
     click.echo(f"wrote {info.path}: {_n(info.thumbnails, 'frame')}{note}, {_n(info.failures, 'failure')}, "
                f"{_n(info.bars, 'task')} on the timeline")

@@ -11,14 +11,15 @@ from .errors import EXIT_FAILED, handle_errors
 @click.command("verify")
 @click.argument("output", type=click.Path(file_okay=False))
 @click.option("--no-checksums", is_flag=True, help="skip comparing checksums with the journal (faster)")
+@click.option("--job", metavar="NAME", help="which job, when OUTPUT holds several (their names are listed)")
 @handle_errors
-def command(output, no_checksums):
+def command(output, no_checksums, job):
     """Check every output of the job in OUTPUT; exit 1 if any is missing or bad (then `farm run` redoes those)."""
     from jobs.frames import format_frames
 
     from ..verify import verify_job
 
-    checked, findings = verify_job(output, checksums=not no_checksums)
+    checked, findings = verify_job(output, checksums=not no_checksums, job=job)
     for f in findings:
         click.echo(f"{f.path}: {f.problem} (task {f.task})")
     if findings:

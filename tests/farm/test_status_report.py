@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 
 from farm import Journal, execute, load_spec
+from farm.events import Done, Failed, RunEnded, RunStarted, Submitted
+from farm.layout import GRAPH_NAME, state_dir
 from farm.report import thumbnail, write_report
 from farm.status import NoJobError, format_status, job_status
+from farm.verify import FileRecord
 from jobs import plan
-from jobs.graph import TaskGraph
+from jobs.graph import TaskGraph, write_graph
 from projections.imageio import linear_to_srgb, read_image, write_image
 
 SPEC = """\
@@ -58,7 +61,7 @@ def job(tmp_path_factory):
     spec = load_spec(d / "tiny.yaml")
     graph = _graph_with_failure(spec)
     result = execute(graph, spec.output, spec.cluster, retries=1, progress=False)
-    assert os.path.isfile(os.path.join(spec.output, ".farm", "graph.json"))  # the planned graph, for status
+    assert os.path.isfile(os.path.join(state_dir(spec.output, "tiny"), GRAPH_NAME))  # the planned graph, for status
     return spec, graph, result
 
 
@@ -67,7 +70,7 @@ def _copy(job, tmp_path, graph: bool = True) -> str:
     root = str(tmp_path / "copy")
     shutil.copytree(spec.output, root)
     if not graph:
-        os.unlink(os.path.join(root, ".farm", "graph.json"))
+        os.unlink(os.path.join(state_dir(root, "tiny"), GRAPH_NAME))
     return root
 
 
@@ -102,19 +105,22 @@ def test_status_of_a_real_job_with_a_failure(job):
 
 
 def test_status_from_the_journal_alone(job, tmp_path):
+    # Without the graph file the journal still gives the counts, the failure and the runs; kinds and frames
+    # need the graph (the ids are the planner's business, not parsed here).
     _, _, result = job
     st = job_status(_copy(job, tmp_path, graph=False))
-    assert not st.graph
-    _check_real_counts(st, result)
-    assert {t.id for t in st.tasks if t.intermediate} == {"terrain"}
+    assert not st.graph and st.total == 6
+    assert st.counts == {"done": 5, "failed": 1, "running": 0, "pending": 0, "blocked": 0}
+    assert st.by_kind == {"task": st.counts} and st.frames == ()
+    assert st.driver == "finished" and [f.task for f in st.failures] == [BROKEN]
+    assert "5/6 done, 1 failed" in format_status(st)
 
 
 def test_planned_tasks_not_started_are_pending(job, tmp_path):
     spec, graph, _ = job
     root = _copy(job, tmp_path)
     more = plan(dataclasses.replace(spec, frames=(0, 1, 2, 3, 4, 5)))
-    with open(os.path.join(root, ".farm", "graph.json"), "w") as fh:
-        fh.write(more.to_json())
+    write_graph(more, os.path.join(state_dir(root, "tiny"), GRAPH_NAME))
     st = job_status(root)
     assert st.total == 7
     assert st.counts == {"done": 5, "failed": 0, "running": 0, "pending": 2, "blocked": 0}
@@ -124,37 +130,40 @@ def test_planned_tasks_not_started_are_pending(job, tmp_path):
 
 
 # -- status while a job runs (journals written as the executor writes them) --------------------------
-def _live_journal(root: str, pid: int, t0: float) -> None:
-    """terrain 2 s on A; renders 0 and 1 at once on A and B (1 s); render 2 failed once, retried; 3 waits."""
-    os.makedirs(os.path.join(root, ".farm"), exist_ok=True)
+def _files(*paths: str) -> tuple[FileRecord, ...]:
+    return tuple(FileRecord(p, 10, "0" * 64) for p in paths)
+
+
+def _live_journal(root: str, pid: int, t0: float) -> str:
+    """terrain 2 s on A; renders 0 and 1 at once on A and B (1 s); render 2 failed once, retried; 3 waits.
+
+    Returns the job's state directory."""
+    sd = state_dir(root, "tiny")
     spec_file = os.path.join(os.path.dirname(root), "tiny.yaml")
     with open(spec_file, "w") as fh:
         fh.write(SPEC)
-    with open(os.path.join(root, ".farm", "graph.json"), "w") as fh:
-        fh.write(plan(load_spec(spec_file)).to_json())
-    j = Journal(root)
+    write_graph(plan(load_spec(spec_file)), os.path.join(sd, GRAPH_NAME))
+    j = Journal(sd)
     a, b = "tcp://10.0.0.1:4000", "tcp://10.0.0.2:4000"
-    j.append("run", time=t0, graph="tiny", tasks=5, todo=5, pid=pid)
-    j.append("submit", time=t0 + 1, task="terrain", attempt=1)
-    j.append("done", time=t0 + 3, task="terrain", attempt=1, worker=a, start=t0 + 1, end=t0 + 3,
-             outputs=[{"path": "terrain/tiny.exr", "size": 10, "sha256": "0" * 64}], meta={})
+    j.append(RunStarted(t0, "tiny", "tiny", 5, 5, pid, None))
+    j.append(Submitted(t0 + 1, "terrain", 1))
+    j.append(Done(t0 + 3, "terrain", 1, a, t0 + 1, t0 + 3, _files("terrain/tiny.exr")))
     for f in (0, 1, 2):
-        j.append("submit", time=t0 + 3, task=f"render.000{f}.main", attempt=1)
+        j.append(Submitted(t0 + 3, f"render.000{f}.main", 1))
     for f, w in ((0, a), (1, b)):
-        j.append("done", time=t0 + 4, task=f"render.000{f}.main", attempt=1, worker=w, start=t0 + 3, end=t0 + 4,
-                 outputs=[{"path": f"tiny.000{f}.exr", "size": 10, "sha256": "0" * 64}], meta={})
-    j.append("failed", time=t0 + 4.5, task="render.0002.main", attempt=1, error="RenderError: boom", worker=a,
-             log=None, final=False)
-    j.append("submit", time=t0 + 4.5, task="render.0002.main", attempt=2)
+        j.append(Done(t0 + 4, f"render.000{f}.main", 1, w, t0 + 3, t0 + 4, _files(f"tiny.000{f}.exr")))
+    j.append(Failed(t0 + 4.5, "render.0002.main", 1, "RenderError: boom", a, None, True, False))
+    j.append(Submitted(t0 + 4.5, "render.0002.main", 2))
     j.close()
+    return sd
 
 
 def test_status_while_running(tmp_path):
     # The run event is written now (this process must be older than the run it drives); "now" is 10 s on.
     root, t0 = str(tmp_path / "out"), time.time()
-    _live_journal(root, os.getpid(), t0)
-    with open(os.path.join(root, ".farm", "journal.jsonl"), "a") as fh:
-        fh.write('{"event": "done", "task": "render.00')  # the driver is halfway through a line
+    sd = _live_journal(root, os.getpid(), t0)
+    with open(os.path.join(sd, "journal.jsonl"), "a") as fh:
+        fh.write('{"v": 2, "event": "done", "task": "render.00')  # the driver is halfway through a line
     st = job_status(root, now=t0 + 10)
     assert st.driver == "running" and st.alive is True and st.pid == os.getpid()
     assert st.counts == {"done": 3, "failed": 0, "running": 1, "pending": 1, "blocked": 0}
@@ -172,10 +181,10 @@ def test_status_while_running(tmp_path):
 
 def test_report_of_a_running_job(tmp_path):
     root = str(tmp_path / "out")
-    _live_journal(root, os.getpid(), time.time())
-    with Journal(root) as j:  # a journal naming a file outside OUTPUT is not followed there
-        j.append("done", task="render.0003.main", attempt=1, worker="tcp://10.0.0.2:4000", start=time.time() - 1,
-                 end=time.time(), outputs=[{"path": "../outside.exr", "size": 1, "sha256": "0" * 64}], meta={})
+    sd = _live_journal(root, os.getpid(), time.time())
+    with Journal(sd) as j:  # a journal naming a file outside OUTPUT is not followed there
+        j.append(Done(time.time(), "render.0003.main", 1, "tcp://10.0.0.2:4000", time.time() - 1, time.time(),
+                      _files("../outside.exr")))
     info = write_report(root)
     # The journal says frames 0, 1 and 3 are done, but this hand-made job has no files: red cells.
     assert info.thumbnails == 0 and info.bars == 4
@@ -195,12 +204,12 @@ def test_cli_status_watch_ends_with_the_run(tmp_path):
     from farm.cli import cli
 
     root = str(tmp_path / "out")
-    _live_journal(root, os.getpid(), time.time())
+    sd = _live_journal(root, os.getpid(), time.time())
 
     def finish():
         time.sleep(0.5)
-        with Journal(root) as j:
-            j.append("end", interrupted=False, done=3, failed=0)
+        with Journal(sd) as j:
+            j.append(RunEnded(time.time(), False, 3, 0))
 
     threading.Thread(target=finish).start()
     run = CliRunner().invoke(cli, ["status", root, "--json", "--watch", "0.1"])
@@ -221,11 +230,11 @@ def test_status_when_the_driver_died(tmp_path):
 
 def test_a_driver_on_another_host_is_not_judged_from_here(tmp_path):
     root = str(tmp_path / "out")
-    _live_journal(root, 1, time.time())
-    events = open(os.path.join(root, ".farm", "journal.jsonl")).read().splitlines()
+    sd = _live_journal(root, 1, time.time())
+    events = open(os.path.join(sd, "journal.jsonl")).read().splitlines()
     first = json.loads(events[0])
     first["host"] = "render-node-that-is-not-this-one"
-    with open(os.path.join(root, ".farm", "journal.jsonl"), "w") as fh:
+    with open(os.path.join(sd, "journal.jsonl"), "w") as fh:
         fh.write("\n".join([json.dumps(first)] + events[1:]) + "\n")
     st = job_status(root)
     assert st.driver == "unknown" and st.alive is None
@@ -241,20 +250,19 @@ def test_a_reused_pid_is_not_the_driver(tmp_path):
 
 def test_interrupted_then_resumed(tmp_path):
     root, t0 = str(tmp_path / "out"), time.time() - 100
-    _live_journal(root, os.getpid(), t0)
-    j = Journal(root)
-    j.append("failed", time=t0 + 5, task="render.0002.main", attempt=2, error="RenderError: boom", worker=None,
-             log=None, final=True)
-    j.append("end", time=t0 + 6, interrupted=True, done=3, failed=1)
+    sd = _live_journal(root, os.getpid(), t0)
+    j = Journal(sd)
+    j.append(Failed(t0 + 5, "render.0002.main", 2, "RenderError: boom", None, None, True, True))
+    j.append(RunEnded(t0 + 6, True, 3, 1))
     j.close()
     st = job_status(root)
     assert st.driver == "interrupted" and st.elapsed == pytest.approx(6.0)
     assert st.counts["failed"] == 1 and st.failures[0].attempts == 2 and st.failures[0].error == "RenderError: boom"
     # A new run resubmits the failed task: it is running again, not failed.
-    j = Journal(root)
+    j = Journal(sd)
     now = time.time()  # after this process started, or its pid could not be this run's driver
-    j.append("run", time=now, graph="tiny", tasks=5, todo=2, pid=os.getpid())
-    j.append("submit", time=now, task="render.0002.main", attempt=1)
+    j.append(RunStarted(now, "tiny", "tiny", 5, 2, os.getpid(), None))
+    j.append(Submitted(now, "render.0002.main", 1))
     j.close()
     st = job_status(root)
     assert st.driver == "running" and len(st.runs) == 2
@@ -359,7 +367,7 @@ def test_report_of_a_real_job(job, tmp_path):
     log = open(st.failures[0].log).read()
     assert f"--- {BROKEN} failed on" in log
     assert any(log.strip() in p for p in page.pre)
-    assert len(os.listdir(os.path.join(root, ".farm", "thumbs"))) == 4
+    assert len(os.listdir(os.path.join(root, ".farm", "tiny", "thumbs"))) == 4
 
 
 def test_report_shows_broken_frames_and_escapes_logs(job, tmp_path):
@@ -369,9 +377,9 @@ def test_report_shows_broken_frames_and_escapes_logs(job, tmp_path):
         fh.truncate(100)
     with open(os.path.join(root, "logs", "render.0003.main.log"), "w") as fh:
         fh.write("<script>alert('x')</script> & more\n")
-    j = Journal(root)
-    j.append("failed", task="render.0003.main", attempt=3, error="<b>bad</b>", worker="tcp://w:1",
-             log=os.path.join(root, "logs", "render.0003.main.log"), final=True)
+    j = Journal(state_dir(root, "tiny"))
+    j.append(Failed(time.time(), "render.0003.main", 3, "<b>bad</b>", "tcp://w:1",
+                    os.path.join(root, "logs", "render.0003.main.log"), True, True))
     j.close()
     out = str(tmp_path / "elsewhere" / "r.html")
     info = write_report(root, out)
@@ -391,14 +399,14 @@ def test_report_with_linked_thumbnails(job, tmp_path):
     page = _parse(info.path)
     assert len(page.imgs) == 4
     for img in page.imgs:
-        assert img["src"].startswith(".farm/thumbs/") and os.path.isfile(os.path.join(root, img["src"]))
+        assert img["src"].startswith(".farm/tiny/thumbs/") and os.path.isfile(os.path.join(root, img["src"]))
         assert (img["width"], img["height"]) == ("64", "48")  # shown enlarged to the asked size
 
 
 def test_report_without_a_writable_thumbnail_cache(job, tmp_path):
     root = _copy(job, tmp_path)
-    shutil.rmtree(os.path.join(root, ".farm", "thumbs"), ignore_errors=True)
-    blocker = os.path.join(root, ".farm", "thumbs")
+    shutil.rmtree(os.path.join(root, ".farm", "tiny", "thumbs"), ignore_errors=True)
+    blocker = os.path.join(root, ".farm", "tiny", "thumbs")
     with open(blocker, "w") as fh:  # a file where the cache folder would go: it cannot be made
         fh.write("not a folder")
     info = write_report(root)
