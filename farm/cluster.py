@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import logging
 import os
 
@@ -68,15 +67,19 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     # process's. The worker applies the limit per task with numba.set_num_threads (farm.worker).
     per_worker = str(max(1, cores // max(1, n * t)))
     env = {THREADS_ENV: per_worker, "OMP_NUM_THREADS": per_worker, "OPENBLAS_NUM_THREADS": per_worker}
-    dashboard = ":0" if importlib.util.find_spec("bokeh") else None
+    # dask serves HTTP (health, metrics; the dashboard with bokeh) in any case: on a free port, not 8787.
+    dashboard = ":0"
+    # farm.worker's dask_setup: the workers leave Ctrl-C to the driver, which drains (lets running tasks finish).
     kwargs = dict(n_workers=n, threads_per_worker=t, processes=True, dashboard_address=dashboard,
-                  env=env, silence_logs=logging.CRITICAL if quiet else logging.WARNING)
+                  env=env, silence_logs=logging.CRITICAL if quiet else logging.WARNING, preload=["farm.worker"])
     if section is not None and section.memory_limit:
         kwargs["memory_limit"] = section.memory_limit
     try:
-        # A task whose worker dies comes back to the driver as a failed attempt at once, so the
-        # journal counts every attempt and the farm's retry limit is the only one.
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        # A task whose worker dies comes back to the driver at once and dask never runs it again
+        # behind the driver's back: the farm's retry policy is the only one (it counts the attempt
+        # only if the task had started). Queuing on the scheduler keeps workers from hoarding tasks.
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                              "distributed.scheduler.worker-saturation": 1.0}):
             lc = LocalCluster(**kwargs)
     except Exception as exc:  # dask raises many kinds here; the user needs the message
         raise ClusterError(f"cannot start a local dask cluster: {exc}") from None
@@ -84,8 +87,34 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     try:
         yield client
     finally:
-        client.close()
-        lc.close()
+        _close_local(client, lc)
+
+
+def _close_local(client, lc) -> None:
+    """Close a local cluster within a few seconds, even with tasks still running (after an interrupt)."""
+    import psutil
+
+    procs = []
+    for nanny in list(getattr(lc, "workers", {}).values()):
+        pid = getattr(getattr(nanny, "process", None), "pid", None)
+        if pid:
+            try:
+                procs.append(psutil.Process(pid))
+            except psutil.Error:
+                pass
+    try:
+        client.close(timeout=2)
+    except Exception:  # closing anyway
+        pass
+    try:
+        lc.close(timeout=4)
+    except Exception:  # a worker busy in compiled code holds up a polite close: end it
+        pass
+    for p in procs:
+        try:
+            p.kill()
+        except psutil.Error:
+            pass
 
 
 def make_jobqueue_cluster(spec: JobqueueSection):

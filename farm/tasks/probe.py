@@ -2,20 +2,28 @@
 
 It exercises the farm itself — retries, timeouts, dead workers, resume,
 overhead — with real tasks and no renderer, as Flamenco's sleep and echo
-commands do. Params: ``seconds`` (sleep), ``fail`` (always raise),
-``fail_until`` (raise while fewer than this many attempts are recorded in
-``OUTPUT/.farm/probe-attempts/``), ``hang`` (sleep forever).
+commands do. Params: ``seconds`` (sleep), ``fail`` (always raise a retryable
+failure), ``fail_until`` (raise while fewer than this many attempts are
+recorded in ``OUTPUT/.farm/probe-attempts/``), ``hang`` (sleep forever),
+``error`` (raise that builtin exception, e.g. ``"ValueError"``: a
+deterministic error), ``write_seconds`` (sleep halfway through writing, with
+the temporary file open), ``text`` (what to write).
 """
 from __future__ import annotations
 
+import builtins
 import os
 import time
+
+from projections.files import atomic_path
 
 from .paths import output_path
 
 
 class ProbeFailure(RuntimeError):
-    """The failure a probe task was asked for."""
+    """The failure a probe task was asked for; transient by design, so it is retried."""
+
+    retryable = True
 
 
 def run_probe(task, root: str) -> dict:
@@ -33,11 +41,14 @@ def run_probe(task, root: str) -> dict:
         time.sleep(float(p["seconds"]))
     if p.get("fail") or attempts < int(p.get("fail_until", 0)):
         raise ProbeFailure(f"probe {task.id} asked to fail (attempt {attempts})")
+    if p.get("error"):
+        raise getattr(builtins, p["error"])(f"probe {task.id} raised {p['error']} on purpose")
     for rel in task.outputs:
-        out = output_path(root, rel)
-        os.makedirs(os.path.dirname(out), exist_ok=True)
-        tmp = out + f".tmp{os.getpid()}"
-        with open(tmp, "w") as fh:
-            fh.write(f"{task.id} {p.get('text', '')}\n")
-        os.replace(tmp, out)
+        text = f"{task.id} {p.get('text', '')}\n"
+        with atomic_path(output_path(root, rel)) as tmp, open(tmp, "w") as fh:
+            fh.write(text[: len(text) // 2])
+            fh.flush()
+            if p.get("write_seconds"):
+                time.sleep(float(p["write_seconds"]))
+            fh.write(text[len(text) // 2:])
     return {"attempt": attempts}

@@ -10,8 +10,17 @@ import psutil
 import pytest
 
 from farm import Journal, execute
-from farm.verify import verify_job
+from farm.layout import state_dir
+from farm.state import fold
 from jobs.graph import Task, TaskGraph
+
+
+def journal_of(root, name="probes"):
+    return Journal(state_dir(str(root), name))
+
+
+def state_of(root, name="probes"):
+    return fold(journal_of(root, name).events())
 
 
 def probes(n, seconds=0.0, special=None):
@@ -30,7 +39,7 @@ def worker_processes():
 
 def test_sigkill_a_worker_mid_job(tmp_path):
     graph = probes(60, seconds=0.15)
-    journal = Journal(str(tmp_path))
+    journal = journal_of(tmp_path)
     killed = []
 
     def killer():
@@ -52,9 +61,9 @@ def test_sigkill_a_worker_mid_job(tmp_path):
     assert result.ok, result.errors
     for i in range(60):
         assert (tmp_path / f"out/p{i:03d}.txt").read_text().startswith(f"probe.{i:03d}")
-    records = journal.replay()
-    assert all(r.state == "done" and r.runs == 1 for r in records.values())  # nothing finished ran twice
-    assert any(r.attempts > 1 for r in records.values())  # the task on the killed worker ran again
+    tasks = state_of(tmp_path).tasks
+    assert all(t.state == "done" and t.executions == 1 for t in tasks.values())  # nothing finished ran twice
+    assert any(t.attempts > 1 for t in tasks.values())  # the task on the killed worker ran again
 
 
 def test_a_task_that_always_fails_fails_alone(tmp_path):
@@ -64,16 +73,16 @@ def test_a_task_that_always_fails_fails_alone(tmp_path):
     assert result.failed == ("probe.003",)
     assert len(result.done) == 7
     assert "asked to fail" in result.errors["probe.003"]
-    r = Journal(str(tmp_path)).replay()["probe.003"]
-    assert r.state == "failed" and r.attempts == 3 and os.path.exists(r.log)
-    assert "ProbeFailure" in open(r.log).read()
+    t = state_of(tmp_path).tasks["probe.003"]
+    assert t.state == "failed" and t.attempts == 3 and os.path.exists(t.log)
+    assert "ProbeFailure" in open(t.log).read()
 
 
 def test_flaky_task_succeeds_on_retry(tmp_path):
     graph = probes(3, special={1: {"fail_until": 2}})
     result = execute(graph, str(tmp_path), workers=1, progress=False, retries=2)
     assert result.ok
-    assert Journal(str(tmp_path)).replay()["probe.001"].attempts == 2
+    assert state_of(tmp_path).tasks["probe.001"].attempts == 2
 
 
 def test_timeout_stops_a_hung_task(tmp_path):
@@ -87,11 +96,11 @@ def test_resume_after_damage_redoes_only_that_output(tmp_path):
     graph = probes(6)
     assert execute(graph, str(tmp_path), workers=1, progress=False).ok
     (tmp_path / "out/p004.txt").write_text("")  # truncated
-    checked, findings = verify_job(str(tmp_path))
-    assert checked == 6 and [f.path for f in findings] == ["out/p004.txt"]
     again = execute(graph, str(tmp_path), workers=1, progress=False)
     assert again.done == ("probe.004",)
-    assert verify_job(str(tmp_path))[1] == []
+    assert (tmp_path / "out/p004.txt").read_text().startswith("probe.004")
+    assert [e.reason for e in journal_of(tmp_path).events() if e.name == "invalid"] == [
+        "out/p004.txt: size 0 differs from the record's 11"]
 
 
 SPEC = """\
@@ -118,7 +127,7 @@ def test_interrupted_run_resumes(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "farm.cli", "run", "--no-progress", str(spec)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    journal = Journal(str(out))
+    journal = journal_of(out, "stop")
     deadline = time.time() + 120
     while time.time() < deadline and sum(e.get("event") == "done" for e in journal.events()) < 5:
         time.sleep(0.1)
@@ -126,14 +135,13 @@ def test_interrupted_run_resumes(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "Traceback" not in err
-    first = {tid for tid, r in journal.replay().items() if r.state == "done"}
+    first = state_of(out, "stop").done()
     assert 5 <= len(first) < 31
     assert not [p for p in os.listdir(out) if ".tmp" in p]  # no partial files left behind
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stderr
-    records = journal.replay()
-    assert len(records) == 31 and all(r.state == "done" and r.runs == 1 for r in records.values())
-    assert all(records[t].runs == 1 for t in first)
+    tasks = state_of(out, "stop").tasks
+    assert len(tasks) == 31 and all(t.state == "done" and t.executions == 1 for t in tasks.values())
 
 
 def chain(text, source):

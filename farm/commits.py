@@ -1,0 +1,160 @@
+"""Completion recorded where the work is done: each worker process's own append-only commit file.
+
+A worker appends one line when it starts a task (``start``, flushed) and one
+when the task's outputs are verified and in place (``done``, flushed and
+fsynced) to ``state_dir/commits/<host>-<pid>.jsonl``. One process writes each
+file, every line in a single ``write`` on an ``O_APPEND`` descriptor, so
+threads of one worker never interleave and a killed writer leaves at worst a
+half line at the end (skipped on reading). The driver tails these files
+instead of fetching results over dask, and on resume it adopts records the
+journal missed (the driver died, or was interrupted, after the work was done).
+
+Example
+-------
+>>> import tempfile
+>>> d = tempfile.mkdtemp()
+>>> append_start(d, "probe.001", 1, "w1")
+>>> append_commit(d, Done(time=1.0, task="probe.001", attempt=1, worker="w1", start=0.5, end=1.0))
+>>> [(r.task, r.attempt) for r in read_commits(d)]
+[('probe.001', 1)]
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import time
+from dataclasses import dataclass
+
+from .events import Done, Event, EventError
+from .layout import COMMITS_DIR
+
+__all__ = ["Started", "append_start", "append_commit", "read_commits", "CommitTail", "commit_file",
+           "remove_dead_writers"]
+
+_HOST = re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname())[:40] or "host"
+_FILE = re.compile(r"^(?P<host>[A-Za-z0-9_-]+)-(?P<pid>\d+)\.jsonl$")
+
+
+@dataclass(frozen=True)
+class Started:
+    """A worker began running ``task`` (this attempt): a task lost with its worker after this counts."""
+
+    time: float
+    task: str
+    attempt: int
+    worker: str | None
+
+
+def commit_file(state_dir: str, pid: int | None = None) -> str:
+    """This process's commit file (``state_dir/commits/<host>-<pid>.jsonl``)."""
+    return os.path.join(state_dir, COMMITS_DIR, f"{_HOST}-{os.getpid() if pid is None else pid}.jsonl")
+
+
+def _append(state_dir: str, line: dict, sync: bool) -> None:
+    path = commit_file(state_dir)
+    data = (json.dumps(line, separators=(",", ":"), default=_jsonable) + "\n").encode("utf-8")
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    except FileNotFoundError:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, data)  # one write per line: threads of this worker never interleave
+        if sync:
+            os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _jsonable(value):
+    """Task metadata may hold numpy scalars or arrays; anything else unknown becomes its text."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return str(value)
+
+
+def append_start(state_dir: str, task: str, attempt: int, worker: str | None) -> None:
+    """Record that this worker began ``task`` (flushed, not fsynced: only a machine crash loses it)."""
+    _append(state_dir, {"event": "start", "time": time.time(), "task": task, "attempt": attempt, "worker": worker},
+            sync=False)
+
+
+def append_commit(state_dir: str, record: Done) -> None:
+    """Record a finished, verified task (flushed and fsynced before the task returns)."""
+    _append(state_dir, record.to_json(), sync=True)
+
+
+def _parse(line: bytes) -> Done | Started | None:
+    try:
+        data = json.loads(line)
+    except ValueError:
+        return None  # a line cut short when its writer died
+    if not isinstance(data, dict):
+        return None
+    if data.get("event") == "start":
+        try:
+            return Started(float(data["time"]), str(data["task"]), int(data["attempt"]), data.get("worker"))
+        except (KeyError, TypeError, ValueError):
+            return None
+    try:
+        event = Event.from_json(data)
+    except EventError:
+        return None
+    return event if isinstance(event, Done) else None
+
+
+class CommitTail:
+    """Reads what workers appended to the commit files since the last call (whole lines only)."""
+
+    def __init__(self, state_dir: str):
+        self.dir = os.path.join(state_dir, COMMITS_DIR)
+        self._offsets: dict[str, int] = {}
+
+    def files(self) -> list[str]:
+        try:
+            return sorted(n for n in os.listdir(self.dir) if _FILE.match(n))
+        except FileNotFoundError:
+            return []
+
+    def read(self, rescan: bool = True) -> list[Done | Started]:
+        """New records from every commit file; ``rescan`` also looks for files of new workers."""
+        names = self.files() if rescan or not self._offsets else list(self._offsets)
+        out: list[Done | Started] = []
+        for name in names:
+            offset = self._offsets.get(name, 0)
+            try:
+                with open(os.path.join(self.dir, name), "rb") as fh:
+                    fh.seek(offset)
+                    data = fh.read()
+            except FileNotFoundError:
+                continue
+            end = data.rfind(b"\n") + 1  # a line still being written waits for the next call
+            for line in data[:end].splitlines():
+                record = _parse(line)
+                if record is not None:
+                    out.append(record)
+            self._offsets[name] = offset + end
+        return out
+
+
+def read_commits(state_dir: str) -> list[Done]:
+    """Every completion record the workers of this job committed (oldest first within each file)."""
+    return [r for r in CommitTail(state_dir).read() if isinstance(r, Done)]
+
+
+def remove_dead_writers(state_dir: str) -> int:
+    """Delete the commit files of dead worker processes on this host (their records are journaled by now)."""
+    from .lock import pid_alive
+
+    removed = 0
+    for name in CommitTail(state_dir).files():
+        m = _FILE.match(name)
+        if m and m["host"] == _HOST and not pid_alive(int(m["pid"])):
+            try:
+                os.unlink(os.path.join(state_dir, COMMITS_DIR, name))
+                removed += 1
+            except FileNotFoundError:
+                pass
+    return removed
