@@ -47,6 +47,23 @@ def _generated(seed: int, size: int, rows: int | None, cell: float, height: floa
 
 
 _CACHE: dict[tuple, Heightfield] = {}
+_STROKE_CACHE: dict[tuple, object] = {}
+
+
+def _load_strokes(path: str):
+    """Read a stroke file once per process while it is unchanged (validate and build both need it)."""
+    from .sketch.strokes import load_strokes
+
+    try:
+        st = os.stat(path)
+    except OSError:
+        return load_strokes(path)  # its own clear error
+    key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+    if key not in _STROKE_CACHE:
+        if len(_STROKE_CACHE) > 4:
+            _STROKE_CACHE.clear()
+        _STROKE_CACHE[key] = load_strokes(path)
+    return _STROKE_CACHE[key]
 
 
 def _read(path: str) -> Heightfield:
@@ -195,14 +212,13 @@ class SketchSource:
 
     def validate(self) -> list[tuple[str, str]]:
         from .sketch.errors import SketchError
-        from .sketch.strokes import load_strokes
 
         out = []
         if self.base is not None:
             out += _terrain_problems("base", self.base)
         if isinstance(self.strokes, str):
             try:
-                load_strokes(self.strokes)
+                _load_strokes(self.strokes)
             except SketchError as exc:
                 out.append(("strokes", str(exc)))
         else:
@@ -221,10 +237,10 @@ class SketchSource:
         return _terrain(self.base, self.size, self.rows, self.cell, self.height)
 
     def stroke_set(self):
-        from .sketch.strokes import StrokeSet, load_strokes
+        from .sketch.strokes import StrokeSet
 
         if isinstance(self.strokes, str):
-            return load_strokes(self.strokes)
+            return _load_strokes(self.strokes)
         return StrokeSet(tuple(self.strokes))
 
     def build(self, mu: float | None = None) -> Heightfield:

@@ -80,7 +80,11 @@ def resolve_stroke(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke,
     if resolver is None:
         raise SketchError(f"unknown mode {stroke.mode!r} (expected one of: {', '.join(_RESOLVERS)})", stroke=index)
     bbox, delta, info = resolver(hf, heights, camera, stroke, index)
-    return Edit(stroke, tuple(int(v) for v in bbox), np.asarray(delta, np.float64), info)
+    delta = np.asarray(delta, np.float64)
+    if not np.isfinite(delta).all():  # never hand on a NaN height: a writer would keep it as a hole
+        raise SketchError(f"{stroke.mode}: the stroke makes non-finite heights (an internal error; please report "
+                          "the stroke file)", stroke=index)
+    return Edit(stroke, tuple(int(v) for v in bbox), delta, info)
 
 
 class Sketch:
@@ -95,6 +99,9 @@ class Sketch:
 
     def _compose(self, edits) -> np.ndarray:
         h = self.base.heights.astype(np.float64)
+        holes = self.base.nodata if self.base.nodata is not None else ~np.isfinite(h)
+        if holes.any():  # strokes see no-data as the lowest ground; the holes stay no-data in the result
+            h[holes] = np.min(h[~holes]) if (~holes).any() else 0.0
         for e in edits:
             e.apply(h)
         return h
@@ -142,7 +149,10 @@ class Sketch:
         hf = self.base
         meta = dict(hf.metadata)
         meta["sketch"] = [{"mode": e.stroke.mode, "kind": e.kind, "bbox": list(e.bbox)} for e in self._edits]
-        return Heightfield(self._heights.astype(np.float32), hf.spacing, hf.origin, hf.nodata, meta)
+        nodata = hf.nodata
+        if nodata is None and not np.isfinite(hf.heights).all():
+            nodata = ~np.isfinite(hf.heights)
+        return Heightfield(self._heights.astype(np.float32), hf.spacing, hf.origin, nodata, meta)
 
     @classmethod
     def replay(cls, base: Heightfield, camera, strokes) -> "Sketch":

@@ -27,6 +27,7 @@ sampling between the grid points around the ridge does not lower it.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..heightfield import Heightfield
@@ -34,7 +35,7 @@ from .errors import SketchError
 from .raycast import ground_points, pixel_rays
 from .strokes import Stroke
 
-__all__ = ["ridge_profile", "mountain_delta", "zigzag"]
+__all__ = ["ridge_profile", "mountain_delta", "zigzag", "envelope"]
 
 _NU = 33  # samples of a cross-section profile over u in [0, 1]
 
@@ -77,6 +78,53 @@ def zigzag(a: np.ndarray, eps: float) -> list[int]:
     if piv[-1] != n - 1:
         piv.append(n - 1)
     return piv
+
+
+@numba.njit(cache=True)
+def envelope(xs: np.ndarray, x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
+    """At each sample ``xs`` (sorted), the highest (``upper``) or lowest y of the polyline (x, y) above it.
+
+    ±inf where no segment spans the sample. One pass over the segments, each
+    touching only the samples it spans, so a scribble of many short segments
+    costs what it draws.
+    """
+    n = xs.shape[0]
+    out = np.full(n, -np.inf if upper else np.inf)
+    for k in range(x.shape[0] - 1):
+        xa, ya, xb, yb = x[k], y[k], x[k + 1], y[k + 1]
+        if xa > xb:
+            xa, ya, xb, yb = xb, yb, xa, ya
+        j0 = np.searchsorted(xs, xa, side="left")
+        j1 = np.searchsorted(xs, xb, side="right")
+        flat = xb - xa < 1e-12
+        for j in range(j0, j1):
+            if flat:
+                v = max(ya, yb) if upper else min(ya, yb)
+            else:
+                v = ya + (yb - ya) * ((xs[j] - xa) / (xb - xa))
+            if upper:
+                if v > out[j]:
+                    out[j] = v
+            elif v < out[j]:
+                out[j] = v
+    return out
+
+
+def _plane_span(hf: Heightfield, s0: np.ndarray, along: np.ndarray) -> tuple[float, float]:
+    """The positions s along the plane's horizontal axis within the grid, widened by the grid's diagonal.
+
+    Beyond that nothing the stroke does can reach the terrain; bounding s keeps a
+    stroke whose rays meet the plane far away from asking for billions of samples.
+    """
+    x0, y0, x1, y1 = hf.extent
+    margin = float(np.hypot(x1 - x0, y1 - y0)) + 4.0 * hf.spacing
+    lo, hi = -np.inf, np.inf
+    for axis, (a, b) in enumerate(((x0 - margin, x1 + margin), (y0 - margin, y1 + margin))):
+        d = along[axis]
+        if abs(d) > 1e-12:
+            ta, tb = sorted(((a - s0[axis]) / d, (b - s0[axis]) / d))
+            lo, hi = max(lo, ta), min(hi, tb)
+    return lo, hi
 
 
 def _bilinear(heights: np.ndarray, gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
@@ -191,16 +239,17 @@ def mountain_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke,
     smin, smax = float(sp.min()), float(sp.max())
     if smax - smin < spacing:
         raise SketchError(f"{mode}: the stroke spans less than one grid cell across the view", stroke=index)
+    lo, hi = _plane_span(hf, s0, along)
+    smin, smax = max(smin, lo), min(smax, hi)
+    if smax - smin < spacing:
+        raise SketchError(f"{mode}: the stroke passes beside the terrain, not over it", stroke=index)
     ns = int(np.ceil((smax - smin) / ds)) + 1
     s = np.linspace(smin, smax, ns)
-    z = np.full(ns, -np.inf)
-    for k in range(len(sp) - 1):  # the upper envelope where the stroke doubles back
-        (xa, za), (xb, zb) = sorted(((sp[k], zp[k]), (sp[k + 1], zp[k + 1])))
-        j0, j1 = np.searchsorted(s, xa, side="left"), np.searchsorted(s, xb, side="right")
-        if j1 > j0:
-            seg = np.full(j1 - j0, max(za, zb)) if xb - xa < 1e-12 else np.interp(s[j0:j1], [xa, xb], [za, zb])
-            z[j0:j1] = np.maximum(z[j0:j1], seg)
-    z = np.where(np.isfinite(z), z, np.interp(s, s[np.isfinite(z)], z[np.isfinite(z)]))
+    z = envelope(s, sp, zp, True)  # the upper envelope where the stroke doubles back
+    covered = np.isfinite(z)
+    if not covered.any():
+        raise SketchError(f"{mode}: the stroke passes beside the terrain, not over it", stroke=index)
+    z = np.where(covered, z, np.interp(s, s[covered], z[covered]))
     rx = (s0[0] + s * along[0] - hf.origin[0]) / spacing
     ry = (s0[1] + s * along[1] - hf.origin[1]) / spacing
     ny, nx = heights.shape
@@ -250,17 +299,12 @@ def mountain_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke,
 
 
 def _skyline(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The stroke's upper edge on screen: the smallest image y at each x (quarter-pixel samples)."""
+    """The stroke's upper edge on screen: the smallest image y at each x (quarter-pixel samples).
+
+    Samples outside the stroke's horizontal extent are +inf (no skyline there).
+    """
     xs = np.arange(np.floor(xy[:, 0].min()), np.ceil(xy[:, 0].max()) + 0.25, 0.25)
-    ys = np.full(len(xs), np.inf)
-    for (xa, ya), (xb, yb) in zip(xy[:-1], xy[1:]):
-        if xa > xb:
-            xa, ya, xb, yb = xb, yb, xa, ya
-        k0, k1 = np.searchsorted(xs, xa, side="left"), np.searchsorted(xs, xb, side="right")
-        if k1 > k0:
-            seg = np.full(k1 - k0, min(ya, yb)) if xb - xa < 1e-12 else np.interp(xs[k0:k1], [xa, xb], [ya, yb])
-            ys[k0:k1] = np.minimum(ys[k0:k1], seg)
-    return xs, ys
+    return xs, envelope(xs, np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), False)
 
 
 def _under_the_stroke(camera, xy, wx, wy, base, delta, passes: int = 3) -> np.ndarray:
@@ -277,8 +321,9 @@ def _under_the_stroke(camera, xy, wx, wy, base, delta, passes: int = 3) -> np.nd
         pts = np.stack([wx[live], wy[live], h[live]], axis=-1)
         col, row, depth = camera.project(pts)
         x, y = col + 0.5, row + 0.5
-        inside = (depth > 0) & (x >= xs[0]) & (x <= xs[-1])
         top = np.interp(x, xs, ys)
+        # a point beyond either end of the stroke has no skyline over it (top is inf, or NaN from inf − inf)
+        inside = (depth > 0) & (x >= xs[0]) & (x <= xs[-1]) & np.isfinite(top)
         above = inside & (y < top)
         if not above.any():
             break

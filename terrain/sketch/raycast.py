@@ -39,7 +39,8 @@ def pixel_rays(camera, xy: np.ndarray) -> np.ndarray:
     local = np.stack([t * (a + camera.shift[0]), t * (b * camera.height / camera.width + camera.shift[1]),
                       np.ones(len(xy))], axis=1)
     d = local @ camera.rotation().T
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+    return d
 
 
 @numba.njit(cache=True, inline="always")

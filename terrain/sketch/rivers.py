@@ -22,16 +22,25 @@ from ..heightfield import Heightfield
 from .errors import SketchError
 from .mountains import _bilinear, _smoothstep
 from .raycast import ground_points
-from .strokes import Stroke, resample_polyline
+from .strokes import Stroke, _count_resampled, resample_polyline
 
 __all__ = ["terrain_path", "river_delta", "smooth_delta", "MIN_RIVER_SLOPE"]
 
 MIN_RIVER_SLOPE = 1e-3  # the bed drops at least 1 m per km
 _BANK = np.tan(np.radians(40.0))
+#: A stroke is followed pixel by pixel, then along the ground every spacing/4; beyond these counts a
+#: stroke is refused rather than left to run for minutes (20 million pixels is a 20,000-segment zigzag
+#: across a 1,000-pixel view; the ground path of a 256² terrain seldom needs a tenth of its limit).
+MAX_STROKE_PIXELS = 20_000_000
+MAX_PATH_POINTS = 50_000_000
 
 
 def terrain_path(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, index: int = 0) -> np.ndarray:
     """The stroke projected onto the terrain, seen from above: (n, 2) world x, y about spacing/4 apart."""
+    n = _count_resampled(stroke.xy, 1.0)
+    if n > MAX_STROKE_PIXELS:
+        raise SketchError(f"{stroke.mode}: the stroke is {n:,} pixels long; at most {MAX_STROKE_PIXELS:,} are "
+                          "followed (simplify it)", stroke=index)
     xy = resample_polyline(stroke.xy, 1.0)
     pts, ok = ground_points(hf, camera, xy, heights)
     if ok.sum() < 2:
@@ -41,6 +50,10 @@ def terrain_path(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, i
     ground = ground[keep]
     if len(ground) < 2:
         raise SketchError(f"{stroke.mode}: the stroke lands on a single point of the terrain", stroke=index)
+    n = _count_resampled(ground, hf.spacing / 4.0)
+    if n > MAX_PATH_POINTS:
+        raise SketchError(f"{stroke.mode}: the stroke runs {n:,} quarter cells over the ground; at most "
+                          f"{MAX_PATH_POINTS:,} are followed (simplify it)", stroke=index)
     return resample_polyline(ground, hf.spacing / 4.0)
 
 
@@ -54,12 +67,33 @@ def _grid_box(hf: Heightfield, path: np.ndarray, reach: float):
     return j0, j1, i0, i1
 
 
-def _nearest(hf: Heightfield, path: np.ndarray, box):
+def _distinct(path: np.ndarray, cell: float) -> np.ndarray:
+    """Indices (ascending) of the last path point in each ``cell``-sized square the path visits.
+
+    A scribble that passes the same ground again and again is, for the nearest-point
+    search, the set of places it visits: keeping one point per tiny square bounds the
+    search by the area drawn over, not by the length drawn. The last visit is kept
+    (a river's bed only falls along its path, so that is the deepest).
+    """
+    key = np.floor((path - path.min(axis=0)) / cell).astype(np.int64)
+    flat = key[:, 0] * (int(key[:, 1].max()) + 1) + key[:, 1]
+    _, last = np.unique(flat[::-1], return_index=True)
+    return np.sort(len(path) - 1 - last)
+
+
+def _nearest(hf: Heightfield, path: np.ndarray, box, reach: float = np.inf):
+    """Distance from each grid point of ``box`` to the nearest path point, and that point's index.
+
+    Grid points farther than ``reach`` get distance inf (and index 0): nothing there changes.
+    """
     j0, j1, i0, i1 = box
     gy, gx = np.mgrid[j0:j1, i0:i1].astype(float)
     wx = hf.origin[0] + gx * hf.spacing
     wy = hf.origin[1] + gy * hf.spacing
-    dist, k = cKDTree(path).query(np.c_[wx.ravel(), wy.ravel()])
+    keep = _distinct(path, hf.spacing / 16.0)
+    dist, j = cKDTree(path[keep]).query(np.c_[wx.ravel(), wy.ravel()], distance_upper_bound=reach)
+    found = np.isfinite(dist)
+    k = np.where(found, keep[np.minimum(j, len(keep) - 1)], 0)
     return dist.reshape(gx.shape), k.reshape(gx.shape)
 
 
@@ -77,22 +111,23 @@ def river_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, in
     half = max((stroke.width if stroke.width is not None else 3.0 * s) / 2.0, s)
     flat = max(0.5 * half, 0.75 * s)
     step = np.r_[0.0, np.hypot(*np.diff(path, axis=0).T)]
-    bed = g - depth
-    for k in range(1, len(bed)):  # never rises: cut through whatever the stroke crosses
-        bed[k] = min(bed[k], bed[k - 1] - MIN_RIVER_SLOPE * step[k])
+    # never rises: cut through whatever the stroke crosses. bed[k] = min(g[k] − depth, bed[k−1] − slope·step[k])
+    # is, with drop[k] the summed slope·step up to k, bed + drop = the running minimum of g − depth + drop
+    drop = np.cumsum(MIN_RIVER_SLOPE * step)
+    bed = np.minimum.accumulate(g - depth + drop) - drop
     r0 = half + 4.0 * max(depth, half)
     r1 = r0 + 2.0 * s
     box = _grid_box(hf, path, r1)
     j0, j1, i0, i1 = box
-    dist, k = _nearest(hf, path, box)
+    dist, k = _nearest(hf, path, box, r1)
     b = bed[k]
     bank = np.where(dist <= flat, 0.0, depth * np.clip((dist - flat) / (half - flat), 0.0, 1.0) ** 2)
     target = b + bank + np.where(dist > half, (dist - half) * _BANK, 0.0)
     h = heights[j0:j1, i0:i1].astype(np.float64)
     fade = 1.0 - _smoothstep((dist - r0) / (r1 - r0))
     delta = fade * (np.minimum(h, target) - h)
-    delta[dist >= r1] = 0.0
-    info = {"mode": "river", "path": path.tolist(), "bed": bed.tolist(), "depth": depth, "width": 2 * half}
+    delta[~(dist < r1)] = 0.0
+    info = {"mode": "river", "path": path, "bed": bed, "depth": depth, "width": 2 * half}
     return box, delta, info
 
 
@@ -101,6 +136,11 @@ def smooth_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, i
     path = terrain_path(hf, heights, camera, stroke, index)
     s = hf.spacing
     radius = stroke.radius if stroke.radius is not None else 4.0 * s
+    x0, y0, x1, y1 = hf.extent
+    across = float(np.hypot(x1 - x0, y1 - y0))
+    if radius > across:  # a wider brush would blur with a kernel larger than the terrain, for nothing
+        raise SketchError(f"smooth: radius {radius:g} m is larger than the terrain ({across:.6g} m corner to "
+                          f"corner); expected 0 < radius ≤ {across:.6g} m", stroke=index)
     sigma = max(1.0, radius / (2.0 * s))
     pad = int(np.ceil(3 * sigma)) + 1
     box = _grid_box(hf, path, radius)
@@ -109,8 +149,9 @@ def smooth_delta(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, i
     pj0, pj1, pi0, pi1 = max(j0 - pad, 0), min(j1 + pad, ny), max(i0 - pad, 0), min(i1 + pad, nx)
     blurred = gaussian_filter(heights[pj0:pj1, pi0:pi1].astype(np.float64), sigma, mode="nearest")
     blurred = blurred[j0 - pj0:j1 - pj0, i0 - pi0:i1 - pi0]
-    dist, _ = _nearest(hf, path, box)
+    dist, _ = _nearest(hf, path, box, radius)
     h = heights[j0:j1, i0:i1].astype(np.float64)
-    weight = stroke.strength * (1.0 - _smoothstep(dist / radius))
-    delta = np.where(dist < radius, weight * (blurred - h), 0.0)
-    return box, delta, {"mode": "smooth", "path": path.tolist(), "radius": radius}
+    near = dist < radius
+    weight = stroke.strength * (1.0 - _smoothstep(np.where(near, dist, radius) / radius))
+    delta = np.where(near, weight * (blurred - h), 0.0)
+    return box, delta, {"mode": "smooth", "path": path, "radius": radius}

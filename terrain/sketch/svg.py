@@ -380,11 +380,19 @@ def parse_svg(text: str, path: str | None = None) -> StrokeSet:
     return StrokeSet(tuple(strokes), canvas, path, tuple(stroke_lines))
 
 
+def _numbers(text: str) -> np.ndarray:
+    """The numbers of a ``points`` list (the common "x,y x,y" spelling parsed by numpy at once)."""
+    try:
+        return np.array(text.replace(",", " ").split(), dtype=np.float64)
+    except ValueError:  # "10-5" or other compact spellings the SVG grammar allows
+        return np.array([float(a) for a in re.findall(_NUM, text)], dtype=np.float64)
+
+
 def _polylines(el, tag: str, what: str, path, line) -> list[np.ndarray]:
     """The polylines an element draws (none for elements that draw no stroke)."""
     try:
         if tag in ("polyline", "polygon"):
-            v = [float(a) for a in re.findall(_NUM, el.get("points", ""))]
+            v = _numbers(el.get("points", ""))
             if len(v) % 2:
                 raise ValueError("points has an odd number of coordinates")
             pts = np.array(v).reshape(-1, 2)
