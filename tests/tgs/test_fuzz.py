@@ -17,7 +17,10 @@ from tgs.script import COMMANDS
 DATA = Path(__file__).resolve().parent / "data"
 FLIGHT = ('InitAnim "renders\\flight", 1\nZoom 1.2\nCamPos 100, 100, 4\nCamH 30\nFRend\nCamPos 120 140 5\n'
           'CamH 20\nExp 0.8\nSunDir 120 30\nCloudVel 2 90\nFRend\nCamPos 130, 180, 7\nCamP -5\nFRend\n')
-SEEDS = [p.read_text(encoding="latin-1") for p in sorted(DATA.glob("*.tgs"))] + [FLIGHT]
+AIMED = ('InitAnim "C:\\shots\\aim_", 10\nCamState 5, 5, 2, 0, 0, 0, 1.5, 1\nFRend\nCamPos 9 5 2\nTarPos 20 20 0\n'
+         'FRend\nCamPos 12, 9, 3\nCamB 10\nZoom 2\nFRend\nCloudPos 3 4\nCamPos 15 9 3\nFRend\n')
+# the real samples, and (twice as often) flights that reach the tweening and writing code
+SEEDS = [p.read_text(encoding="latin-1") for p in sorted(DATA.glob("*.tgs"))] + [FLIGHT, AIMED] * 2
 NUMBER = re.compile(r"(?<![\w.])[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 ODD_NUMBERS = ["1e308", "-1e308", "1e17", "99999999999999999999", "inf", "nan", "-inf", "NaN", "1e-320", "0", "-0",
                "-5", "-1", "1e9", "1000000001", "9999999", "10000000", "0.0000001", "1e400", "1.5", "2", "360"]
@@ -31,7 +34,7 @@ CASES = 400
 def mutate(text: str, rng: random.Random) -> bytes:
     lines = text.splitlines()
     for _ in range(rng.randint(1, 4)):
-        kind = rng.randrange(7)
+        kind = rng.choice([0, 0, 0, 0, 1, 2, 3, 4, 5, 6])  # odd numbers most often
         i = rng.randrange(len(lines)) if lines else 0
         if kind == 0 and lines:  # a number replaced by an odd one
             spans = list(NUMBER.finditer(lines[i]))
