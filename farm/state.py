@@ -325,7 +325,7 @@ class _Folder:
         if t.state in ("lost", "invalid", "failed"):
             self.move(t, "pending", e, "requeued")
         t.attempts = e.attempt if e.attempt > 0 else t.attempts + 1
-        self.move(t, "running", e, f"attempt {t.attempts}")
+        self.move(t, "running", e)
 
     def done(self, t: _Task, e: Done | Adopted) -> None:
         adopted = isinstance(e, Adopted)

@@ -492,3 +492,130 @@ def test_status_of_a_running_farm_run(tmp_path):
     assert seen is not None and seen.alive and seen.pid == proc.pid and seen.eta is not None
     final = job_status(root)
     assert final.driver == "finished" and final.finished and final.frames_range == "0-23"
+
+
+# -- one recorded journal: status, report and verify agree ---------------------------------------------
+DATA = os.path.join(os.path.dirname(__file__), "data")
+
+
+def _recorded_job(root: str, name: str = "tiny", journal: str = "journal_v2.jsonl", graph: bool = True) -> str:
+    """An output directory holding the recorded journal (and its files) as job ``name``; returns the state dir."""
+    from jobs.graph import Task
+
+    sd = state_dir(root, name)
+    os.makedirs(sd, exist_ok=True)
+    shutil.copy(os.path.join(DATA, journal), os.path.join(sd, "journal.jsonl"))
+    with open(os.path.join(DATA, "outputs.json")) as fh:
+        for rel, text in json.load(fh).items():
+            os.makedirs(os.path.dirname(os.path.join(root, rel)) or root, exist_ok=True)
+            with open(os.path.join(root, rel), "w") as out:
+                out.write(text)
+    if graph:
+        terrain = Task("terrain", "terrain", None, {}, outputs=("terrain/tiny.ter",), intermediate=True)
+        renders = tuple(Task(f"render.000{f}.main", "render", f, {}, outputs=(f"tiny.000{f}.txt",), deps=("terrain",))
+                        for f in (1, 2, 3))
+        assemble = Task("assemble.0002", "assemble", 2, {}, outputs=("tiny.0002.pano.txt",), deps=("render.0002.main",))
+        write_graph(TaskGraph((terrain,) + renders + (assemble,), name="tiny"), os.path.join(sd, GRAPH_NAME))
+    return sd
+
+
+def test_status_report_and_verify_agree_on_a_recorded_journal(tmp_path):
+    from farm.state import fold
+    from farm.verify import verify_job
+
+    root = str(tmp_path / "out")
+    _recorded_job(root)
+    st = job_status(root)
+    assert st.namespace == "tiny" and st.graph and st.total == 5 and st.driver == "finished" and len(st.runs) == 2
+    assert st.counts == {"done": 3, "failed": 1, "running": 0, "pending": 0, "blocked": 1}
+    assert st.by_kind["render"] == {"done": 2, "failed": 1, "running": 0, "pending": 0, "blocked": 0}
+    assert st.frames == (1, 2, 3) and st.frames_done == (1, 3) and st.frames_failed == (2,)
+    assert [(f.task, f.attempts, f.log) for f in st.failures] == [("render.0002.main", 3, None)]
+    assert st.failed_attempts == 2 and st.lost_attempts == 1 and st.adopted == 1 and len(st.executions) == 4
+    text = format_status(st)
+    assert "lost     1 attempts lost with their workers" in text and "adopted  1 completions" in text
+    assert "failed   render.0002.main (attempt 3): TaskInputError: /gone/t.ter: cannot read terrain" in text
+    # verify: the final outputs of the done tasks check out; those of the failed and the blocked one do not.
+    checked, findings = verify_job(root)
+    assert checked == 4 and {f.task for f in findings} == {"render.0002.main", "assemble.0002"}
+    final_done = {t.id for t in st.tasks if t.state == "done" and not t.intermediate}
+    final = {t.id for t in st.tasks if not t.intermediate}
+    assert final - {f.task for f in findings} == final_done == {"render.0001.main", "render.0003.main"}
+    # report: the same failures and the same executions on its timeline.
+    info = write_report(root)
+    assert info.failures == len(st.failures) == 1 and info.bars == len(st.executions) == 4
+    assert len(_parse(info.path).rects) == 4
+    # and the fold itself, which all three read through.
+    counts = fold(Journal(state_dir(root, "tiny")).events()).counts()
+    assert (counts["done"], counts["failed"], counts["blocked"]) == (3, 1, 1)
+    # A changed output is caught by verify's checksum, and status still reads the journal's word.
+    with open(os.path.join(root, "tiny.0003.txt"), "w") as fh:
+        fh.write("frame X\n")
+    assert [f.problem for f in verify_job(root)[1] if f.task == "render.0003.main"] == [
+        "differs from what was written (size or checksum changed)"]
+
+
+def test_a_legacy_journal_without_a_graph_still_reads(tmp_path):
+    from farm.verify import verify_job
+
+    root = str(tmp_path / "out")
+    os.makedirs(os.path.join(root, ".farm"))
+    _recorded_job(root, name="", journal="journal_v1.jsonl", graph=False)
+    st = job_status(root)
+    assert st.namespace == "" and not st.graph and st.driver == "finished"
+    assert st.counts == {"done": 3, "failed": 0, "running": 0, "pending": 0, "blocked": 0} and st.total == 3
+    assert st.failed_attempts == 1 and any("cut short by a crash" in w for w in st.warnings)
+    assert verify_job(root) == (3, [])  # the journaled outputs, checked against their checksums
+    os.unlink(os.path.join(root, "tiny.0001.txt"))
+    [finding] = verify_job(root)[1]
+    assert (finding.task, finding.path, finding.problem) == ("render.0001.main", "tiny.0001.txt", "missing")
+
+
+def test_several_jobs_in_one_folder(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+    from farm.status import AmbiguousJobError
+
+    root = str(tmp_path / "out")
+    _recorded_job(root, "flight")
+    _recorded_job(root, "stitch-0a1b2c3d", journal="journal_v1.jsonl", graph=False)
+    with pytest.raises(AmbiguousJobError, match=r"holds 2 jobs \(flight, stitch-0a1b2c3d\); name one with --job"):
+        job_status(root)
+    assert job_status(root, job="flight").total == 5 and job_status(root, job="stitch-0a1b2c3d").total == 3
+    runner = CliRunner()
+    for cmd in (["status"], ["report"], ["verify"]):
+        run = runner.invoke(cli, cmd + [root])
+        assert run.exit_code == 2 and "holds 2 jobs (flight, stitch-0a1b2c3d); name one with --job NAME" in run.output
+        run = runner.invoke(cli, cmd + [root, "--job", "nope"])
+        assert run.exit_code == 2 and "no job 'nope' here" in run.output and "jobs here: flight, stitch-0a1b2c3d" in run.output
+    run = runner.invoke(cli, ["status", root, "--job", "flight"])
+    assert run.exit_code == 0 and "3/5 done, 1 failed" in run.output and "(.farm/flight)" in run.output
+    run = runner.invoke(cli, ["verify", root, "--job", "stitch-0a1b2c3d"])
+    assert run.exit_code == 0 and "all 3 outputs verify" in run.output
+
+
+def test_cli_status_task_prints_its_story(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    root = str(tmp_path / "out")
+    _recorded_job(root)
+    runner = CliRunner()
+    run = runner.invoke(cli, ["status", root, "--task", "render.0003.main"])
+    assert run.exit_code == 0, run.output
+    lines = run.output.splitlines()
+    assert lines[0] == "task render.0003.main (render, frame 3)  done, 2 attempts, 1 completion"
+    body = "\n".join(lines[1:])
+    assert "submit    pending → running" in body and "attempt 1" in body
+    assert "lost      running → lost" in body and "on tcp://10.0.0.2:4000, the worker holding it died" in body
+    assert "adopted   pending → done" in body and "adopted: 1 output(s)" in body
+    assert [line.split()[4] for line in lines[1:]] == ["run", "submit", "lost", "submit", "submit", "end", "adopted",
+                                                       "run", "end"]
+    data = json.loads(runner.invoke(cli, ["status", root, "--task", "render.0002.main", "--json"]).output)
+    assert [s["event"] for s in data["story"]].count("failed") == 3  # two failures, one a retry (two moves)
+    assert data["story"][2]["detail"] == "RenderError: boom" and data["namespace"] == "tiny"
+    run = runner.invoke(cli, ["status", root, "--task", "render.0004.main"])
+    assert run.exit_code == 2 and "no task 'render.0004.main' in this job; did you mean" in run.output
+    assert "Traceback" not in run.output
