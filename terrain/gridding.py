@@ -23,6 +23,13 @@ the same footprint — the convex hull — and no-data outside it:
 Grid point (i, j) is at x = origin_x + i·spacing, y = origin_y + j·spacing and
 lands in ``heights[j, i]`` (row 0 south, CONVENTIONS.md).
 
+Threads: SciPy's interpolators call LAPACK once per Delaunay triangle (the
+barycentric transforms). On a machine whose cores are busy, OpenBLAS's worker
+threads then spin on every one of those tiny calls: 450,000 points took 200 s
+on the loaded 2-core development machine against 21 s on one BLAS thread, with
+the same output. :func:`grid_spot_heights` therefore runs on one BLAS thread
+(``threadpoolctl``; the limit is process-wide while it runs and restored after).
+
 Example
 -------
 >>> from terrain.points import SpotHeights
@@ -141,9 +148,23 @@ def grid_spot_heights(points: SpotHeights, spacing: float | None = None, *,
                            f"{', '.join(sorted(GRIDDING_METHODS))}") from None
     if len(points) < 3:
         raise TerrainError(f"gridding needs at least 3 spot heights, got {len(points)}")
+    spacing, (x0, y0), (ny, nx) = grid_geometry(points.bounds, spacing, shape, origin)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # tiny LAPACK calls per triangle: threads only spin
+        heights = _interpolate(points, make, x0, y0, spacing, ny, nx)
+    nodata = ~np.isfinite(heights)
+    heights[nodata] = fill
+    meta = {"gridding": method, "n_points": len(points)}
+    return Heightfield(heights.astype(np.float32), spacing, (x0, y0),
+                       nodata if nodata.any() else None, meta)
+
+
+def _interpolate(points: SpotHeights, make: Callable, x0: float, y0: float, spacing: float, ny: int,
+                 nx: int) -> np.ndarray:
+    """float64 heights [ny, nx] of the interpolant ``make`` builds; NaN outside the points' hull."""
     from scipy.spatial import Delaunay, QhullError
 
-    spacing, (x0, y0), (ny, nx) = grid_geometry(points.bounds, spacing, shape, origin)
     # Triangulate about the centre: Qhull is better conditioned on small coordinates.
     centre = points.xy.mean(axis=0)
     try:
@@ -158,11 +179,7 @@ def grid_spot_heights(points: SpotHeights, spacing: float | None = None, *,
     for j in range(0, ny, rows):
         xx, yy = np.meshgrid(gx, gy[j:j + rows])
         heights[j:j + rows] = interp(xx, yy)
-    nodata = ~np.isfinite(heights)
-    heights[nodata] = fill
-    meta = {"gridding": method, "n_points": len(points)}
-    return Heightfield(heights.astype(np.float32), spacing, (x0, y0),
-                       nodata if nodata.any() else None, meta)
+    return heights
 
 
 @dataclass(frozen=True)

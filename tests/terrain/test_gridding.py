@@ -185,3 +185,30 @@ def test_spot_heights_source_from_a_job_spec_mapping(tmp_path):
     registry: dict = {}
     register(registry)
     assert registry == {"points": SpotHeightsSource}
+
+
+def test_gridding_runs_on_one_blas_thread_and_restores_the_pool(monkeypatch):
+    """450,000 points took 200 s on the busy 2-core machine with OpenBLAS's threads, 21 s on one."""
+    from threadpoolctl import threadpool_info
+
+    from terrain import gridding
+
+    def blas_threads() -> list[int]:
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas_threads()
+    seen: list[list[int]] = []
+
+    def linear_watching_threads(tri, z):  # a gridding method of our own, through the public registry
+        seen.append(blas_threads())
+        return gridding.GRIDDING_METHODS["linear"](tri, z)
+
+    monkeypatch.setitem(gridding.GRIDDING_METHODS, "watched", linear_watching_threads)
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 100, (2000, 2))
+    pts = SpotHeights.from_arrays(xy[:, 0], xy[:, 1], wave(xy[:, 0], xy[:, 1]))
+    watched = grid_spot_heights(pts, 5.0, method="watched")
+    assert seen and all(n == 1 for n in seen[0]), f"BLAS threads while gridding: {seen[0]}"
+    assert blas_threads() == before  # restored afterwards
+    plain = grid_spot_heights(pts, 5.0)
+    np.testing.assert_array_equal(watched.heights, plain.heights)
