@@ -1,9 +1,18 @@
 """Stitching frames rendered elsewhere (Terragen, say): plan assemble tasks and run them on dask.
 
 Everything is checked before a task runs: every input exists, the faces of a
-frame share one size, the eyes of a pair match, and the geometry asks only for
-faces that were rendered. A bad input is a :class:`~farm.errors.TaskInputError`
-naming the file, and then nothing is written.
+frame share one size, the eyes of a pair match, the geometry asks only for
+faces that were rendered, sizes and frame counts are within the limits below,
+a sidecar is well formed field by field (:func:`read_views_sidecar`), and no
+output is one of the inputs. A bad input is a :class:`~farm.errors.TaskInputError`
+naming the file (and the field), and then nothing is written.
+
+Each frame is assembled under a staging name (``<root>/.staged/<output>``) and
+verified there by the farm's output checks; only a verified image is linked
+into place under its own name. A frame that fails its check never displaces
+the earlier good file: the bad image is kept as ``<output>.bad`` beside it and
+the run reports why. The staged name stays (a hard link, no extra space), so a
+second run of the same command does only what is missing.
 
 Example
 -------
@@ -16,28 +25,48 @@ from __future__ import annotations
 import json
 import os
 import re
-from dataclasses import dataclass
-from typing import Sequence
+import shutil
+from dataclasses import dataclass, field, replace
+from typing import Any, Sequence
 
 from jobs.graph import Task, TaskGraph
 from projections import FACES, Assembly, image_spec
 from projections.errors import ProjectionError
+from projections.files import atomic_path, overlapping_paths, same_file
 from projections.remap import MissingFaceError, equirect_remap, fisheye_remap
 
 from .errors import TaskInputError
 
-__all__ = ["StitchPlan", "expand_pattern", "plan_faces", "plan_stereo", "plan_stereo_sidecar", "run_stitch"]
+__all__ = ["StitchPlan", "expand_pattern", "plan_faces", "plan_stereo", "plan_stereo_sidecar", "run_stitch",
+           "stitch_frames", "read_views_sidecar", "ViewsSidecar", "SidecarImage", "STAGING",
+           "MAX_FRAMES", "MAX_PIXELS", "MAX_SAMPLES", "MAX_SUPERSAMPLE"]
 
 _FRAME = re.compile(r"%(0?\d*)d|(#+)")
 _IMAGE_EXTS = (".exr", ".tif", ".tiff", ".png", ".bmp", ".jpg", ".tga")
 
+# Limits, checked before anything is allocated. An hour at 24 fps is 86,400 frames.
+MAX_FRAMES = 100_000
+MAX_FRAME_NUMBER = 10**9
+#: Output pixels: a 16384² dome master, a 23170-wide panorama.
+MAX_PIXELS = 16384 * 16384
+#: Output samples (pixels × supersample²): the remap keeps 8 bytes per sample, 2 GiB at this limit.
+MAX_SAMPLES = 16384 * 16384
+MAX_SUPERSAMPLE = 8
+#: Widths and crops a sidecar may name, in pixels.
+MAX_SIDECAR_PIXELS = 65536
+MAX_SIDECAR_BYTES = 64 << 20
+#: Where outputs are written and verified before they are linked into place (relative to the plan's root).
+STAGING = ".staged"
+
 
 @dataclass(frozen=True)
 class StitchPlan:
-    """The assemble tasks of a stitch and the directory their outputs are relative to."""
+    """The assemble tasks of a stitch, the directory their outputs are relative to, and each task's
+    final output files (absolute; ``graph``'s task outputs are their staging names)."""
 
     graph: TaskGraph
     root: str
+    finals: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 def expand_pattern(pattern: str, frame: int | None = None, **fields: str) -> str:
@@ -66,11 +95,243 @@ def expand_pattern(pattern: str, frame: int | None = None, **fields: str) -> str
     return text
 
 
+# --- frames -------------------------------------------------------------------------------------
+
+_RANGE_ITEM = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?:([xy])\s*(\d+))?)?\s*$")
+
+
+def stitch_frames(text: str) -> tuple[int, ...]:
+    """``jobs.frames.parse_frames``, with the count and the frame numbers bounded before any list is made.
+
+    Examples
+    --------
+    >>> stitch_frames("1-3,7")
+    (1, 2, 3, 7)
+    >>> stitch_frames("0-100000000")
+    Traceback (most recent call last):
+    ...
+    farm.errors.TaskInputError: --frames: '0-100000000' lists 100,000,001 frames, more than the limit of 100,000
+    """
+    from jobs.frames import parse_frames
+
+    count = _listed_count(str(text))
+    if count > MAX_FRAMES:
+        raise TaskInputError("--frames", f"{text!r} lists {count:,} frames, more than the limit of {MAX_FRAMES:,}")
+    return parse_frames(text)
+
+
+def _listed_count(text: str) -> int:
+    """How many frames the items of a range list (duplicates counted), from their bounds alone."""
+    count = 0
+    for item in text.split(","):
+        m = _RANGE_ITEM.match(item)
+        if m is None:
+            continue  # parse_frames says what is wrong with it
+        try:
+            numbers = [int(g) for g in (m.group(1), m.group(2)) if g is not None]
+            step = int(m.group(4) or 1)
+        except ValueError:  # more digits than Python converts
+            raise TaskInputError("--frames", f"{text!r}: a frame number has too many digits") from None
+        big = [n for n in numbers if abs(n) > MAX_FRAME_NUMBER]
+        if big:
+            raise TaskInputError("--frames", f"{text!r}: frame {big[0]} is beyond ±{MAX_FRAME_NUMBER:,}")
+        if len(numbers) == 1:
+            count += 1
+        elif numbers[1] >= numbers[0] and step >= 1:
+            span = numbers[1] - numbers[0] + 1
+            every = (span - 1) // step + 1
+            count += span - every if m.group(3) == "y" else every
+    return count
+
+
+# --- the tgs_interp views sidecar -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SidecarImage:
+    """One image of a ``*.views.json`` sidecar: what stitching needs of it, checked.
+
+    ``crop`` is (left, right) columns to drop after rendering; ``final_width``
+    and ``render_width`` are pixels, or None when the sidecar gives none.
+    """
+
+    index: int
+    image: str
+    frame: int
+    view: str | None
+    crop: tuple[int, int] | None = None
+    final_width: int | None = None
+    render_width: int | None = None
+
+    @property
+    def where(self) -> str:
+        return f"images[{self.index}]"
+
+
+@dataclass(frozen=True)
+class ViewsSidecar:
+    """A tgs_interp views sidecar, read and checked by :func:`read_views_sidecar`."""
+
+    path: str
+    images: tuple[SidecarImage, ...]
+
+    def stereo_pairs(self) -> dict[int, dict[str, SidecarImage]]:
+        """Frame → {"L": image, "R": image} (a frame may lack an eye; callers check)."""
+        pairs: dict[int, dict[str, SidecarImage]] = {}
+        for im in self.images:
+            if im.view in ("L", "R"):
+                pairs.setdefault(im.frame, {})[im.view] = im
+        return pairs
+
+
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    seen: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise _DuplicateKey(f"the key {key!r} appears twice in one object")
+        seen[key] = value
+    return seen
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def read_views_sidecar(path: str | os.PathLike) -> ViewsSidecar:
+    """Read a tgs_interp ``*.views.json`` sidecar, checking every field stitching uses.
+
+    Every problem is reported at once, each with its JSON path and what was
+    expected (``images[3].crop: expected [left, right] whole numbers of pixels,
+    got 8``), as one :class:`TaskInputError` naming the file.
+
+    Examples
+    --------
+    >>> read_views_sidecar("scripts/flight.views.json").stereo_pairs()[1]["L"].crop   # doctest: +SKIP
+    (2, 0)
+    """
+    path = os.fspath(path)
+    try:
+        size = os.path.getsize(path)
+        if size > MAX_SIDECAR_BYTES:
+            raise TaskInputError(path, f"is {size:,} bytes, more than a views sidecar may be ({MAX_SIDECAR_BYTES:,})")
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except FileNotFoundError:
+        raise TaskInputError(path, "no such file") from None
+    except IsADirectoryError:
+        raise TaskInputError(path, "is a directory, not a views sidecar") from None
+    except OSError as exc:
+        raise TaskInputError(path, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        data = json.loads(raw.decode("utf-8"), object_pairs_hook=_unique_keys)
+    except UnicodeDecodeError as exc:
+        raise TaskInputError(path, f"is not UTF-8 text (byte {exc.start}): not a tgs_interp views sidecar") from None
+    except json.JSONDecodeError as exc:
+        raise TaskInputError(path, f"is not JSON ({exc.msg} at line {exc.lineno} column {exc.colno})") from None
+    except RecursionError:
+        raise TaskInputError(path, "is nested too deeply to be a views sidecar") from None
+    except ValueError as exc:  # a duplicate key, or an integer with more digits than Python converts
+        raise TaskInputError(path, f"is not a views sidecar: {exc}") from None
+    problems: list[str] = []
+    images = _sidecar_images(data, problems)
+    if problems:
+        head = "" if len(problems) == 1 else f"{len(problems)} problems: "
+        more = f"; … and {len(problems) - 10} more" if len(problems) > 10 else ""
+        raise TaskInputError(path, head + "; ".join(problems[:10]) + more)
+    return ViewsSidecar(path, tuple(images))
+
+
+def _sidecar_images(data: Any, problems: list[str]) -> list[SidecarImage]:
+    if not isinstance(data, dict):
+        problems.append(f"expected a JSON object (a tgs_interp views sidecar), got {type(data).__name__} {_shown(data)}")
+        return []
+    entries = data.get("images", _MISSING)
+    if entries is _MISSING:
+        problems.append("images: missing (expected the list of rendered images)")
+        return []
+    if not isinstance(entries, list):
+        problems.append(f"images: expected a list of images, got {_shown(entries)}")
+        return []
+    out, seen = [], {}
+    for i, entry in enumerate(entries):
+        im = _sidecar_image(i, entry, problems)
+        if im is None:
+            continue
+        key = (im.frame, im.view)
+        if im.view is not None and key in seen:
+            problems.append(f"images[{i}]: frame {im.frame} view {im.view} again (first at images[{seen[key]}])")
+            continue
+        seen[key] = i
+        out.append(im)
+    return out
+
+
+_MISSING = object()
+
+
+def _whole(where: str, value: Any, low: int, high: int, what: str, problems: list[str]) -> int | None:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        problems.append(f"{where}: expected {what} ({low:,} to {high:,}), got {_shown(value)}")
+        return None
+    return value
+
+
+def _sidecar_image(i: int, entry: Any, problems: list[str]) -> SidecarImage | None:
+    where = f"images[{i}]"
+    if not isinstance(entry, dict):
+        problems.append(f"{where}: expected an object with image, frame and view, got {_shown(entry)}")
+        return None
+    before = len(problems)
+    missing = [k for k in ("image", "frame", "view") if k not in entry]
+    if missing:
+        problems.append(f"{where}: missing {', '.join(missing)}")
+        return None
+    image = entry["image"]
+    if not isinstance(image, str) or not image.strip() or "\0" in image or len(image) > 4096:
+        problems.append(f"{where}.image: expected the image's file name without extension, got {_shown(image)}")
+    frame = _whole(f"{where}.frame", entry["frame"], -MAX_FRAME_NUMBER, MAX_FRAME_NUMBER, "a whole frame number",
+                   problems)
+    view = entry["view"]
+    if view is not None and (not isinstance(view, str) or not view or len(view) > 16):
+        problems.append(f"{where}.view: expected a view name (L, R, a face letter) or null, got {_shown(view)}")
+    crop = entry.get("crop")
+    if crop is not None:
+        if (not isinstance(crop, list) or len(crop) != 2
+                or any(isinstance(c, bool) or not isinstance(c, int) or not 0 <= c <= MAX_SIDECAR_PIXELS for c in crop)):
+            problems.append(f"{where}.crop: expected [left, right] whole numbers of pixels (0 to "
+                            f"{MAX_SIDECAR_PIXELS:,}) or null, got {_shown(crop)}")
+        else:
+            crop = (crop[0], crop[1])
+    widths = {}
+    for key in ("final_width", "render_width"):
+        value = entry.get(key)
+        widths[key] = None if value is None else _whole(f"{where}.{key}", value, 1, MAX_SIDECAR_PIXELS,
+                                                        "a whole number of pixels or null", problems)
+    if len(problems) > before:
+        return None
+    final, render = widths["final_width"], widths["render_width"]
+    if final is not None and render is not None and final + sum(crop or (0, 0)) != render:
+        problems.append(f"{where}: render_width {render} is not final_width {final} + crop {list(crop or (0, 0))}")
+        return None
+    return SidecarImage(i, image, frame, view, crop, final, render)
+
+
+# --- planning -------------------------------------------------------------------------------------
+
 def _check_pattern(pattern: str, what: str, frames: Sequence[int], field: str | None) -> None:
     if len(frames) > 1 and not _FRAME.search(pattern):
         raise TaskInputError(pattern, f"{what} pattern needs a frame number (%04d or ####) for {len(frames)} frames")
     if field and "{" + field + "}" not in pattern:
         raise TaskInputError(pattern, f"{what} pattern needs {{{field}}}")
+
+
+def _check_frames(frames: tuple[int, ...], what: str) -> None:
+    if len(frames) > MAX_FRAMES:
+        raise TaskInputError(what, f"{len(frames):,} frames, more than the limit of {MAX_FRAMES:,}")
 
 
 def _spec(path: str) -> tuple[int, int, tuple[str, ...]]:
@@ -87,21 +348,73 @@ def _root(outputs: Sequence[str]) -> str:
     return os.path.commonpath(dirs) if dirs else os.getcwd()
 
 
-def _graph(entries, name: str) -> StitchPlan:
+def _graph(entries, name: str, extra_inputs: Sequence[str] = ()) -> StitchPlan:
     """entries: (frame, assembly, views, inputs, outputs (absolute), expect, keep)."""
     entries = list(entries)
     outs = [o for e in entries for o in e[4]]
     if len(set(outs)) != len(outs):
         raise TaskInputError(outs[0], "output pattern gives the same file for several frames")
     root = _root(outs)
-    tasks = []
-    for frame, assembly, views, inputs, outputs, expect, keep in entries:
+    staged = {o: os.path.join(root, STAGING, os.path.relpath(o, root)) for o in outs}
+    inputs = [i for e in entries for i in e[3]] + list(extra_inputs)
+    # No tool harms its input: a final, staged or .bad output that is an input stops the stitch here.
+    written = outs + list(staged.values()) + [o + ".bad" for o in outs]
+    clash = _overlapping(written, inputs)
+    if clash:
+        out, inp = clash[0]
+        raise TaskInputError(out, f"the output would overwrite the input {inp}; choose another --out")
+    tasks, finals = [], {}
+    for frame, assembly, views, task_inputs, outputs, expect, keep in entries:
+        tid = f"assemble.{frame:04d}"
         tasks.append(Task(
-            id=f"assemble.{frame:04d}", kind="assemble", frame=frame,
+            id=tid, kind="assemble", frame=frame,
             params={"assembly": assembly, "views": tuple(views), "keep_inputs": bool(keep)},
-            inputs=tuple(inputs), outputs=tuple(os.path.relpath(o, root) for o in outputs), expect=expect,
+            inputs=tuple(task_inputs), outputs=tuple(os.path.relpath(staged[o], root) for o in outputs), expect=expect,
         ))
-    return StitchPlan(TaskGraph(tuple(tasks), name=name), root)
+        finals[tid] = tuple(outputs)
+    return StitchPlan(TaskGraph(tuple(tasks), name=name), root, finals)
+
+
+def _overlapping(outputs: Sequence[str], inputs: Sequence[str]) -> list[tuple[str, str]]:
+    """``overlapping_paths``, asked only of the pairs that can clash: it compares every pair, and a
+    hundred frames of six faces make 180,000 pairs (30 s)."""
+    def keys(path: str) -> set:
+        found = {os.path.realpath(path)}
+        try:
+            st = os.stat(path)
+            found.add((st.st_dev, st.st_ino))
+        except OSError:
+            pass
+        return found
+
+    input_keys: dict = {}
+    for i in inputs:
+        for k in keys(i):
+            input_keys.setdefault(k, []).append(i)
+    pairs = []
+    for o in outputs:
+        near = {i for k in keys(o) for i in input_keys.get(k, ())}
+        pairs += overlapping_paths([o], sorted(near))
+    return pairs
+
+
+def _check_size(to: str, size: int, supersample: int) -> tuple[int, int]:
+    """(width, height) of the output, after the bounds on size and supersampling."""
+    if not 1 <= supersample <= MAX_SUPERSAMPLE:
+        raise TaskInputError("--supersample", f"{supersample}: expected 1 to {MAX_SUPERSAMPLE} samples per pixel "
+                                              "along each axis")
+    if size < 2 or (to == "equirect" and size % 2):
+        raise TaskInputError("--size", f"{'a panorama width must be even' if to == 'equirect' else 'too small'}: {size}")
+    w, h = (size, size) if to == "fisheye" else (size, size // 2)
+    what = "dome master" if to == "fisheye" else "panorama"
+    if w * h > MAX_PIXELS:
+        raise TaskInputError("--size", f"{size}: a {w}x{h} {what} is {w * h:,} pixels, more than the limit of "
+                                       f"{MAX_PIXELS:,} (a 16384x16384 dome master, a 23170-wide panorama)")
+    samples = w * h * supersample * supersample
+    if samples > MAX_SAMPLES:
+        raise TaskInputError("--supersample", f"{supersample} at --size {size}: {samples:,} samples, more than the "
+                                              f"limit of {MAX_SAMPLES:,} (the remap keeps 8 bytes per sample)")
+    return w, h
 
 
 def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, *, aperture: float = 180.0,
@@ -114,10 +427,10 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
     frames = tuple(frames)
     if not frames:
         raise TaskInputError(faces, "no frames to stitch")
+    _check_frames(frames, "--frames")
     if to not in ("fisheye", "equirect"):
         raise TaskInputError(to, "expected 'fisheye' or 'equirect'")
-    if int(size) < 2 or (to == "equirect" and int(size) % 2):
-        raise TaskInputError("--size", f"{'a panorama width must be even' if to == 'equirect' else 'too small'}: {size}")
+    expect = _check_size(to, int(size), int(supersample))
     _check_pattern(faces, "the faces", frames, "face")
     _check_pattern(out, "the output", frames, None)
     first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
@@ -125,6 +438,7 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
     if not letters:
         raise TaskInputError(first["f"], f"no cube face found for frame {frames[0]} (looked for {', '.join(first.values())})")
     entries = []
+    checked: set[Assembly] = set()
     for frame in frames:
         paths = [os.path.abspath(expand_pattern(faces, frame, face=f)) for f in letters]
         sizes = [_spec(p) for p in paths]
@@ -137,12 +451,12 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
         if to == "fisheye":
             assembly = Assembly.make("fisheye", size=int(size), aperture=float(aperture), tilt=float(tilt),
                                      supersample=int(supersample), faces=letters, face_size=w0, keep_faces=keep_faces)
-            expect = (int(size), int(size))
         else:
             assembly = Assembly.make("equirect", width=int(size), supersample=int(supersample), faces=letters,
                                      face_size=w0, keep_faces=keep_faces)
-            expect = (int(size), int(size) // 2)
-        _check_geometry(assembly, w0, paths[0], faces, frame)
+        if assembly not in checked:  # one geometry check per distinct geometry, not per frame
+            _check_geometry(assembly, w0, paths[0], faces, frame)
+            checked.add(assembly)
         entries.append((frame, assembly, letters, paths, [os.path.abspath(expand_pattern(out, frame))], expect,
                         keep_faces))
     return _graph(entries, f"stitch-{to}")
@@ -182,6 +496,7 @@ def plan_stereo(eyes: str, frames: Sequence[int], out: str, *, width: int | None
     frames = tuple(frames)
     if not frames:
         raise TaskInputError(eyes, "no frames to crop")
+    _check_frames(frames, "--frames")
     _check_pattern(eyes, "the eyes", frames, "eye")
     _check_pattern(out, "the output", frames, "eye")
     entries = [_eye_entry(f, os.path.abspath(expand_pattern(eyes, f, eye="L")),
@@ -204,26 +519,13 @@ def plan_stereo_sidecar(sidecar: str, out: str, *, images: str | None = None, ex
                         frames: Sequence[int] | None = None, keep_eyes: bool = True) -> StitchPlan:
     """Plan the stereo crops a tgs_interp ``*.views.json`` sidecar describes (images in ``images``,
     default the sidecar's directory; Terragen's extension found unless ``ext`` is given)."""
-    try:
-        with open(sidecar, encoding="utf-8") as fh:
-            data = json.load(fh)
-        entries = data["images"]
-    except FileNotFoundError:
-        raise TaskInputError(sidecar, "no such file") from None
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise TaskInputError(sidecar, f"not a tgs_interp views sidecar ({exc})") from None
+    views = read_views_sidecar(sidecar)
     directory = images or os.path.dirname(os.path.abspath(sidecar))
-    pairs: dict[int, dict[str, dict]] = {}
-    for i, e in enumerate(entries):
-        if not isinstance(e, dict) or e.get("view") not in ("L", "R"):
-            continue
-        try:
-            pairs.setdefault(int(e["frame"]), {})[e["view"]] = e
-        except (KeyError, TypeError, ValueError):
-            raise TaskInputError(sidecar, f"images[{i}] has no frame number") from None
+    pairs = views.stereo_pairs()
     if not pairs:
         raise TaskInputError(sidecar, "names no stereo (L/R) images")
     wanted = tuple(sorted(pairs)) if frames is None else tuple(frames)
+    _check_frames(wanted, "--frames")
     _check_pattern(out, "the output", wanted, "eye")
     plan = []
     for frame in wanted:
@@ -231,20 +533,81 @@ def plan_stereo_sidecar(sidecar: str, out: str, *, images: str | None = None, ex
         if not pair or set(pair) != {"L", "R"}:
             raise TaskInputError(sidecar, f"frame {frame} has no L/R pair (views: {sorted(pair or {})})")
         left, right = pair["L"], pair["R"]
-        crop_l, crop_r = left.get("crop") or [0, 0], right.get("crop") or [0, 0]
-        crop = int(crop_l[0])
-        if int(crop_l[1]) != 0 or tuple(map(int, crop_r)) != (0, crop):
-            raise TaskInputError(sidecar, f"frame {frame}: crops L {crop_l} and R {crop_r} are not [D, 0] and [0, D]")
-        width = left.get("final_width")
-        plan.append(_eye_entry(frame, _find_image(directory, left["image"], ext), _find_image(directory, right["image"], ext),
-                               out, None if width is None else int(width), crop, keep_eyes))
-    return _graph(plan, "stitch-stereo")
+        crop_l, crop_r = left.crop or (0, 0), right.crop or (0, 0)
+        crop = crop_l[0]
+        if crop_l[1] != 0 or crop_r != (0, crop):
+            raise TaskInputError(sidecar, f"frame {frame}: crops L {list(crop_l)} ({left.where}) and R {list(crop_r)} "
+                                          f"({right.where}) are not [D, 0] and [0, D]")
+        if left.final_width != right.final_width:
+            raise TaskInputError(sidecar, f"frame {frame}: final_width L {left.final_width} ({left.where}) and R "
+                                          f"{right.final_width} ({right.where}) differ")
+        plan.append(_eye_entry(frame, _find_image(directory, left.image, ext), _find_image(directory, right.image, ext),
+                               out, left.final_width, crop, keep_eyes))
+    return _graph(plan, "stitch-stereo", extra_inputs=(os.path.abspath(sidecar),))
 
+
+# --- running --------------------------------------------------------------------------------------
 
 def run_stitch(plan: StitchPlan, *, workers: int | None = None, threads: int | None = None, progress: bool = False,
                scheduler: str | None = None, allow_constant: bool = False, client=None):
-    """Run a stitch plan on a local dask cluster (or ``scheduler``, or ``client``); returns the executor's RunResult."""
+    """Run a stitch plan on a local dask cluster (or ``scheduler``, or ``client``); returns the executor's RunResult.
+
+    Outputs are staged and verified (see the module docstring); a failure's
+    message names the final file and where the bad image was kept.
+    """
     from . import execute
 
-    return execute(plan.graph, root=plan.root, cluster=None, scheduler=scheduler, workers=workers, threads=threads,
-                   progress=progress, allow_constant=allow_constant, client=client)
+    result = execute(plan.graph, root=plan.root, cluster=None, scheduler=scheduler, workers=workers, threads=threads,
+                     progress=progress, allow_constant=allow_constant, client=client)
+    return replace(result, errors=_promote(plan, result))
+
+
+def _promote(plan: StitchPlan, result) -> dict:
+    """Link each verified staged output into place; keep a failed one as ``<final>.bad``. Returns the errors."""
+    errors = dict(result.errors)
+    failed = set(result.failed) | set(result.blocked)
+    done = set(result.done)
+    for task in plan.graph.tasks:
+        finals = plan.finals.get(task.id, ())
+        staged = [os.path.join(plan.root, rel) for rel in task.outputs]
+        if task.id in failed:
+            if task.id in errors:
+                errors[task.id] = _failure(plan.root, errors[task.id], staged, finals)
+            continue
+        if not all(os.path.exists(s) for s in staged):
+            continue
+        # This run's verified outputs replace the old ones; an output skipped as already done is put
+        # back only where its final file is missing (a final the user replaced by hand stays).
+        if task.id in done:
+            todo = list(zip(staged, finals))
+        elif not result.interrupted:
+            todo = [(s, f) for s, f in zip(staged, finals) if not os.path.exists(f)]
+        else:
+            todo = []
+        for s, f in todo:
+            if not same_file(s, f):
+                _link_into_place(s, f)
+    return errors
+
+
+def _failure(root: str, message: str, staged: Sequence[str], finals: Sequence[str]) -> str:
+    kept = []
+    for s, f in zip(staged, finals):
+        message = message.replace(s, f).replace(os.path.relpath(s, root), os.path.relpath(f, root))
+        if os.path.exists(s + ".bad"):
+            os.replace(s + ".bad", f + ".bad")
+            note = f"kept as {os.path.basename(f)}.bad"
+            if os.path.exists(f):
+                note += f"; the earlier {os.path.basename(f)} is left as it was"
+            kept.append(note)
+    return message + (f" ({'; '.join(kept)})" if kept else "")
+
+
+def _link_into_place(staged: str, final: str) -> None:
+    """Put ``staged`` at ``final`` atomically: a hard link where the file system allows, else a copy."""
+    with atomic_path(final) as tmp:
+        os.unlink(tmp)
+        try:
+            os.link(staged, tmp)
+        except OSError:  # no hard links here (another device, some network shares)
+            shutil.copyfile(staged, tmp)

@@ -18,7 +18,7 @@ Example
 """
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numba
 import numpy as np
@@ -156,9 +156,9 @@ def _sample_ss(faces, n, out_h, out_w, spp, base, fx, fy, ex_ptr, ex_idx, ex_w, 
                 out[i, j, cov_ch] = hits * inv
 
 
-def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = False,
+def apply_remap(remap: Remap, faces: Sequence[np.ndarray] | Mapping[str, np.ndarray], *, coverage: bool = False,
                 out: np.ndarray | None = None) -> np.ndarray:
-    """Sample one frame: ``faces`` are (N, N, C) arrays in ``remap.faces`` order.
+    """Sample one frame: ``faces`` are (N, N, C) arrays in ``remap.faces`` order (or a mapping by face letter).
 
     Returns (H, W, C) of the faces' dtype, or (H, W, C + 1) with the fraction of
     each pixel's samples that hit a face appended when ``coverage`` is true.
@@ -173,6 +173,16 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray], *, coverage: bool = F
     (8, 8, 2)
     """
     n = remap.face_size
+    if isinstance(faces, Mapping):  # face letter → array, as cube_to_fisheye takes them
+        missing = [f for f in remap.faces if f not in faces]
+        if missing:
+            given = " ".join(map(str, faces)) or "none"
+            raise ProjectionError(f"the remap needs cube faces {' '.join(remap.faces)}; missing: {' '.join(missing)}"
+                                  f" (given: {given})")
+        faces = [faces[f] for f in remap.faces]
+    elif not isinstance(faces, (Sequence, np.ndarray)):
+        raise ProjectionError(f"faces must be a list in the order {' '.join(remap.faces)} or a mapping by face "
+                              f"letter, got {type(faces).__name__}")
     if len(faces) != len(remap.faces):
         raise ProjectionError(f"expected {len(remap.faces)} faces ({' '.join(remap.faces)}), got {len(faces)}")
     first = np.asarray(faces[0])

@@ -49,14 +49,12 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
       farm stitch --stereo --eyes 'w/x.%04d.{eye}.exr' --frames 1-24 --width 1920 --fov 60 \\
                   --eye-separation 0.5 --zero-parallax 20 --out 'x.%04d.{eye}.exr'
     """
-    from jobs.frames import parse_frames
-
     from ..errors import FarmError
-    from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch
+    from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch, stitch_frames
 
-    frame_list = parse_frames(frames) if frames is not None else None
     keep = not delete_inputs
     try:
+        frame_list = stitch_frames(frames) if frames is not None else None
         if stereo:
             _refuse(faces=faces, to=to, size=size)
             numbers = {"fov": fov, "eye_separation": eye_separation, "zero_parallax": zero_parallax}

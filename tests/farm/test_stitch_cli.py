@@ -1,6 +1,12 @@
 """``farm stitch`` end to end on a real local dask cluster, and its input errors (exit 2, file named)."""
 from __future__ import annotations
 
+import os
+import re
+import shlex
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -23,16 +29,12 @@ def _write_faces(d, frames, letters="frbltd", n=16):
 
 
 def _run(args, cwd):
-    runner = CliRunner()
-    with runner.isolated_filesystem(temp_dir=None):
-        import os
-
-        old = os.getcwd()
-        os.chdir(cwd)
-        try:
-            return runner.invoke(cli, args, catch_exceptions=False)
-        finally:
-            os.chdir(old)
+    old = os.getcwd()
+    os.chdir(cwd)
+    try:
+        return CliRunner().invoke(cli, args, catch_exceptions=False)
+    finally:
+        os.chdir(old)
 
 
 def test_stitch_fisheye_frames(tmp_path):
@@ -111,7 +113,8 @@ def test_plans_check_geometry_and_patterns(tmp_path):
         plan_faces(pattern, (0, 1), "fisheye", 32, str(tmp_path / "o.exr"))
     p = plan_faces(pattern, (0,), "fisheye", 32, str(tmp_path / "out/o.%04d.exr"))
     (task,) = p.graph.tasks
-    assert task.outputs == ("o.0000.exr",) and p.root == str(tmp_path / "out") and task.expect == (32, 32)
+    assert task.outputs == (".staged/o.0000.exr",) and p.root == str(tmp_path / "out") and task.expect == (32, 32)
+    assert p.finals[task.id] == (str(tmp_path / "out/o.0000.exr"),)
     assert task.params["assembly"]["faces"] == tuple("frblt")
     with pytest.raises(TaskInputError, match="no such file"):
         plan_stereo_sidecar(str(tmp_path / "none.views.json"), "o.{eye}.exr")
@@ -139,3 +142,221 @@ def test_stereo_from_explicit_numbers(tmp_path):
     bad = [a if a != "0.5" else "0.9" for a in args]
     r = _run(bad, tmp_path)
     assert r.exit_code == 2 and "x.0001.L.exr: eye is" in r.output
+
+
+# --- no tool harms its input ----------------------------------------------------------------------
+
+def test_an_output_that_is_an_input_is_refused_before_anything_runs(tmp_path):
+    _write_faces(tmp_path, (0,), letters="frblt")
+    face = tmp_path / "renders/x.0000.f.exr"
+    before = face.read_bytes()
+    r = _run(["stitch", "--faces", "renders/x.%04d.{face}.exr", "--frames", "0", "--to", "fisheye", "--size", "32",
+              "--out", "renders/x.0000.f.exr", "--workers", "1", "--no-progress"], tmp_path)
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert f"{face}: the output would overwrite the input {face}" in r.output
+    assert face.read_bytes() == before and not (tmp_path / "renders/.farm").exists()
+    # widened eyes cropped onto themselves
+    for e in "LR":
+        write_image(tmp_path / f"wide/x.0001.{e}.exr", np.random.default_rng(2).random((4, 12, 3), dtype=np.float32))
+    r = _run(["stitch", "--stereo", "--eyes", "wide/x.%04d.{eye}.exr", "--frames", "1", "--crop", "2",
+              "--out", "wide/x.%04d.{eye}.exr", "--no-progress"], tmp_path)
+    assert r.exit_code == 2 and "would overwrite the input" in r.output
+    assert read_image(tmp_path / "wide/x.0001.L.exr").pixels.shape == (4, 12, 3)
+
+
+# --- a new output that fails verification never displaces a good one -----------------------------
+
+_DOME = ["stitch", "--faces", "renders/x.%04d.{face}.exr", "--frames", "0", "--to", "fisheye", "--size", "32",
+         "--out", "out/dome.%04d.exr", "--workers", "1", "--threads", "1", "--no-progress"]
+
+
+def test_a_restitch_that_fails_its_check_keeps_the_good_dome(tmp_path):
+    _write_faces(tmp_path, (0,), letters="frblt")
+    assert _run(_DOME, tmp_path).exit_code == 0
+    dome = tmp_path / "out/dome.0000.exr"
+    good = dome.read_bytes()
+    for f in "frblt":  # the faces rendered again, broken
+        write_image(tmp_path / f"renders/x.0000.{f}.exr", np.full((16, 16, 3), np.nan, np.float32))
+    r = _run(_DOME, tmp_path)
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert ("failed: assemble.0000: OutputCheckError: dome.0000.exr: every pixel has the same value "
+            "(kept as dome.0000.exr.bad; the earlier dome.0000.exr is left as it was)") in r.output
+    assert dome.read_bytes() == good
+    bad = read_image(tmp_path / "out/dome.0000.exr.bad").pixels
+    assert np.isnan(bad[bad[..., 3] > 0, :3]).all()  # NaN wherever the dome looks into a face
+    # the faces mended: the next run replaces the dome with the new one
+    rng = np.random.default_rng(9)
+    mended = {f: rng.random((16, 16, 3), dtype=np.float32) for f in "frblt"}
+    for f, a in mended.items():
+        write_image(tmp_path / f"renders/x.0000.{f}.exr", a)
+    assert _run(_DOME, tmp_path).exit_code == 0
+    np.testing.assert_array_equal(read_image(dome).pixels, cube_to_fisheye(mended, 32))
+
+
+def test_a_second_run_does_only_what_is_missing_and_puts_back_a_deleted_output(tmp_path):
+    _write_faces(tmp_path, (0,), letters="frblt")
+    assert _run(_DOME, tmp_path).exit_code == 0
+    dome = tmp_path / "out/dome.0000.exr"
+    good = dome.read_bytes()
+    r = _run(_DOME, tmp_path)
+    assert r.exit_code == 0 and "0 of 1 frames stitched (1 already done)" in r.output
+    dome.unlink()
+    r = _run(_DOME, tmp_path)
+    assert r.exit_code == 0 and "(1 already done)" in r.output and dome.read_bytes() == good
+    # a dome the user replaced by hand is not overwritten by a run that has nothing to do
+    write_image(dome, np.ones((32, 32, 4), np.float32))
+    hand = dome.read_bytes()
+    assert _run(_DOME, tmp_path).exit_code == 0 and dome.read_bytes() == hand
+
+
+# --- sizes from the user are bounded before anything is allocated ---------------------------------
+
+@pytest.mark.parametrize("options, message", [
+    (["--frames", "0-100000000", "--to", "fisheye", "--size", "32"],
+     "--frames: '0-100000000' lists 100,000,001 frames, more than the limit of 100,000"),
+    (["--frames", "0-99,0-999999999x7", "--to", "fisheye", "--size", "32"],
+     "lists 142,857,243 frames, more than the limit of 100,000"),
+    (["--frames", "0", "--to", "fisheye", "--size", "32", "--supersample", "1000"],
+     "--supersample: 1000: expected 1 to 8 samples per pixel along each axis"),
+    (["--frames", "0", "--to", "fisheye", "--size", "100000"],
+     "--size: 100000: a 100000x100000 dome master is 10,000,000,000 pixels, more than the limit of 268,435,456"),
+    (["--frames", "0", "--to", "equirect", "--size", "40000"],
+     "--size: 40000: a 40000x20000 panorama is 800,000,000 pixels, more than the limit of 268,435,456"),
+    (["--frames", "0", "--to", "fisheye", "--size", "16384", "--supersample", "2"],
+     "--supersample: 2 at --size 16384: 1,073,741,824 samples, more than the limit of 268,435,456"),
+    (["--frames", "0-1" + "9" * 5000, "--to", "fisheye", "--size", "32"], "a frame number has too many digits"),
+])
+def test_sizes_are_bounded_before_anything_is_allocated(tmp_path, options, message):
+    import resource
+
+    _write_faces(tmp_path, (0,), letters="frblt", n=4)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t0 = time.perf_counter()
+    r = _run(["stitch", "--faces", "renders/x.%04d.{face}.exr", *options, "--out", "out/d.%04d.exr",
+              "--no-progress"], tmp_path)
+    assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output, r.output
+    assert time.perf_counter() - t0 < 5
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak < 200_000  # KiB: nothing big was allocated
+    assert not (tmp_path / "out").exists()
+
+
+# --- the projections library's input checks -------------------------------------------------------
+
+def test_apply_remap_takes_faces_by_letter_and_names_the_missing_ones():
+    from projections import ProjectionError, apply_remap
+    from projections.remap import fisheye_remap
+
+    m = fisheye_remap(8, 4, faces=tuple("frblt"))
+    rng = np.random.default_rng(3)
+    faces = {f: rng.random((4, 4, 3), dtype=np.float32) for f in "frblt"}
+    np.testing.assert_array_equal(apply_remap(m, faces), apply_remap(m, [faces[f] for f in m.faces]))
+    with pytest.raises(ProjectionError, match=r"needs cube faces f r b l t; missing: l t \(given: f r b\)"):
+        apply_remap(m, {f: faces[f] for f in "frb"})
+    with pytest.raises(ProjectionError, match="missing: f r b l t"):
+        apply_remap(m, {0: faces["f"], 1: faces["r"]})
+    with pytest.raises(ProjectionError, match="got int"):
+        apply_remap(m, 5)
+
+
+# --- every farm stitch command the docs show runs as written --------------------------------------
+
+_ROOT = Path(__file__).resolve().parents[2]
+_DOCS = ("docs/projections.md", "README.md", "docs/farm.md")
+#: Face commands name 100 frames of 2048² domes (6 GB): they are planned as written and run on two frames at 64 pixels.
+_SCALED = {"--frames": "0-1", "--size": "64"}
+
+
+def _doc_commands() -> list[tuple[str, str]]:
+    from farm.cli.stitch import command
+
+    texts = [(doc, block) for doc in _DOCS
+             for block in re.findall(r"```[^\n]*\n(.*?)```", (_ROOT / doc).read_text(encoding="utf-8"), re.S)]
+    texts.append(("farm stitch --help", command.help))
+    found: dict[str, tuple[str, str]] = {}
+    for where, text in texts:
+        for line in re.sub(r"\\\n\s*", " ", text).splitlines():
+            line = line.strip()
+            if line.startswith("farm stitch "):
+                # "[--tilt 0]" is an optional part: run with it, once for the command with and without it
+                bare = " ".join(re.sub(r"\[[^\]]*\]", " ", line).split())
+                full = " ".join(re.sub(r"\[([^\]]*)\]", r"\1", line).split())
+                if bare not in found or len(full) > len(found[bare][1]):
+                    found[bare] = (where, full)
+    return list(found.values())
+
+
+def _option(args: list[str], name: str) -> str | None:
+    return args[args.index(name) + 1] if name in args else None
+
+
+def _make_inputs(tmp_path: Path, args: list[str]) -> list[str]:
+    """Write the files a documented command reads; returns the output files it should make."""
+    from farm.stitch import stitch_frames
+    from projections import stereo_widen
+
+    rng = np.random.default_rng(11)
+    out = _option(args, "--out")
+    if _option(args, "--faces"):
+        frames = stitch_frames(_option(args, "--frames"))
+        for f in "frbltd":  # two frames of faces; the others are links to them (100 frames in milliseconds)
+            paths = [tmp_path / expand_pattern(_option(args, "--faces"), fr, face=f) for fr in frames]
+            for p in paths[:2]:
+                write_image(p, rng.random((4, 4, 3), dtype=np.float32))
+            for p in paths[2:]:
+                os.link(paths[0], p)
+        return [expand_pattern(out, fr) for fr in frames]
+    if _option(args, "--eyes"):
+        width = int(_option(args, "--width"))
+        if _option(args, "--fov"):
+            crop = stereo_widen(width, float(_option(args, "--fov")), float(_option(args, "--eye-separation")),
+                                float(_option(args, "--zero-parallax"))).crop
+        else:
+            crop = int(_option(args, "--crop") or 6)
+        frames = stitch_frames(_option(args, "--frames"))
+        for fr in frames:
+            for e in "LR":
+                write_image(tmp_path / expand_pattern(_option(args, "--eyes"), fr, eye=e),
+                            rng.random((2, width + crop, 3), dtype=np.float32))
+        return [expand_pattern(out, fr, eye=e) for fr in frames for e in "LR"]
+    sidecar = tmp_path / _option(args, "--sidecar")
+    stem = sidecar.name.removesuffix(".views.json")
+    script = tmp_path / f"{stem}.tgs"
+    script.write_bytes(b'InitAnim "%s", 1\r\nCamPos 10 20 5\r\nFRend\r\nCamPos 30 20 5\r\nFRend\r\n' % stem.encode())
+    result = tgs_interp(script, sidecar.parent, InterpOptions(tweens=0, eye_separation=1.0, split=2, width=40,
+                                                               zero_parallax=10.0))
+    for im in result.images:
+        write_image(tmp_path / _option(args, "--images") / (im.name + ".exr"),
+                    rng.random((2, im.render_width, 3), dtype=np.float32))
+    return [expand_pattern(out, im.frame, eye=im.view) for im in result.images]
+
+
+def test_the_docs_show_stitch_commands():
+    commands = _doc_commands()
+    assert len([c for c in commands if c[0] != "farm stitch --help"]) >= 4, commands
+
+
+@pytest.mark.parametrize("where, line", _doc_commands(), ids=lambda v: v if v.startswith("farm ") else "")
+def test_every_documented_stitch_command_runs(tmp_path, where, line):
+    from farm.stitch import plan_faces, stitch_frames
+
+    args = shlex.split(line)[1:]
+    outputs = _make_inputs(tmp_path, args)
+    if _option(args, "--faces"):
+        old = os.getcwd()
+        os.chdir(tmp_path)
+        try:  # as written: planned in full (every face checked, the full-size geometry built)
+            plan = plan_faces(_option(args, "--faces"), stitch_frames(_option(args, "--frames")), _option(args, "--to"),
+                              int(_option(args, "--size")), _option(args, "--out"),
+                              aperture=float(_option(args, "--aperture") or 180),
+                              tilt=float(_option(args, "--tilt") or 0),
+                              supersample=int(_option(args, "--supersample") or 1))
+        finally:
+            os.chdir(old)
+        assert len(plan.graph) == len(outputs)
+        for name, value in _SCALED.items():
+            args[args.index(name) + 1] = value
+        outputs = outputs[:2]
+    r = _run(args, tmp_path)
+    assert r.exit_code == 0, f"{where}: {line}\n{r.output}"
+    for o in outputs:
+        assert read_image(tmp_path / o).pixels.size, o
