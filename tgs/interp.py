@@ -382,6 +382,13 @@ def sidecar_name(result: InterpResult) -> str:
     return f"{result.stem}.views.json"
 
 
+def _sidecar_text(sidecar: dict) -> str:
+    """The sidecar as JSON, one image per line (json's indent would use its pure-Python encoder: 5× slower)."""
+    head = [f" {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in sidecar.items() if k != "images"]
+    images = ",\n".join("  " + json.dumps(im, allow_nan=False) for im in sidecar["images"])
+    return "{\n" + ",\n".join(head + [f' "images": [\n{images}\n ]']) + "\n}\n"
+
+
 def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
     """Every output file's text and line end, in memory: ``{name: (text, newline)}`` (scripts CRLF, sidecar LF).
 
@@ -390,9 +397,12 @@ def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
     """
     out: dict[str, tuple[str, str]] = {}
     for name, script in result.scripts.items():
-        out[name] = (script.to_text(), "\r\n")
+        try:
+            out[name] = (script.to_text(), "\r\n")
+        except TgsWriteError as exc:
+            raise TgsWriteError(exc.message, name, exc.line) from None
     try:
-        side = json.dumps(result.sidecar, indent=1, allow_nan=False) + "\n"
+        side = _sidecar_text(result.sidecar)
     except (TypeError, ValueError) as exc:
         raise TgsWriteError(f"the sidecar cannot be written as JSON: {exc}", sidecar_name(result)) from None
     out[sidecar_name(result)] = (side, "\n")
