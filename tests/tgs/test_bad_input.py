@@ -156,3 +156,11 @@ def test_a_huge_script_file_is_refused_unread(tmp_path):
     with pytest.raises(TgsError, match="larger than 64 MiB"):
         read_script(p)
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000
+
+
+def test_an_offset_that_pushes_the_camera_out_of_range_is_refused_before_writing(tmp_path, capsys):
+    p = tmp_path / "edge.tgs"
+    p.write_text("CamPos 0 0 999999999\nFRend\nCamPos 1 0 999999999\nFRend\n")
+    code, _, se = run([p, "-n", 0, "-z", "1000", "-o", tmp_path / "o"], capsys)
+    assert code == 2 and se.startswith("edge.interp.tgs: CamPos: 1000000999") and "out of range" in se, se
+    assert not (tmp_path / "o").exists()
