@@ -19,13 +19,17 @@ from .yamlsource import Located, decode_spec_bytes, load_located
 __all__ = [
     "Spec", "Keyframe", "CameraSection", "TerrainSection", "ViewSection", "RenderSection",
     "LocalClusterSection", "JobqueueSection", "ClusterSection", "ExecutionSection", "load_spec", "parse_spec",
-    "TOP_LEVEL_KEYS", "IMAGE_EXTENSIONS", "MAX_FRAMES", "MAX_SPEC_BYTES", "MAX_TWEENS",
+    "TOP_LEVEL_KEYS", "IMAGE_EXTENSIONS", "MAX_FRAMES", "MAX_SPEC_BYTES", "MAX_TWEENS", "MAX_RENDER_TASKS",
 ]
 
 #: Largest spec file read (real specs are a few kilobytes).
 MAX_SPEC_BYTES = 1 << 20
 #: Most frames between two script keyframes (the whole path must stay within MAX_FRAMES).
 MAX_TWEENS = 100_000
+#: Most render tasks (frames × views per frame) one job may plan.
+MAX_RENDER_TASKS = 1_000_000
+#: Most local worker processes, threads per worker, and retries of a task.
+MAX_WORKERS, MAX_THREADS, MAX_RETRIES = 1024, 256, 100
 
 IMAGE_EXTENSIONS = {"exr": "exr", "png": "png", "tiff": "tif"}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -147,16 +151,16 @@ class RenderSection:
 class LocalClusterSection:
     """A dask LocalCluster on this machine."""
 
-    workers: int | None = field(default=None, metadata={"doc": "worker processes (default: one per core)"})
-    threads: int = field(default=1, metadata={"doc": "threads per worker"})
+    workers: int | None = field(default=None, metadata={"doc": f"worker processes (default: one per core; at most {MAX_WORKERS})"})
+    threads: int = field(default=1, metadata={"doc": f"threads per worker (at most {MAX_THREADS})"})
     memory_limit: str | None = field(default=None, metadata={"doc": "per-worker memory limit, e.g. '4GiB' (default: dask's)"})
 
     def validate(self) -> list[tuple[str, str]]:
         out = []
-        if self.workers is not None and self.workers < 1:
-            out.append(("workers", "expected at least 1 worker"))
-        if self.threads < 1:
-            out.append(("threads", "expected at least 1 thread"))
+        if self.workers is not None and not 1 <= self.workers <= MAX_WORKERS:
+            out.append(("workers", f"expected 1 to {MAX_WORKERS} workers, got {self.workers}"))
+        if not 1 <= self.threads <= MAX_THREADS:
+            out.append(("threads", f"expected 1 to {MAX_THREADS} threads, got {self.threads}"))
         return out
 
 
@@ -172,6 +176,14 @@ class JobqueueSection:
     walltime: str | None = field(default=None, metadata={"doc": "walltime per job, e.g. '02:00:00'"})
     account: str | None = field(default=None, metadata={"doc": "account or project to charge"})
     options: dict = field(default_factory=dict, metadata={"doc": "further keyword arguments for the dask-jobqueue cluster class"})
+
+    def validate(self) -> list[tuple[str, str]]:
+        out = []
+        if not 1 <= self.jobs <= MAX_WORKERS:
+            out.append(("jobs", f"expected 1 to {MAX_WORKERS} batch jobs, got {self.jobs}"))
+        if not 1 <= self.cores <= MAX_THREADS:
+            out.append(("cores", f"expected 1 to {MAX_THREADS} cores per job, got {self.cores}"))
+        return out
 
 
 @dataclass(frozen=True)
@@ -198,7 +210,7 @@ class ClusterSection:
 class ExecutionSection:
     """How the farm treats tasks: retries, timeouts, order."""
 
-    retries: int = field(default=2, metadata={"doc": "times a failed task is tried again"})
+    retries: int = field(default=2, metadata={"doc": f"times a failed task is tried again (at most {MAX_RETRIES})"})
     timeout: float | None = field(default=None, metadata={"doc": "seconds a task may run before it is stopped and counts as failed"})
     preview_every: int = field(default=0, metadata={"doc": "render every Nth frame first (0: in order)"})
     priority: int = field(default=0, metadata={"doc": "priority of this job's tasks on a shared scheduler (higher first)"})
@@ -206,8 +218,8 @@ class ExecutionSection:
 
     def validate(self) -> list[tuple[str, str]]:
         out = []
-        if self.retries < 0:
-            out.append(("retries", "expected 0 or more"))
+        if not 0 <= self.retries <= MAX_RETRIES:
+            out.append(("retries", f"expected 0 to {MAX_RETRIES}, got {self.retries}"))
         if self.timeout is not None and self.timeout <= 0:
             out.append(("timeout", "expected a positive number of seconds"))
         if self.preview_every < 0:
@@ -234,7 +246,8 @@ class Spec:
 TOP_LEVEL_KEYS = {
     "name": "job name; names the output files (letters, digits, '_', '-', '.')",
     "output": "output directory, relative to the spec file",
-    "frames": "frame range: '0-47', '0-100x4', '1,5,9-12'",
+    "frames": f"frame range: '0-47', '0-100x4', '1,5,9-12' (at most {MAX_FRAMES} frames, and {MAX_RENDER_TASKS} "
+              "render tasks counting each view, per job); with camera.tgs, default: the script's frames",
     "terrain": "the terrain source: one of terrain.SOURCES, then optional erode",
     "camera": "the camera path",
     "view": "what each frame is rendered as: one of projections.RIGS",
@@ -301,6 +314,19 @@ def _check_span(b: Builder, cam: CameraSection, frames: tuple[int, ...], span: t
     b.fail("frames", f"{len(outside)} of the frames ({shown}) lie outside the camera path, which covers {where}; "
                      "they would render the same picture as its first or last frame (set camera: {hold: true} "
                      "to allow that, or shorten frames)")
+
+
+def _check_task_count(b: Builder, frames: tuple[int, ...], view: ViewSection) -> None:
+    """The plan holds a task per view per frame in memory (about 2 kB each): bound their number."""
+    from projections import Camera, ProjectionError
+
+    try:
+        per_frame = len(view.rig.views(Camera()))
+    except (ProjectionError, ValueError, ArithmeticError):
+        return  # the planner reports what this rig cannot do with the path's cameras
+    if len(frames) * per_frame > MAX_RENDER_TASKS:
+        b.fail("frames", f"{len(frames)} frames × {per_frame} views per frame ({view.kind}) make {len(frames) * per_frame} "
+                         f"render tasks, more than the limit of {MAX_RENDER_TASKS} per job; split the job")
 
 
 def load_spec(path: str | os.PathLike, renderers: Mapping[str, type]) -> Spec:
@@ -448,6 +474,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         _check_tgs(b, cam, parts)
     elif cam is not None:
         parts["camera_span"] = cam.span()
+    if "frames" in parts and "view" in parts:
+        _check_task_count(b, parts["frames"], parts["view"])
     span = parts.pop("camera_span", None)
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))

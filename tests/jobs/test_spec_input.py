@@ -161,9 +161,17 @@ def test_frame_ranges_that_name_nothing_or_huge_numbers():
     ("mono: {width: 64, height: 36}", "stereo: {width: 1920, height: 1080, fov: 60, eye_separation: 10, zero_parallax: 0.01}",
      "view.stereo.eye_separation: the widened eye would be"),
     ("  keyframes:", "  tweens: 1000000000\n  keyframes:", "camera.tweens: expected 0 to 100000 tweens, got 1000000000"),
+    ("render:", "cluster: {local: {workers: 100000}}\nrender:", "cluster.local.workers: expected 1 to 1024 workers, got 100000"),
+    ("render:", "execution: {retries: 1000000000}\nrender:", "execution.retries: expected 0 to 100, got 1000000000"),
+    ("frames: 0-3", "frames: 0-199999\ncamera_hold_here",  # 200,000 frames × 6 cube faces
+     "frames: 200000 frames × 6 views per frame (cube) make 1200000 render tasks, more than the limit of 1000000 per job"),
 ])
 def test_sizes_are_bounded(tmp_path, old, new, message):
-    got, f = load_problems(tmp_path, GOOD.replace(old, new).encode())
+    text = GOOD.replace(old, new)
+    if "camera_hold_here" in text:
+        text = text.replace("\ncamera_hold_here", "").replace("  keyframes:", "  hold: true\n  keyframes:") \
+                   .replace("mono: {width: 64, height: 36}", "cube: {face_size: 64}")
+    got, f = load_problems(tmp_path, text.encode())
     assert any(g.startswith(message) for g in got), got
 
 
