@@ -27,7 +27,7 @@ from pathlib import Path
 from projections.camera import fov_to_zoom, zoom_to_fov
 from projections.files import overlapping_paths
 
-from .errors import TgsError, TgsWarning, TgsWriteError
+from .errors import TgsError, TgsOptionError, TgsWarning, TgsWriteError
 from .keyframes import interpolate_path, keys_from_states, tween_frames
 from .limits import MAX_FRAMES, MAX_IMAGES, MAX_NUMBER, MAX_WIDTH
 from .outputs import write_all
@@ -82,44 +82,46 @@ class InterpOptions:
     force_tween: bool = False
 
     def validate(self) -> None:
-        """Raise :class:`TgsError` for options that are out of range or do not go together."""
+        """Raise :class:`TgsOptionError` for options that are out of range or do not go together."""
         if not _is_whole(self.tweens) or not 0 <= self.tweens < MAX_FRAMES:
-            raise TgsError(f"-n: tweens must be a whole number from 0 to {MAX_FRAMES - 1}, got {self.tweens}")
+            raise TgsOptionError("-n", f"expected a whole number of tweens from 0 to {MAX_FRAMES - 1}, got {self.tweens}")
         if self.cube not in (None, 5, 6):
-            raise TgsError(f"-c: cube views must be 5 or 6, got {self.cube}")
+            raise TgsOptionError("-c", f"expected 5 or 6 cube views, got {self.cube}")
         if self.eye_separation is not None and not (_finite(self.eye_separation)
                                                     and 0 < self.eye_separation <= MAX_NUMBER):
-            raise TgsError(f"-s: eye separation must be a positive distance up to {MAX_NUMBER:.0e} terrain units, "
-                           f"got {self.eye_separation}")
+            raise TgsOptionError("-s", f"expected an eye separation: a positive distance up to {MAX_NUMBER:.0e} "
+                                       f"terrain units, got {self.eye_separation}")
         if self.cube is not None and self.eye_separation is not None:
-            raise TgsError("-c and -s cannot be combined: parallel stereo cubes do not make a correct stereo dome")
+            raise TgsOptionError("-c", "cannot be combined with -s: parallel stereo cubes do not make a correct "
+                                       "stereo dome")
         if self.split not in SPLIT_MODES:
-            raise TgsError(f"-f: split mode must be one of 0, 1, 2, 6, got {self.split}")
+            raise TgsOptionError("-f", f"expected split mode 0, 1, 2 or 6, got {self.split}")
         if self.split == 2 and self.eye_separation is None:
-            raise TgsError("-f 2 writes one file per eye and needs stereo pairs (-s)")
+            raise TgsOptionError("-f 2", "one file per eye needs stereo pairs (-s)")
         if self.split == 6 and self.cube is None:
-            raise TgsError("-f 6 writes one file per cube face and needs cube views (-c 5 or -c 6)")
+            raise TgsOptionError("-f 6", "one file per cube face needs cube views (-c 5 or -c 6)")
         if (self.width is None) != (self.zero_parallax is None):
-            raise TgsError("--width and --zero-parallax go together (stereo widening needs both)")
+            raise TgsOptionError("--width/--zero-parallax", "go together (stereo widening needs both)")
         if self.width is not None and self.eye_separation is None:
-            raise TgsError("--width/--zero-parallax widen stereo pairs and need -s")
+            raise TgsOptionError("--width/--zero-parallax", "widen stereo pairs and need -s")
         if self.width is not None and not (_is_whole(self.width) and 1 <= self.width <= MAX_WIDTH):
-            raise TgsError(f"--width must be a number of pixels from 1 to {MAX_WIDTH}, got {self.width}")
+            raise TgsOptionError("--width", f"expected a number of pixels from 1 to {MAX_WIDTH}, got {self.width}")
         if self.zero_parallax is not None and not (_finite(self.zero_parallax)
                                                    and 0 < self.zero_parallax <= MAX_NUMBER):
-            raise TgsError(f"--zero-parallax must be a positive distance up to {MAX_NUMBER:.0e} terrain units, "
-                           f"got {self.zero_parallax}")
+            raise TgsOptionError("--zero-parallax", f"expected a positive distance up to {MAX_NUMBER:.0e} "
+                                                    f"terrain units, got {self.zero_parallax}")
         if self.interp not in ("spline", "linear"):
-            raise TgsError(f"--interp must be 'spline' or 'linear', got {self.interp!r}")
+            raise TgsOptionError("--interp", f"expected 'spline' or 'linear', got {self.interp!r}")
         if not (_finite(self.spacing) and 0 < self.spacing <= 1e6):
-            raise TgsError(f"--spacing must be a positive number of metres up to 1e6, got {self.spacing}")
+            raise TgsOptionError("--spacing", f"expected a positive number of metres up to 1e6, got {self.spacing}")
         if not (_finite(self.pitch_offset) and abs(self.pitch_offset) <= 180.0):
-            raise TgsError(f"-p: pitch offset must be a number of degrees from -180 to 180, got {self.pitch_offset}")
+            raise TgsOptionError("-p", f"expected a pitch offset in degrees from -180 to 180, "
+                                       f"got {self.pitch_offset}")
         if not (_finite(self.height) and abs(self.height) <= MAX_NUMBER):
-            raise TgsError(f"-z: height offset must be a number of terrain units within ±{MAX_NUMBER:.0e}, "
-                           f"got {self.height}")
+            raise TgsOptionError("-z", f"expected a height offset in terrain units within "
+                                       f"±{MAX_NUMBER:.0e}, got {self.height}")
         if not isinstance(self.image_prefix, str) or any(c == '"' or ord(c) < 32 for c in self.image_prefix):
-            raise TgsError("--image-prefix cannot contain double quotes or control characters")
+            raise TgsOptionError("--image-prefix", "cannot contain double quotes or control characters")
 
 
 @dataclass(frozen=True)
@@ -235,8 +237,9 @@ def _check_skybox(states, opts: InterpOptions, file) -> None:
         return
     what = (f"its {len(states)} frames are the cube views of one camera position (a skybox script)")
     if opts.tweens and not opts.force_tween:
-        raise TgsError(f"{what}: tweening them (-n {opts.tweens}) would render views between the faces that belong "
-                       "to no face; use -n 0 to keep the views as they are, or --force-tween to tween anyway", file)
+        raise TgsError(file, None,
+                       f"{what}: tweening them (-n {opts.tweens}) would render views between the faces that belong "
+                       "to no face; use -n 0 to keep the views as they are, or --force-tween to tween anyway")
     if opts.cube is not None:
         warnings.warn(TgsWarning(f"{file or 'script'}: {what}; -c {opts.cube} renders a whole cube around each "
                                  "of them: for one cube, give a single keyframe"), stacklevel=3)
@@ -262,19 +265,22 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
     file = script.file
     states = script.states()
     if not states:
-        raise TgsError("the script has no FRend, so there are no keyframes to work from", file)
+        raise TgsError(file, None, "the script has no FRend, so there are no keyframes to work from")
     if opts.tweens > 0 and len(states) < 2:
-        raise TgsError(f"tweening (-n {opts.tweens}) needs at least 2 keyframes (FRend), the script has 1; "
-                       "use -n 0 for views of a single frame", file)
+        raise TgsError(file, None,
+                       f"tweening (-n {opts.tweens}) needs at least 2 keyframes (FRend), the script has 1; "
+                       "use -n 0 for views of a single frame")
     n_frames = (len(states) - 1) * (opts.tweens + 1) + 1
     n_images = n_frames * _views_per_frame(opts)
     if n_images > MAX_IMAGES:
-        raise TgsError(f"{len(states)} keyframes with -n {opts.tweens} give {n_frames} frames and {n_images} images; "
-                       f"one run is limited to {MAX_IMAGES} images: use fewer tweens or split the script", file)
+        raise TgsError(file, None,
+                       f"{len(states)} keyframes with -n {opts.tweens} give {n_frames} frames and {n_images} images; "
+                       f"one run is limited to {MAX_IMAGES} images: use fewer tweens or split the script")
     _check_skybox(states, opts, file)
     no_position = all(s.position is None for s in states)
     if no_position and (opts.eye_separation is not None or opts.height):
-        raise TgsError("the script never sets the camera position (CamPos), so -s and -z cannot move it", file)
+        raise TgsError(file, None,
+                       "the script never sets the camera position (CamPos), so -s and -z cannot move it")
     if no_position:
         states = [replace(s, position=(0.0, 0.0, 0.0)) for s in states]
     keys = keys_from_states(states, 1.0, int(opts.tweens), file)
@@ -293,9 +299,10 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
     if opts.width is not None:
         crops = {v[2][0] + v[2][1] for _, _, vs in per_frame for v in vs}
         if len(crops) > 1:
-            raise TgsError(f"the zoom changes along the path, so the stereo widening changes from frame to frame "
+            raise TgsError(file, None,
+                           f"the zoom changes along the path, so the stereo widening changes from frame to frame "
                            f"({min(crops)} to {max(crops)} columns) but Terragen renders one image size per "
-                           "world: keep the zoom constant or leave out --width/--zero-parallax", file)
+                           "world: keep the zoom constant or leave out --width/--zero-parallax")
 
     images: list[Image] = []
     counter = frames[0]
@@ -339,8 +346,9 @@ def _check_unique_images(images, file) -> None:
     for im in images:
         key = im.path.casefold()
         if key in seen:
-            raise TgsError(f"two images would both be written as {im.path!r} (frames {seen[key].frame} and "
-                           f"{im.frame}): give InitAnim bases that differ by more than digits", file)
+            raise TgsError(file, None,
+                           f"two images would both be written as {im.path!r} (frames {seen[key].frame} and "
+                           f"{im.frame}): give InitAnim bases that differ by more than digits")
         seen[key] = im
 
 
@@ -400,11 +408,11 @@ def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
         try:
             out[name] = (script.to_text(), "\r\n")
         except TgsWriteError as exc:
-            raise TgsWriteError(exc.message, name, exc.line) from None
+            raise TgsWriteError(name, exc.line, exc.message) from None
     try:
         side = _sidecar_text(result.sidecar)
     except (TypeError, ValueError) as exc:
-        raise TgsWriteError(f"the sidecar cannot be written as JSON: {exc}", sidecar_name(result)) from None
+        raise TgsWriteError(sidecar_name(result), None, f"the sidecar cannot be written as JSON: {exc}") from None
     out[sidecar_name(result)] = (side, "\n")
     return out
 
@@ -426,13 +434,14 @@ def write_interp(result: InterpResult, outdir: str | os.PathLike = ".") -> list[
     outdir = Path(outdir)
     texts = render_outputs(result)
     if outdir.exists() and not outdir.is_dir():
-        raise TgsWriteError("the output path is not a directory", str(outdir))
+        raise TgsWriteError(str(outdir), None, "the output path is not a directory")
     source = result.sidecar.get("source")
     targets = {outdir / name: content for name, content in texts.items()}
     if source:
         clash = overlapping_paths(targets, [source])
         if clash:
-            raise TgsWriteError("would overwrite the input script; give another directory with -o", clash[0][0])
+            raise TgsWriteError(clash[0][0], None,
+                                "would overwrite the input script; give another directory with -o")
     return [Path(p) for p in write_all(targets)]
 
 

@@ -165,14 +165,14 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
     [0.0, 10.0, 20.0, 30.0, 40.0]
     """
     if method not in ("spline", "linear"):
-        raise TgsError(f"interpolation method must be 'spline' or 'linear', got {method!r}")
+        raise TgsError(None, None, f"interpolation method must be 'spline' or 'linear', got {method!r}")
     if not keys:
-        raise TgsError("no keyframes to interpolate")
+        raise TgsError(None, None, "no keyframes to interpolate")
     keys = sorted(keys, key=lambda k: k.frame)
     by_frame: dict[int, CameraKey] = {}
     for k in keys:
         if k.frame in by_frame:
-            raise TgsError(f"two keyframes share frame {k.frame}")
+            raise TgsError(None, None, f"two keyframes share frame {k.frame}")
         by_frame[k.frame] = k
     frames = [int(f) for f in frames]
     if not frames:
@@ -228,8 +228,9 @@ def tween_frames(keys: Sequence[CameraKey]) -> list[int]:
 
 def _check_span(first: int, last: int, file: str | None = None) -> None:
     if last - first + 1 > MAX_FRAMES:
-        raise TgsError(f"the keyframes span {last - first + 1} frames ({first} to {last}); one run is limited to "
-                       f"{MAX_FRAMES} frames: use fewer tweens or split the script", file)
+        raise TgsError(file, None,
+                       f"the keyframes span {last - first + 1} frames ({first} to {last}); one run is limited to "
+                       f"{MAX_FRAMES} frames: use fewer tweens or split the script")
 
 
 def keys_from_states(states: Sequence[FrameState], spacing: float = 30.0, tweens: int = 0,
@@ -247,24 +248,26 @@ def keys_from_states(states: Sequence[FrameState], spacing: float = 30.0, tweens
     (5, (30.0, 60.0, 90.0), 90.0)
     """
     if not (spacing > 0 and math.isfinite(spacing)):
-        raise TgsError(f"terrain spacing must be a positive number of metres, got {spacing}", file)
+        raise TgsError(file, None, f"terrain spacing must be a positive number of metres, got {spacing}")
     if int(tweens) != tweens or tweens < 0:
-        raise TgsError(f"tweens must be a whole number ≥ 0, got {tweens}", file)
+        raise TgsError(file, None, f"tweens must be a whole number ≥ 0, got {tweens}")
     keys = []
     start = states[0].frame if states else 0
     if states:
         # bounded before any key is made: -n 1000000000 must not build a billion-frame path later
         last = start + (len(states) - 1) * (int(tweens) + 1)
         if last > MAX_FRAME_NUMBER:
-            raise TgsError(f"{len(states)} keyframes from frame {start} with {tweens} tweens end at frame {last}; "
-                           f"frame numbers go up to {MAX_FRAME_NUMBER}", file)
+            raise TgsError(file, None,
+                           f"{len(states)} keyframes from frame {start} with {tweens} tweens end at frame {last}; "
+                           f"frame numbers go up to {MAX_FRAME_NUMBER}")
         _check_span(start, last, file)
     for k, s in enumerate(states):
         if not (s.zoom > 0 and math.isfinite(s.zoom)):
-            raise TgsError(f"zoom must be positive at this FRend, got {s.zoom}", file, s.line or None)
+            raise TgsError(file, s.line or None, f"zoom must be positive at this FRend, got {s.zoom}")
         if not MIN_ZOOM <= s.zoom <= MAX_ZOOM:
-            raise TgsError(f"zoom {s.zoom:g} at this FRend is out of range: zoom goes from {MIN_ZOOM:g} to "
-                           f"{MAX_ZOOM:g}", file, s.line or None)
+            raise TgsError(file, s.line or None,
+                           f"zoom {s.zoom:g} at this FRend is out of range: zoom goes from {MIN_ZOOM:g} to "
+                           f"{MAX_ZOOM:g}")
         if s.position is None:
             warnings.warn(TgsWarning(f"{file or 'script'}:{s.line}: no CamPos before this FRend; "
                                      "the camera is placed at the origin"), stacklevel=3)
@@ -320,5 +323,5 @@ def load_camera_path(path, spacing: float = 30.0, tweens: int = 0) -> list[Camer
         warnings.warn(TgsWarning(str(w)), stacklevel=2)
     states = script.states()
     if not states:
-        raise TgsError("the script has no FRend, so it renders no frame and has no keyframes", script.file)
+        raise TgsError(script.file, None, "the script has no FRend, so it renders no frame and has no keyframes")
     return keys_from_states(states, spacing, tweens, script.file)

@@ -40,4 +40,4 @@ MAX_WIDTH = 65_536
 def check_frame_number(frame: int, what: str, file: str | None = None, line: int | None = None) -> None:
     """Raise :class:`TgsError` unless ``0 ≤ frame ≤ MAX_FRAME_NUMBER``."""
     if not 0 <= frame <= MAX_FRAME_NUMBER:
-        raise TgsError(f"{what} {frame} is out of range: frame numbers go from 0 to {MAX_FRAME_NUMBER}", file, line)
+        raise TgsError(file, line, f"{what} {frame} is out of range: frame numbers go from 0 to {MAX_FRAME_NUMBER}")

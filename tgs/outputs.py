@@ -103,7 +103,7 @@ def write_all(files: Mapping[str | os.PathLike, tuple[str, str]]) -> list[str]:
             done.append(before)
     except OSError as e:
         _undo(done, made)
-        raise TgsWriteError(f"cannot write: {e.strerror or e}; nothing of this run was kept", current) from None
+        raise TgsWriteError(current, None, f"cannot write: {e.strerror or e}; nothing of this run was kept") from None
     except BaseException:
         _undo(done, made)
         raise

@@ -93,19 +93,21 @@ class Command:
         """The line as written (without line end)."""
         if not self.known:
             if self.raw is None:
-                raise TgsWriteError(f"unknown command {self.name!r} has no text to write", line=self.line or None)
+                raise TgsWriteError(None, self.line or None, f"unknown command {self.name!r} has no text to write")
             return self.raw
         parts = []
         for a in self.args:
             if isinstance(a, str):
                 if '"' in a or "\n" in a or "\r" in a:
-                    raise TgsWriteError(f"{self.name}: a string cannot contain quotes or line ends: {a!r}")
+                    raise TgsWriteError(None, None,
+                                        f"{self.name}: a string cannot contain quotes or line ends: {a!r}")
                 parts.append(f'"{a}"')
             else:
                 if not (math.isfinite(a) and abs(a) <= MAX_NUMBER):
                     # the reader refuses it, so a script with it could never be read back
-                    raise TgsWriteError(f"{self.name}: {a} is out of range for a script (finite, within "
-                                        f"±{MAX_NUMBER:.0e})", line=self.line or None)
+                    raise TgsWriteError(None, self.line or None,
+                                        f"{self.name}: {a} is out of range for a script (finite, within "
+                                        f"±{MAX_NUMBER:.0e})")
                 parts.append(format_number(a))
         text = self.name + (" " + ", ".join(parts) if parts else "")
         if self.comment is not None:
@@ -122,7 +124,7 @@ class Comment:
 
     def to_text(self) -> str:
         if "\n" in self.text or "\r" in self.text:
-            raise TgsWriteError(f"a comment cannot contain line ends: {self.text!r}")
+            raise TgsWriteError(None, None, f"a comment cannot contain line ends: {self.text!r}")
         return ";" + self.text
 
 
@@ -150,7 +152,7 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
         elif c == '"':
             j = text.find('"', i + 1)
             if j < 0:
-                raise TgsParseError("unterminated string: expected a closing double quote", file, lineno)
+                raise TgsParseError(file, lineno, "unterminated string: expected a closing double quote")
             tokens.append((text[i + 1:j], True))
             i = j + 1
         elif c == ";":
@@ -166,13 +168,14 @@ def _tokenise(text: str, file: str | None, lineno: int) -> tuple[list[tuple[str,
 
 def _number(tok: str, quoted: bool, what: str, file, lineno, limit: float | None = MAX_NUMBER) -> float:
     if quoted or not _NUMBER.fullmatch(tok):
-        raise TgsParseError(f"{what}: expected a number, got {tok!r}", file, lineno)
+        raise TgsParseError(file, lineno, f"{what}: expected a number, got {tok!r}")
     v = float(tok)
     if not math.isfinite(v):
-        raise TgsParseError(f"{what}: expected a finite number, got {tok!r}", file, lineno)
+        raise TgsParseError(file, lineno, f"{what}: expected a finite number, got {tok!r}")
     if limit is not None and abs(v) > limit:
-        raise TgsParseError(f"{what}: {tok} is out of range: numbers in a script are limited to "
-                            f"±{MAX_NUMBER:.0e}", file, lineno)
+        raise TgsParseError(file, lineno,
+                            f"{what}: {tok} is out of range: numbers in a script are limited to "
+                            f"±{MAX_NUMBER:.0e}")
     return v
 
 
@@ -184,10 +187,10 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
         return Comment(stripped[1:], line=lineno)  # trailing spaces of a comment are kept
     tokens, comment = _tokenise(stripped, file, lineno)
     if not tokens:
-        raise TgsParseError(f"expected a command name, got {stripped!r}", file, lineno)
+        raise TgsParseError(file, lineno, f"expected a command name, got {stripped!r}")
     word, quoted = tokens[0]
     if quoted:
-        raise TgsParseError(f"expected a command name, got the string \"{word}\"", file, lineno)
+        raise TgsParseError(file, lineno, f"expected a command name, got the string \"{word}\"")
     name = _CANONICAL.get(word.lower())
     if name is None:
         warnings.append(ScriptWarning(f"unknown command {word!r} kept verbatim", file, lineno))
@@ -197,7 +200,7 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
     if not (required <= len(given) <= len(kinds)):
         want = (f"{required}" if required == len(kinds) else f"{required} to {len(kinds)}")
         expected = ", ".join(_KIND_WORD[k] for k in kinds) or "no arguments"
-        raise TgsParseError(f"{name} expects {want} argument(s) ({expected}), got {len(given)}", file, lineno)
+        raise TgsParseError(file, lineno, f"{name} expects {want} argument(s) ({expected}), got {len(given)}")
     args: list = []
     for k, (tok, q) in zip(kinds, given):
         what = f"{name} argument {len(args) + 1}"
@@ -206,10 +209,11 @@ def _parse_line(text: str, file: str | None, lineno: int, warnings: list[ScriptW
         elif k == "i":
             v = _number(tok, q, what, file, lineno, limit=None)
             if v != int(v):
-                raise TgsParseError(f"{what}: expected an integer frame number, got {tok!r}", file, lineno)
+                raise TgsParseError(file, lineno, f"{what}: expected an integer frame number, got {tok!r}")
             if not 0 <= v <= MAX_FRAME_NUMBER:
-                raise TgsParseError(f"{what}: frame number {tok} is out of range: frame numbers go from 0 "
-                                    f"to {MAX_FRAME_NUMBER}", file, lineno)
+                raise TgsParseError(file, lineno,
+                                    f"{what}: frame number {tok} is out of range: frame numbers go from 0 "
+                                    f"to {MAX_FRAME_NUMBER}")
             args.append(int(v))
         else:
             args.append(_number(tok, q, what, file, lineno))
@@ -264,10 +268,10 @@ def read_script(path: str | os.PathLike) -> "Script":
             data = b"" if os.fstat(fh.fileno()).st_size > MAX_SCRIPT_BYTES else fh.read(MAX_SCRIPT_BYTES + 1)
             too_big = not data and os.fstat(fh.fileno()).st_size > MAX_SCRIPT_BYTES
     except OSError as e:
-        raise TgsError(f"cannot read script: {e.strerror or e}", file=path) from None
+        raise TgsError(path, None, f"cannot read script: {e.strerror or e}") from None
     if too_big or len(data) > MAX_SCRIPT_BYTES:
-        raise TgsError(f"the script is larger than {MAX_SCRIPT_BYTES // 2**20} MiB; real scripts are kilobytes",
-                       file=path)
+        raise TgsError(path, None,
+                       f"the script is larger than {MAX_SCRIPT_BYTES // 2**20} MiB; real scripts are kilobytes")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -281,7 +285,7 @@ def write_text_atomic(path: str | os.PathLike, text: str, newline: str = "\r\n")
     try:
         atomic_write_text(path, text, newline=newline)
     except OSError as e:
-        raise TgsWriteError(f"cannot write: {e.strerror or e}", file=str(path)) from None
+        raise TgsWriteError(str(path), None, f"cannot write: {e.strerror or e}") from None
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from projections.rigs import face_basis
 from projections.stereo import exact_zero_parallax
 from projections.stereo import stereo_widen as _stereo_widen
 
-from .errors import TgsError
+from .errors import TgsError, TgsOptionError
 
 __all__ = ["CUBE_ORDER", "cube_faces", "rig_basis", "view_angles", "face_angles",
            "stereo_positions", "stereo_widen", "exact_zero_parallax", "is_cube_view_script"]
@@ -41,11 +41,11 @@ def cube_faces(count: int, tilt: float = 0.0) -> tuple[str, ...]:
     from projections.rigs import fisheye_faces  # one rule for every package (CONVENTIONS.md)
 
     if count not in (5, 6):
-        raise TgsError(f"cube views must be 5 or 6, got {count}")
+        raise TgsError(None, None, f"cube views must be 5 or 6, got {count}")
     try:
         return fisheye_faces(180.0, tilt, count)
     except ValueError as exc:
-        raise TgsError(f"-c 5 with pitch offset {tilt:g}: {exc}; use -c 6") from None
+        raise TgsOptionError("-c 5", f"with pitch offset {tilt:g}: {exc}; use -c 6") from None
 
 
 def rig_basis(heading: float, pitch: float, bank: float, pitch_offset: float = 0.0) -> np.ndarray:
@@ -69,7 +69,7 @@ def rig_basis(heading: float, pitch: float, bank: float, pitch_offset: float = 0
 def view_angles(rig: np.ndarray, face: str = "f") -> tuple[float, float, float]:
     """(heading, pitch, bank) of a face of the rig with basis ``rig``."""
     if face not in CUBE_ORDER:
-        raise TgsError(f"unknown cube face {face!r}; expected one of {', '.join(CUBE_ORDER)}")
+        raise TgsError(None, None, f"unknown cube face {face!r}; expected one of {', '.join(CUBE_ORDER)}")
     # The face table lives in projections (one copy of CONVENTIONS.md's faces for every package).
     h, p, b = basis_to_angles(*face_basis(face, rig[:, 0], rig[:, 1], rig[:, 2]))
     # snap float noise (239.99999999999994, -0.0) so the scripts read cleanly; 1e-9° is far below a pixel
@@ -106,13 +106,13 @@ def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: f
     (1010, 10)
     """
     if width < 1:
-        raise TgsError(f"--width must be a positive number of pixels, got {width}")
+        raise TgsOptionError("--width", f"expected a positive number of pixels, got {width}")
     if not zero_parallax > 0:
-        raise TgsError(f"--zero-parallax must be a positive distance, got {zero_parallax}")
+        raise TgsOptionError("--zero-parallax", f"expected a positive distance, got {zero_parallax}")
     try:
         return tuple(_stereo_widen(width, fov, eye_separation, zero_parallax))
     except ProjectionError as exc:
-        raise TgsError(str(exc)) from None
+        raise TgsError(None, None, str(exc)) from None
 
 
 def is_cube_view_script(states) -> bool:

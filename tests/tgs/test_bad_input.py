@@ -80,7 +80,7 @@ def test_huge_tween_counts_are_refused_at_once_in_little_memory(tmp_path):
                        cwd=REPO, capture_output=True, text=True, timeout=60)
     status, seconds, rss_kb = r.stdout.split()
     assert status == "2" and float(seconds) < 1.0 and int(rss_kb) < 400_000, r.stdout
-    assert f"-n: tweens must be a whole number from 0 to {MAX_FRAMES - 1}, got 1000000000" in r.stderr
+    assert f"-n: expected a whole number of tweens from 0 to {MAX_FRAMES - 1}, got 1000000000" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "o").exists()
 
 
@@ -95,18 +95,18 @@ def test_image_count_is_bounded_before_planning(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["-s", "inf"], "-s: eye separation must be a positive distance"),
-    (["-s", "nan"], "-s: eye separation must be a positive distance"),
-    (["-s", "1e300"], "-s: eye separation must be a positive distance up to 1e+09"),
-    (["-z", "inf"], "-z: height offset"),
-    (["-z=-1e300"], "-z: height offset"),
-    (["-p", "nan"], "-p: pitch offset"),
-    (["-p", "1e9"], "-p: pitch offset"),
+    (["-s", "inf"], "-s: expected an eye separation: a positive distance"),
+    (["-s", "nan"], "-s: expected an eye separation: a positive distance"),
+    (["-s", "1e300"], "-s: expected an eye separation: a positive distance up to 1e+09"),
+    (["-z", "inf"], "-z: expected a height offset"),
+    (["-z=-1e300"], "-z: expected a height offset"),
+    (["-p", "nan"], "-p: expected a pitch offset"),
+    (["-p", "1e9"], "-p: expected a pitch offset"),
     (["--spacing", "inf"], "--spacing"),
     (["--spacing", "nan"], "--spacing"),
-    (["-s", "1", "--width", "100", "--zero-parallax", "inf"], "--zero-parallax must be a positive distance"),
-    (["-s", "1", "--width", "1000000000", "--zero-parallax", "5"], "--width must be a number of pixels from 1 to"),
-    (["-n", "-1"], "-n: tweens"),
+    (["-s", "1", "--width", "100", "--zero-parallax", "inf"], "--zero-parallax: expected a positive distance"),
+    (["-s", "1", "--width", "1000000000", "--zero-parallax", "5"], "--width: expected a number of pixels from 1 to"),
+    (["-n", "-1"], "-n: expected a whole number of tweens"),
     (["--image-prefix", "a\tb"], "--image-prefix"),
 ])
 def test_absurd_options_are_usage_errors(tmp_path, capsys, args, message):
@@ -164,3 +164,17 @@ def test_an_offset_that_pushes_the_camera_out_of_range_is_refused_before_writing
     code, _, se = run([p, "-n", 0, "-z", "1000", "-o", tmp_path / "o"], capsys)
     assert code == 2 and se.startswith("edge.interp.tgs: CamPos: 1000000999") and "out of range" in se, se
     assert not (tmp_path / "o").exists()
+
+
+def test_errors_put_their_fields_first_and_pickle():
+    import pickle
+
+    from tgs.errors import TgsOptionError, TgsWriteError
+
+    for err, text in [(TgsParseError("a.tgs", 3, "bad"), "a.tgs:3: bad"), (TgsWriteError("o.tgs", None, "no"), "o.tgs: no"),
+                      (TgsError(None, None, "plain"), "plain"), (TgsOptionError("-n", "expected 0"), "-n: expected 0")]:
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err) == text
+        assert (back.file, back.line, back.message) == (err.file, err.line, err.message)
+        assert isinstance(back, TgsError) and back.retryable is False
+    assert pickle.loads(pickle.dumps(TgsOptionError("-s", "x"))).option == "-s"
