@@ -29,7 +29,7 @@ from projections.files import overlapping_paths
 
 from .errors import TgsError, TgsOptionError, TgsWarning, TgsWriteError
 from .keyframes import interpolate_path, keys_from_states, tween_frames
-from .limits import MAX_FRAMES, MAX_IMAGES, MAX_NUMBER, MAX_WIDTH
+from .limits import MAX_FRAMES, MAX_IMAGES, MAX_NUMBER, MAX_WIDTH, check_frame_number
 from .outputs import write_all
 from .script import Script, read_script
 from .state import FrameState, script_from_states
@@ -276,6 +276,10 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
         raise TgsError(file, None,
                        f"{len(states)} keyframes with -n {opts.tweens} give {n_frames} frames and {n_images} images; "
                        f"one run is limited to {MAX_IMAGES} images: use fewer tweens or split the script")
+    if opts.split == 0 and _views_per_frame(opts) > 1:
+        # one script numbers its images one after another, past the last animation frame
+        check_frame_number(states[0].frame + n_images - 1, f"-f 0 numbers its {n_images} images up to frame",
+                           file)
     _check_skybox(states, opts, file)
     no_position = all(s.position is None for s in states)
     if no_position and (opts.eye_separation is not None or opts.height):
@@ -304,23 +308,7 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
                            f"({min(crops)} to {max(crops)} columns) but Terragen renders one image size per "
                            "world: keep the zoom constant or leave out --width/--zero-parallax")
 
-    images: list[Image] = []
-    counter = frames[0]
-    for frame, user_base, vs in per_frame:
-        for view, st, crop, rwidth, zp in vs:
-            vpart = f"{view}." if view else ""
-            if opts.split == 0:
-                # one script: Terragen numbers the images in order, so views share the script's base
-                name, base, sframe = f"{stem}.interp.tgs", image_base(user_base, stem, None, opts.image_prefix), counter
-                if view is None:
-                    sframe = frame
-                counter += 1
-            elif opts.split == 1:
-                name = f"{stem}.{frame:04d}.{vpart}tgs"
-                base, sframe = image_base(user_base, stem, view, opts.image_prefix), frame
-            else:
-                name, base, sframe = f"{stem}.{vpart}tgs", image_base(user_base, stem, view, opts.image_prefix), frame
-            images.append(Image(frame, view, FrameState(frame=sframe, base=base, **st), name, crop, rwidth, zp))
+    images = _images(per_frame, opts, stem, frames[0])
     _check_unique_images(images, file)
 
     source_name = (Path(file).name if file else "a script").replace("\r", " ").replace("\n", " ")
@@ -338,6 +326,27 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
         grouped.setdefault(im.script, []).append(im.state)
     scripts = {name: script_from_states(sts, header=header) for name, sts in grouped.items()}
     return InterpResult(scripts, tuple(images), _sidecar(images, opts, file, stem, no_position), stem)
+
+
+def _images(per_frame, opts: InterpOptions, stem: str, first: int) -> list[Image]:
+    """Each view of each frame as the image a script renders: script name, InitAnim base, script frame."""
+    images: list[Image] = []
+    counter = first
+    for frame, user_base, vs in per_frame:
+        for view, st, crop, rwidth, zp in vs:
+            vpart = f"{view}." if view else ""
+            if opts.split == 0:
+                # one script: Terragen numbers the images in order, so views share the script's base
+                name, base = f"{stem}.interp.tgs", image_base(user_base, stem, None, opts.image_prefix)
+                sframe = frame if view is None else counter
+                counter += 1
+            elif opts.split == 1:
+                name = f"{stem}.{frame:04d}.{vpart}tgs"
+                base, sframe = image_base(user_base, stem, view, opts.image_prefix), frame
+            else:
+                name, base, sframe = f"{stem}.{vpart}tgs", image_base(user_base, stem, view, opts.image_prefix), frame
+            images.append(Image(frame, view, FrameState(frame=sframe, base=base, **st), name, crop, rwidth, zp))
+    return images
 
 
 def _check_unique_images(images, file) -> None:

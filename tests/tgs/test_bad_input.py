@@ -178,3 +178,12 @@ def test_errors_put_their_fields_first_and_pickle():
         assert (back.file, back.line, back.message) == (err.file, err.line, err.message)
         assert isinstance(back, TgsError) and back.retryable is False
     assert pickle.loads(pickle.dumps(TgsOptionError("-s", "x"))).option == "-s"
+
+
+def test_one_script_of_views_cannot_number_its_images_past_the_limit(tmp_path, capsys):
+    p = tmp_path / "late.tgs"
+    p.write_text(TWO.replace('"f", 1', f'"f", {MAX_FRAME_NUMBER - 5}'))
+    code, _, se = run([p, "-n", 0, "-c", 6, "-o", tmp_path / "o"], capsys)  # 2 frames × 6 faces = 12 images
+    assert code == 2 and f"up to frame {MAX_FRAME_NUMBER + 6} is out of range" in se, se
+    code, _, se = run([p, "-n", 0, "-c", 6, "-f", 6, "-o", tmp_path / "o"], capsys)  # one script per face: fine
+    assert code == 0, se
