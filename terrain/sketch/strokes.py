@@ -75,7 +75,7 @@ class Stroke:
             if not np.isfinite(xy).all():
                 out.append(("points", "points must be finite numbers"))
             elif np.abs(xy).max() > MAX_COORDINATE:
-                k = int(np.argmax(np.abs(xy).max(axis=1)))
+                k = int(np.argmax(np.abs(xy).max(axis=1) > MAX_COORDINATE))  # the first beyond
                 out.append(("points", f"point {k} ({xy[k, 0]:g}, {xy[k, 1]:g}) is outside the expected range "
                                       f"of ±{MAX_COORDINATE:g} pixels"))
         for name in ("width", "depth", "radius"):

@@ -352,7 +352,12 @@ def parse_svg(text: str, path: str | None = None) -> StrokeSet:
         for pts in _polylines(el, tag, what, path, line):
             if len(pts) < 2:
                 continue
-            xy = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :2] - origin
+            coords = {"polyline": "points", "polygon": "points", "path": "d"}.get(tag, "x1/y1/x2/y2")
+            if not np.isfinite(pts).all():
+                raise SketchError(f"{what}: {coords}: coordinates must be finite numbers", path, line,
+                                  stroke=len(strokes))
+            with np.errstate(all="ignore"):  # beyond range: reported by the stroke's own check below
+                xy = (np.c_[pts, np.ones(len(pts))] @ m.T)[:, :2] - origin
             mode = _mode_of(chain) or ("river" if _is_blue(chain) else "mountain")
             extra = {}
             for key in ("width", "depth", "radius", "strength"):
@@ -367,7 +372,6 @@ def parse_svg(text: str, path: str | None = None) -> StrokeSet:
             problems = stroke.validate()
             if problems:
                 field_, message = problems[0]
-                coords = {"polyline": "points", "polygon": "points", "path": "d"}.get(tag, "x1/y1/x2/y2")
                 attr = f"data-{field_}" if field_ in extra else ("data-mode" if field_ == "mode" else
                                                                   f"{coords} (after transforms)")
                 raise SketchError(f"{what}: {attr}: {message}", path, line, stroke=len(strokes))
@@ -403,7 +407,8 @@ def _polylines(el, tag: str, what: str, path, line) -> list[np.ndarray]:
             return [np.array([[float(el.get(k, 0)) for k in ("x1", "y1")],
                               [float(el.get(k, 0)) for k in ("x2", "y2")]])]
         if tag == "path":
-            return parse_path_data(el.get("d", ""))
+            with np.errstate(all="ignore"):  # huge arcs: checked for finite numbers below
+                return parse_path_data(el.get("d", ""))
     except (ValueError, OverflowError, ZeroDivisionError) as exc:
         attr = {"polyline": "points", "polygon": "points", "path": "d"}.get(tag, "x1/y1/x2/y2")
         raise SketchError(f"{what}: {attr}: {exc}", path, line) from None

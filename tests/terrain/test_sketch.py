@@ -420,3 +420,141 @@ def test_the_project_renderer_sees_the_same_skyline(base, base_silhouette):
     edge = first[drawn]  # the boundary lies within the pixel above the first hit: y in [row, row + 1)
     err = distance_to_polyline(np.c_[cols[drawn], edge + 0.5], xy)
     assert err.max() < 3.5
+
+
+# --- bad input and cost (issue 12) -----------------------------------------------------------------------
+
+_HEAD = '<svg xmlns="http://www.w3.org/2000/svg" width="320" height="180">\n'
+
+
+@pytest.mark.parametrize("body, expected", [
+    ('<polyline class="river" points="1e300,100 2e300,50"/>',
+     r"x.svg:2: stroke 0: <polyline>: points \(after transforms\): point 0 .* outside the expected range of ±1e\+06"),
+    ('<g transform="skewX(90)">\n<polyline points="70,120 160,40 240,120"/></g>',
+     r"x.svg:2: <g>: transform: skewX\(90\): the angle must lie strictly between -90 and 90"),
+    ('<polyline id="r" class="river" data-width="1e308" points="20,160 300,150"/>',
+     r"x.svg:2: stroke 0: <polyline id='r'>: data-width: expected 0 < width ≤ 1e\+06 metres, got 1e\+308"),
+    ('<polyline class="smooth" data-radius="1e308" points="20,160 300,150"/>',
+     r"data-radius: expected 0 < radius ≤ 1e\+06 metres"),
+    ('<path d="M 0 0 L nan 5"/>', r"x.svg:2: <path>: d: unexpected character 'n' in path data at position 8"),
+    ('<polyline points="0,0 inf,5"/>', r"x.svg:2: stroke 0: <polyline>: points: coordinates must be finite numbers"),
+    ('<g transform="scale(1e10) scale(1e10)"><path d="M 0 0 L 1 1"/></g>', r"scale beyond ±1e12"),
+    ('<g transform="rotate(1 2)"><path d="M 0 0 L 1 1"/></g>', r"rotate\(1 2\) takes 1 or 3 numbers, got 2"),
+])
+def test_bad_svg_values_name_the_element_attribute_line_and_range(body, expected):
+    with pytest.raises(SketchError, match=expected):
+        parse_svg(_HEAD + body + "</svg>", "x.svg")
+
+
+def test_deeply_nested_groups_are_read_without_exhausting_the_stack():
+    for depth in (1000, 20000):
+        svg = _HEAD + "<g class='river'>" + "<g>" * depth + '<polyline points="1,2 3,4"/>' + "</g>" * (depth + 1) + "</svg>"
+        (st,) = parse_svg(svg).strokes
+        assert st.mode == "river" and st.points == ((1.0, 2.0), (3.0, 4.0))
+
+
+def test_svg_strokes_carry_their_line_numbers_to_build_errors(tmp_path):
+    from terrain.morph_sources import SketchCamera, SketchSource
+
+    p = tmp_path / "s.svg"
+    p.write_text(_HEAD + '<polyline points="70,120 160,40 240,120"/>\n\n<polyline class="mountain" '
+                         'points="100,10 150,5"/></svg>')  # the second starts in the sky
+    cam = SketchCamera(position=(1280.0, -300.0, 80.0), pitch=-3.0, width=320, height=180)
+    with pytest.raises(SketchError, match=rf"{p}:4: stroke 1: mountain: the first point"):
+        SketchSource(camera=cam, strokes=str(p), size=257, cell=10.0).build()
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("strokes: &s\n  - {points: *s}\n", "recursive structure"),
+    ("strokes: " + "[" * 5000 + "]" * 5000, "nested too deeply|maximum nesting depth"),
+    ("? [1]\n: 2\n", "unhashable key"),
+    ("strokes:\n  - {1: 2}\n", "unknown key 1"),
+    ("strokes:\n  - {mode: [river], points: [[0, 0], [1, 1]]}\n", "mode: expected one of"),
+    ("strokes:\n  - {points: [[0, 0], [1" + "0" * 400 + ", 1]]}\n", r"points\[1\]: .* outside the expected range"),
+    ("strokes:\n  - {points: [[0, 0], [1, 1]], width: .inf}\n", "width: expected 0 < width"),
+    ("canvas: [1e400, 5]\nstrokes: []\n", "canvas: expected"),
+    ("strokes:\n  - \x07\n", "not valid YAML"),
+    # an alias "bomb": nine shared copies per level, 9^8 pairs if expanded; refused at the first level
+    ("strokes:\n  - &l0 [1, 2]\n" + "".join(f"  - &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]\n"
+                                            for i in range(1, 9)) + "  - {points: *l8}\n",
+     "expected a mapping"),
+    ("strokes:\n  - {points: &p [[0, 0], [1, 1]]}\n  - {points: [*p, *p, *p]}\n", r"points\[0\]: expected an \[x, y\] pair"),
+])
+def test_hostile_yaml_stroke_files_are_errors_in_milliseconds(text, expected):
+    import time
+
+    t = time.perf_counter()
+    with pytest.raises(SketchError, match=expected):
+        parse_strokes_yaml(text, "s.yaml")
+    assert time.perf_counter() - t < 1.0
+
+
+def test_a_stroke_file_that_is_not_utf8_is_an_error(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_bytes("strokes: []\n".encode("utf-16"))
+    with pytest.raises(SketchError, match=r"s.yaml: not UTF-8 text \(byte 0"):
+        load_strokes(p)
+
+
+def test_a_river_and_a_rotated_closed_mountain_leave_no_nan():
+    # the mountain's rotated, closed outline reaches past the ends of its own skyline: points there saw an
+    # infinite "top" and were lowered onto a NaN ray (issue 12)
+    svg = (_HEAD + '<polygon class="mountain" transform="rotate(49.3 114 44)" points="247.7,156.9 189.9,129.4 '
+           '172.2,160.3"/><polyline class="river" points="247,100 259,103"/></svg>')
+    cam = Camera(position=(1280.0, -100.0, 120.0), pitch=-8.0, fov=60.0, width=320, height=180)
+    out = sketch_terrain(Heightfield(np.zeros((257, 257), np.float32), 10.0), cam, parse_svg(svg).strokes)
+    assert np.isfinite(out.heights).all() and out.nodata is None
+    assert [e["kind"] for e in out.metadata["sketch"]] != []
+
+
+def test_a_base_with_no_data_keeps_its_holes_and_strokes_stay_finite(base):
+    holes = np.zeros(base.shape, bool)
+    holes[200:, :20] = True
+    h = base.heights.copy()
+    h[holes] = np.nan
+    out = sketch_terrain(Heightfield(h, base.spacing, nodata=holes), CAM, [STROKES["mountain"]])
+    np.testing.assert_array_equal(out.nodata, holes)
+    assert np.isfinite(out.heights[~holes]).all() and out.heights.max() > 50
+
+
+def _scribble(n: int, seed: int = 1) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    p = np.cumsum(rng.standard_normal((n + 1, 2)) * 3, axis=0) + [160, 120]
+    return np.c_[np.clip(p[:, 0], 20, 300), np.clip(p[:, 1], 60, 175)]
+
+
+@pytest.mark.parametrize("mode", ["mountain", "river", "smooth"])
+def test_a_200000_segment_scribble_resolves_in_seconds(mode):
+    """Each mode's work grows with what the stroke draws, not with its length squared (issue 12: 20,000
+    segments took 24 s). Before: mountain 8 s, river 33 s, smooth 20 s on this scribble; now about 1 s each."""
+    import time
+
+    cam = Camera(position=(1280.0, -100.0, 120.0), pitch=-8.0, fov=60.0, width=320, height=180)
+    flat = Heightfield(np.zeros((257, 257), np.float32), 10.0)
+    sketch_terrain(flat, cam, [Stroke(mode, tuple(map(tuple, _scribble(50).tolist())))])  # compiled
+    stroke = Stroke(mode, tuple(map(tuple, _scribble(200_000).tolist())))
+    t = time.perf_counter()
+    out = sketch_terrain(flat, cam, [stroke])
+    assert time.perf_counter() - t < 5.0
+    assert np.isfinite(out.heights).all()
+
+
+def test_the_vectorised_resampling_and_envelope_match_the_loops_they_replace():
+    from terrain.sketch.mountains import envelope
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xy = rng.random((int(rng.integers(2, 40)), 2)) * 50
+        step = float(rng.choice([0.3, 1.0, 4.0]))
+        loop = [xy[:1]]
+        for a, b in zip(xy[:-1], xy[1:]):
+            n = max(1, int(np.ceil(np.hypot(*(b - a)) / step - 1e-9)))
+            loop.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
+        np.testing.assert_allclose(resample_polyline(xy, step), np.concatenate(loop), rtol=0, atol=1e-12)
+        xs = np.linspace(-5, 55, 241)
+        upper = np.full(len(xs), -np.inf)
+        for (xa, ya), (xb, yb) in zip(xy[:-1], xy[1:]):
+            (xa, ya), (xb, yb) = sorted(((xa, ya), (xb, yb)))
+            on = (xs >= xa) & (xs <= xb)
+            upper[on] = np.maximum(upper[on], np.interp(xs[on], [xa, xb], [ya, yb]))
+        np.testing.assert_allclose(envelope(xs, xy[:, 0].copy(), xy[:, 1].copy(), True), upper, atol=1e-9)
