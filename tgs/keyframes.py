@@ -39,6 +39,7 @@ from .errors import TgsError, TgsWarning
 from .limits import MAX_FRAME_NUMBER, MAX_FRAMES, MAX_ZOOM, MIN_ZOOM
 from .script import read_script
 from .state import FrameState, state_warnings
+from .views import is_cube_view_script
 
 __all__ = ["CameraKey", "interpolate_path", "load_camera_path", "keys_from_states", "key_to_state",
            "tween_frames"]
@@ -324,4 +325,7 @@ def load_camera_path(path, spacing: float = 30.0, tweens: int = 0) -> list[Camer
     states = script.states()
     if not states:
         raise TgsError(script.file, None, "the script has no FRend, so it renders no frame and has no keyframes")
+    if tweens and is_cube_view_script(states):
+        warnings.warn(TgsWarning(f"{script.file}: its {len(states)} frames are the cube views of one camera position "
+                                 "(a skybox script): the frames between them look between two faces"), stacklevel=2)
     return keys_from_states(states, spacing, tweens, script.file)

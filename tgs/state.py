@@ -5,7 +5,7 @@ value never given is ``None`` (it then comes from the world file). The camera
 is aimed either by angles (``CamH``/``CamP``) or by a target (``TarPos``):
 after ``TarPos`` the target stays put and heading/pitch follow from camera →
 target whenever the camera or the target moves; ``CamH``/``CamP``/``CamState``
-go back to aiming by angles. Angles follow ../shared/CONVENTIONS.md (heading
+go back to aiming by angles. Angles follow docs/conventions.md (heading
 clockwise from +y, pitch positive up). A target straight above or below the
 camera keeps the earlier heading. ``InitAnim "base", n`` makes the next FRend
 frame ``n`` (frames count up by one per FRend); without InitAnim the first

@@ -1,6 +1,6 @@
 """The views tgs_interp renders per frame: cube faces, stereo eyes, pitch offset.
 
-All geometry follows ../shared/CONVENTIONS.md. A rig's basis is the matrix
+All geometry follows docs/conventions.md. A rig's basis is the matrix
 whose columns are its world (right, up, forward); a view's basis is the rig's
 basis times the view's turn in rig-local coordinates (x right, y up, z
 forward), and its CamH/CamP/CamB come from :func:`projections.camera.basis_to_angles`,

@@ -142,10 +142,23 @@ def test_load_real_samples():
     assert keys[4].pitch == -90.0 and keys[5].pitch == 90.0
     assert all(k.fov == pytest.approx(90.0) for k in keys)
     assert keys[0].cloud_vel == (0.0, 0.0)
-    with pytest.warns(UserWarning, match="origin"):
+    with pytest.warns(UserWarning) as caught:
         sky = load_camera_path(SAMPLES / "quadropolis_2339_skybox_render.tgs", tweens=2)
+    messages = [str(w.message) for w in caught]
+    assert any("origin" in m for m in messages)
+    # a job that tweens a skybox script hears that its in-between frames look between two faces
+    assert any("cube views of one camera position" in m for m in messages)
     assert [k.frame for k in sky] == [1, 4, 7, 10, 13, 16]
     assert [(k.heading, k.pitch) for k in sky] == [(0, 0), (180, 0), (90, 0), (270, 0), (270, -90), (270, 90)]
+
+
+def test_a_skybox_loaded_without_tweens_gives_no_skybox_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        keys = load_camera_path(SAMPLES / "castle-game_sunset_background_render_script.tgs", tweens=0)
+    assert len(keys) == 6
 
 
 def test_camera_convenience():
