@@ -16,6 +16,7 @@ True
 """
 from __future__ import annotations
 
+import sys
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, Callable, ClassVar
 
@@ -47,6 +48,7 @@ class EventError(FarmError):
 class Event:
     """Base of every journal event; ``name`` is the ``"event"`` value of its lines."""
 
+    __slots__ = ()
     name: ClassVar[str] = ""
     time: float
 
@@ -77,20 +79,17 @@ class Event:
         if cls is None:
             raise EventError("event", f"unknown event {name!r}; expected one of {', '.join(sorted(EVENT_TYPES))}")
         kwargs = {}
-        defaulted = _DEFAULTED[cls]
-        for f in fields(cls):
-            value = data.get(f.name)
+        for key, convert, absent in _PLANS[cls]:  # a journal holds hundreds of thousands of lines: kept lean
+            value = data.get(key)
             if value is not None:
                 try:
-                    kwargs[f.name] = _CONVERT[f.name](value)
+                    kwargs[key] = convert(value)
                 except (TypeError, ValueError, KeyError, AttributeError) as exc:
-                    raise EventError(f"{name}.{f.name}", f"bad value {value!r} ({exc})") from None
-            elif f.name in defaulted:
-                continue
-            elif f.name in _OPTIONAL:
-                kwargs[f.name] = None
-            else:
-                raise EventError(f"{name}.{f.name}", "missing")
+                    raise EventError(f"{name}.{key}", f"bad value {value!r} ({exc})") from None
+            elif absent is _NONE:
+                kwargs[key] = None
+            elif absent is _REQUIRED:
+                raise EventError(f"{name}.{key}", "missing")
         return cls(**kwargs)
 
     # Transitional: dict-style reads for callers written against schema-1 raw dicts (tests of the
@@ -104,10 +103,11 @@ class Event:
 class TaskEvent(Event):
     """An event about one task (``task`` is its id)."""
 
+    __slots__ = ()
     task: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class RunStarted(Event):
     """A driver started a run of the job: ``tasks`` in the graph, ``todo`` of them left to run."""
 
@@ -121,7 +121,7 @@ class RunStarted(Event):
     host: str | None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Submitted(TaskEvent):
     """The driver handed the task to the cluster; ``attempt`` counts from 1 (0: unknown, the next one)."""
 
@@ -131,7 +131,7 @@ class Submitted(TaskEvent):
     attempt: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Done(TaskEvent):
     """The task finished and its outputs verified: ``outputs`` with sizes and checksums, ``start``/``end`` on ``worker``."""
 
@@ -147,7 +147,7 @@ class Done(TaskEvent):
     meta: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Adopted(TaskEvent):
     """A completion a worker committed that the journal missed (found on resume or drain), verified, taken as done."""
 
@@ -163,7 +163,7 @@ class Adopted(TaskEvent):
     meta: dict = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Failed(TaskEvent):
     """An attempt failed with ``error`` (never empty). ``final``: no retry follows; ``retryable``: the error's kind."""
 
@@ -182,7 +182,7 @@ class Failed(TaskEvent):
             object.__setattr__(self, "error", NO_ERROR_TEXT)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Lost(TaskEvent):
     """The worker holding the task died (or left) before a verdict; the attempt counts, the task is requeued."""
 
@@ -194,7 +194,7 @@ class Lost(TaskEvent):
     reason: str = "the worker holding it died"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Blocked(TaskEvent):
     """The task cannot run in this run: ``by`` (upstream) failed for good."""
 
@@ -204,7 +204,7 @@ class Blocked(TaskEvent):
     by: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Invalid(TaskEvent):
     """A journaled output of the task no longer verifies (``reason``); it is to be done again."""
 
@@ -214,7 +214,7 @@ class Invalid(TaskEvent):
     reason: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class RunEnded(Event):
     """The run ended (``interrupted``: by a signal), with how many tasks it finished and failed."""
 
@@ -230,19 +230,23 @@ EVENT_TYPES: dict[str, type[Event]] = {c.name: c for c in (RunStarted, Submitted
 
 
 def _str(v: Any) -> str:
-    if not isinstance(v, str):
+    if type(v) is not str:
         raise TypeError("expected text")
     return v
 
 
 def _int(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
+    if type(v) is int:
+        return v
+    if type(v) is not float or int(v) != v:
         raise TypeError("expected an integer")
     return int(v)
 
 
 def _float(v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
+    if type(v) is float:
+        return v
+    if type(v) is not int:
         raise TypeError("expected a number")
     return float(v)
 
@@ -253,8 +257,13 @@ def _bool(v: Any) -> bool:
     return v
 
 
+def _name(v: Any) -> str:
+    # Task ids and worker addresses recur on many lines: one string object each.
+    return sys.intern(_str(v))
+
+
 def _outputs(v: Any) -> tuple[FileRecord, ...]:
-    return tuple(FileRecord(_str(o["path"]), _int(o.get("size") or 0), str(o.get("sha256") or "")) for o in v)
+    return tuple([FileRecord(_str(o["path"]), _int(o.get("size") or 0), str(o.get("sha256") or "")) for o in v])
 
 
 def _meta(v: Any) -> dict:
@@ -265,7 +274,8 @@ def _meta(v: Any) -> dict:
 
 _CONVERT: dict[str, Callable[[Any], Any]] = {
     "time": _float, "start": _float, "end": _float,
-    "task": _str, "graph": _str, "namespace": _str, "by": _str, "reason": _str, "error": str, "worker": str,
+    "task": _name, "graph": _str, "namespace": _str, "by": _name, "reason": _str, "error": str,
+    "worker": lambda v: sys.intern(str(v)),
     "log": str, "host": str, "fingerprint": _str,
     "attempt": _int, "tasks": _int, "todo": _int, "pid": _int, "done": _int, "failed": _int,
     "retryable": _bool, "final": _bool, "interrupted": _bool,
@@ -273,8 +283,18 @@ _CONVERT: dict[str, Callable[[Any], Any]] = {
 }
 # Fields that may be null or left out of a line (then None, or the field's default).
 _OPTIONAL = {"worker", "log", "host", "pid", "start", "end", "fingerprint", "error"}
-_DEFAULTED = {cls: {f.name for f in fields(cls) if f.default is not MISSING or f.default_factory is not MISSING}
-              for cls in EVENT_TYPES.values()}
+_REQUIRED, _NONE, _DEFAULT = "required", "none", "default"  # what a field left out (or null) becomes
+
+
+def _plan(cls: type[Event]) -> tuple[tuple[str, Callable[[Any], Any], str], ...]:
+    out = []
+    for f in fields(cls):  # type: ignore[arg-type]
+        has_default = f.default is not MISSING or f.default_factory is not MISSING
+        out.append((f.name, _CONVERT[f.name], _DEFAULT if has_default else _NONE if f.name in _OPTIONAL else _REQUIRED))
+    return tuple(out)
+
+
+_PLANS = {cls: _plan(cls) for cls in EVENT_TYPES.values()}
 
 
 def _upgrade_v1(data: dict) -> dict:

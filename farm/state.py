@@ -84,7 +84,7 @@ def check_transition(task: str, start: TaskStatus, finish: TaskStatus, event: st
 
 
 # -- what the fold gives --------------------------------------------------------------------------
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class TaskInfo:
     """One task after the fold: its state, attempts (of its latest run of tries), last completion and last error."""
 
@@ -101,7 +101,7 @@ class TaskInfo:
     failures: int = 0  # failed attempts ever
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Run:
     """One run of the driver: its ``RunStarted`` and, once it ended, its ``RunEnded``."""
 
@@ -110,7 +110,7 @@ class Run:
     ended: RunEnded | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Execution:
     """One completion of a task (``Done`` or ``Adopted``) in run ``run`` (-1: before any run event)."""
 
@@ -123,7 +123,7 @@ class Execution:
     adopted: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FailedAttempt:
     """One ``Failed`` event (``final``: no retry followed in its run)."""
 
@@ -138,7 +138,7 @@ class FailedAttempt:
     log: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class StoryLine:
     """One step of a task's story: an event and the transition it made (None: it changed no state)."""
 
@@ -215,7 +215,7 @@ def fold(events: Iterable[Event], graph: "TaskGraph | None" = None, *, strict: b
 
 
 # -- the fold ---------------------------------------------------------------------------------------
-@dataclass
+@dataclass(slots=True)
 class _Task:  # the mutable record while folding
     id: str
     state: TaskStatus = "pending"

@@ -13,7 +13,7 @@ from projections.imageio import image_format, is_image_path, read_image
 __all__ = ["FileRecord", "file_record", "check_output", "Finding", "verify_job"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FileRecord:
     """What the journal remembers of an output file."""
 
