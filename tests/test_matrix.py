@@ -19,9 +19,7 @@ from ``INPUTS``; a new one that needs files fails here until it has a maker.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import os
-import shutil
 import subprocess
 import sys
 import typing
@@ -308,9 +306,13 @@ def test_cli_validate_names_the_pass_and_the_line(tmp_path):
     path = tmp_path / "job.yaml"
     path.write_text(spec_text(case, tmp_path))
     line = next(i for i, l in enumerate(path.read_text().splitlines(), 1) if l.strip().startswith("passes"))
-    run = subprocess.run([sys.executable, "-m", "farm.cli", "validate", str(path)], capture_output=True, text=True)
-    assert run.returncode == 2 and "Traceback" not in run.stderr
-    assert f"render.passes: png cannot hold the depth pass" in run.stderr and f"{path}:{line}" in run.stderr
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    run = CliRunner().invoke(cli, ["validate", str(path)])  # in this process: the real command, without the imports
+    assert run.exit_code == 2 and isinstance(run.exception, SystemExit) and "Traceback" not in run.output, run.output
+    assert "render.passes: png cannot hold the depth pass" in run.output and f"{path}:{line}" in run.output
 
 
 def test_erode_with_every_eroder_through_farm_run(tmp_path, client):

@@ -3,8 +3,9 @@
 ``task.params``: ``assembly`` (a :class:`projections.Assembly`, or its
 ``to_dict()``), optionally ``views`` (the input's view names, in input order;
 default ``assembly["faces"]`` or ``("L", "R")``), ``passes`` (the job's
-``render.passes``, default rgb and alpha) and ``keep_inputs`` (default: the
-assembly's ``keep_faces``, else keep).
+``render.passes``; without it, what the projection itself makes: colour, and
+a dome's circle as alpha — ``farm stitch``'s images from elsewhere) and
+``keep_inputs`` (default: the assembly's ``keep_faces``, else keep).
 
 The views carry what the renderer gave (colour, its alpha as the terrain
 coverage, depth, normals); only the passes asked for are resampled. A dome
@@ -185,7 +186,7 @@ def run_assemble(task, root: str) -> dict:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
         raise TaskInputError(p, f"view '{v}' is missing{more}")
     images = {v: _read(p, v) for v, p in paths.items()}
-    passes = tuple(params.get("passes") or DEFAULT_PASSES)
+    passes = tuple(params.get("passes") or (DEFAULT_PASSES if assembly.kind == "fisheye" else ("rgb",)))
     try:
         results = assemble_images(assembly, images, paths, passes)
     except ProjectionError as exc:

@@ -54,7 +54,9 @@ def test_fisheye_task_as_the_planner_builds_it(tmp_path):
 def test_equirect_keeps_faces_and_is_opaque(tmp_path):
     data, rel = _faces(tmp_path, "frbltd", channels=4)  # a renderer's A: its terrain coverage
     a = EquirectRig(width=48, face_size=16, keep_faces=True).assembly()
-    run_assemble(_task(a, rel, ("pano.exr",)), str(tmp_path))  # views default to the assembly's faces
+    run_assemble(_task(a, rel, ("plain.exr",)), str(tmp_path))  # views default to the assembly's faces
+    assert read_image(tmp_path / "plain.exr").channels == ("R", "G", "B")  # no passes given: the colour
+    run_assemble(_with_passes(_task(a, rel, ("pano.exr",)), ["rgb", "alpha"]), str(tmp_path))  # as a job plans it
     img = read_image(tmp_path / "pano.exr")
     assert img.channels == ("R", "G", "B", "A") and img.pixels.shape == (24, 48, 4)
     truth = cube_to_equirect(data, 48)
@@ -64,7 +66,8 @@ def test_equirect_keeps_faces_and_is_opaque(tmp_path):
     run_assemble(_with_passes(_task(a, rel, ("pano2.exr",)), ["rgb", "coverage"]), str(tmp_path))
     img = read_image(tmp_path / "pano2.exr")
     assert img.channels == ("R", "G", "B", "coverage")
-    np.testing.assert_array_equal(img.pixels, truth)  # the terrain matte is its own pass
+    np.testing.assert_array_equal(img.pixels[..., :3], truth[..., :3])
+    np.testing.assert_array_equal(img.channel("coverage"), np.clip(truth[..., 3], 0, 1))  # the terrain matte
 
 
 def _with_passes(task, passes):
@@ -196,7 +199,7 @@ def test_stereo_crop_task(tmp_path):
     write_image(tmp_path / "views/s.L.exr", left)
     write_image(tmp_path / "views/s.R.exr", right)
     task = _task(rig.assembly(), ("views/s.L.exr", "views/s.R.exr"), ("s.L.exr", "s.R.exr"), ("L", "R"), keep=False)
-    meta = run_task(task, str(tmp_path))["meta"]
+    meta = run_task(_with_passes(task, ["rgb", "alpha"]), str(tmp_path))["meta"]
     assert meta["size"] == [30, 10] and meta["deleted"] == 2
     eyes = read_image(tmp_path / "s.L.exr"), read_image(tmp_path / "s.R.exr")
     assert [e.channels for e in eyes] == [("R", "G", "B", "A")] * 2
