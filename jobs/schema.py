@@ -233,7 +233,7 @@ class Builder:
                 kwargs[f.name] = self.convert(value[key], hints[f.name], child, is_path=is_path_field(f))
             except _Invalid:
                 failed.add(f.name)
-        if failed or not ok:
+        if failed:
             # Still run the cross-field checks on the fields that did convert, so that every
             # problem is reported in one go; checks about the failed fields are dropped.
             self._check(_partial(cls, fields, kwargs), fields, path, skip_fields=failed)
@@ -243,7 +243,7 @@ class Builder:
         except _construction_errors() as exc:
             self.fail(path, getattr(exc, "message", None) or str(exc))
             raise _Invalid from None
-        if self._check(obj, fields, path):
+        if self._check(obj, fields, path) or not ok:  # an unknown key beside good values: check them too
             raise _Invalid
         return obj
 
@@ -254,9 +254,11 @@ class Builder:
             return False
         try:
             found = check() or []
-        except _construction_errors() as exc:
-            if skip_fields is not None:  # a partial object: the check tripped over a missing field
+        except Exception as exc:  # noqa: BLE001 - a partial object may trip its check anywhere
+            if skip_fields is not None:  # best effort: the failed fields are already reported
                 return False
+            if not isinstance(exc, _construction_errors()):
+                raise
             self.fail(path, getattr(exc, "message", None) or str(exc))
             return True
         reported = False

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping
 
@@ -282,8 +283,11 @@ def _check_tgs(b: Builder, cam: CameraSection, parts: dict) -> None:
     terrain_section = parts.get("terrain")
     try:
         spacing = terrain_spacing(terrain_section.source) if terrain_section else 30.0
-        keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=0)
-        count = (len(keys) - 1) * (cam.tweens + 1) + 1
+        with warnings.catch_warnings():
+            if cam.tweens:  # the script's warnings come once, from the tweened read below
+                warnings.simplefilter("ignore")
+            keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=0)
+        count = (len(keys) - 1) * (cam.tweens + 1) + 1  # known before the tweens are made
         if count > MAX_FRAMES:
             b.fail("camera.tweens", f"{len(keys)} script keyframes with {cam.tweens} tweens make a {count}-frame path, "
                                     f"more than the limit of {MAX_FRAMES} frames")
