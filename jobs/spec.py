@@ -432,9 +432,11 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
             b.fail("render.engine", unknown_name("renderer", engine, renderers, show=True))
             ok = False
         fmt = v.get("format", "exr")
-        if not isinstance(fmt, str) or fmt not in IMAGE_EXTENSIONS:
-            b.fail("render.format", f"expected one of {', '.join(map(repr, IMAGE_EXTENSIONS))}, got {_show(fmt)}"
-                   + (suggest(fmt, IMAGE_EXTENSIONS) if isinstance(fmt, str) else ""))
+        if not isinstance(fmt, str):
+            b.fail("render.format", f"expected the name of an image format ({', '.join(IMAGE_EXTENSIONS)}), got {_show(fmt)}")
+            ok = False
+        elif fmt not in IMAGE_EXTENSIONS:
+            b.fail("render.format", unknown_name("image format", fmt, IMAGE_EXTENSIONS, show=True))
             ok = False
         if not ok and not (isinstance(engine, str) and engine in renderers):
             raise _Invalid  # the settings cannot be checked without knowing the engine
@@ -455,7 +457,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     output_default = None
     if "output" not in doc and "name" in parts:
         output_default = os.path.join("renders", parts["name"])
-    section("output", lambda v: b.convert(v, str, "output", is_path=True), required=output_default is None)
+    # Without output the name gives it: a bad name is one problem, not also a missing output.
+    section("output", lambda v: b.convert(v, str, "output", is_path=True), required="name" not in doc)
     if "output" not in parts and output_default is not None:
         parts["output"] = b._resolve(output_default)
     tgs_frames = isinstance(doc.get("camera"), dict) and doc["camera"].get("tgs") and "frames" not in doc

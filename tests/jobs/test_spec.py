@@ -49,7 +49,7 @@ def test_every_problem_at_once_with_lines(tmp_path):
     assert f"frames: expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': '5-1' ends before it starts ({f}:3)" in got
     assert f"camera.keyframes[0].heading: expected a number, got 'north' ({f}:8)" in got
     assert f"view.mono.widht: unknown key; did you mean 'width'? ({f}:11)" in got
-    assert f"render.format: expected one of 'exr', 'png', 'tiff', got 'jpg'; did you mean 'png'? ({f}:14)" in got
+    assert f"render.format: unknown image format 'jpg'; did you mean 'png'? (known: exr, png, tiff) ({f}:14)" in got
     assert len(got) == 4
 
 
@@ -182,3 +182,22 @@ def test_cross_field_checks_run_beside_a_bad_field(tmp_path):
 def test_unknown_engine_and_format_together(tmp_path):
     got = problems(GOOD.replace("engine: builtin", "engine: bultin").replace("format: png", "format: jpg"), tmp_path)
     assert [g.split(":")[0] for g in got] == ["render.engine", "render.format"]
+
+
+def test_a_bad_name_is_not_also_a_missing_output(tmp_path):
+    got = problems(GOOD.replace("name: demo", "name: ../x").replace("output: out\n", ""), tmp_path)
+    assert len(got) == 1 and got[0].startswith("name: expected letters, digits")
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ("engine: builtin", "engine: bultin", "render.engine: unknown renderer 'bultin'; did you mean 'builtin'? (known: builtin, terragen)"),
+    ("format: png", "format: jpg", "render.format: unknown image format 'jpg'; did you mean 'png'? (known: exr, png, tiff)"),
+    ("fbm:", "fmb:", "terrain.fmb: unknown terrain source; did you mean 'fbm'? (known: fbm, "),
+    ("mono:", "mnoo:", "view.mnoo: unknown view; did you mean 'mono'? (known: mono, stereo, cube, fisheye, equirect)"),
+    ("  fbm: {seed: 1, size: 65, cell: 30, height: 500}", "  fbm: {seed: 1, size: 65, cell: 30, height: 500}\n  erode: {thermall: {}}",
+     "terrain.erode.thermall: unknown erosion model; did you mean 'thermal'? (known: thermal, "),
+])
+def test_unknown_names_in_every_registry_read_alike(tmp_path, old, new, message):
+    # One form for every registry: the close match, then every option.
+    got = problems(GOOD.replace(old, new), tmp_path)
+    assert any(g.startswith(message) for g in got), got
