@@ -10,6 +10,12 @@ into any of them generically, from the field types, defaults and metadata:
 
 A dataclass may define ``validate(self) -> list[tuple[str, str]]`` for checks
 across fields; each (field, message) becomes a problem at that field's path.
+
+Every problem is reported in one go: ``validate`` also runs when some fields
+were bad or missing, on an object built without ``__init__`` in which those
+fields hold their defaults (None for required ones); what it says about them
+is dropped, and an exception it raises there is ignored. So a check should
+look at the fields it names and not rely on ``__post_init__``.
 """
 from __future__ import annotations
 
