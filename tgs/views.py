@@ -25,6 +25,7 @@ from projections.stereo import exact_zero_parallax
 from projections.stereo import stereo_widen as _stereo_widen
 
 from .errors import TgsError, TgsOptionError
+from .limits import MAX_WIDTH
 
 __all__ = ["CUBE_ORDER", "cube_faces", "rig_basis", "view_angles", "face_angles",
            "stereo_positions", "stereo_widen", "exact_zero_parallax", "is_cube_view_script"]
@@ -98,7 +99,7 @@ def stereo_positions(position, rig: np.ndarray, eye_separation: float):
 
 
 def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: float) -> tuple[int, float, int]:
-    """(render width W + D, render fov θ', crop D) of CONVENTIONS.md's render-wider-then-crop route.
+    """(render width W + D, render fov θ', crop D) of docs/conventions.md's render-wider-then-crop route.
 
     ``projections.stereo_widen`` with tgs_interp's option names in its errors.
 
@@ -109,6 +110,13 @@ def stereo_widen(width: int, fov: float, eye_separation: float, zero_parallax: f
         raise TgsOptionError("--width", f"expected a positive number of pixels, got {width}")
     if not zero_parallax > 0:
         raise TgsOptionError("--zero-parallax", f"expected a positive distance, got {zero_parallax}")
+    # the crop grows as 1/zero_parallax: bound it here (projections.stereo_widen overflows on 1e-320)
+    t = math.tan(math.radians(fov) / 2.0)
+    crop = width * eye_separation / (2.0 * zero_parallax * t) if t > 0 else math.inf
+    if not crop + width <= MAX_WIDTH:
+        raise TgsOptionError("--zero-parallax", f"{zero_parallax:g} with -s {eye_separation:g} and --width {width} "
+                                                f"would render each eye {crop + width:.6g} pixels wide, over the "
+                                                f"{MAX_WIDTH}-pixel limit: give a larger zero-parallax distance")
     try:
         return tuple(_stereo_widen(width, fov, eye_separation, zero_parallax))
     except ProjectionError as exc:

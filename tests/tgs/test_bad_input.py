@@ -106,6 +106,8 @@ def test_image_count_is_bounded_before_planning(tmp_path, capsys):
     (["--spacing", "nan"], "--spacing"),
     (["-s", "1", "--width", "100", "--zero-parallax", "inf"], "--zero-parallax: expected a positive distance"),
     (["-s", "1", "--width", "1000000000", "--zero-parallax", "5"], "--width: expected a number of pixels from 1 to"),
+    (["-s", "1", "--width", "100", "--zero-parallax", "1e-320"], "over the 65536-pixel limit"),  # was OverflowError
+    (["-s", "1", "--width", "60000", "--zero-parallax", "0.01"], "would render each eye"),
     (["-n", "-1"], "-n: expected a whole number of tweens"),
     (["--image-prefix", "a\tb"], "--image-prefix"),
 ])

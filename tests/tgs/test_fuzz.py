@@ -121,3 +121,21 @@ def test_mutated_scripts_parse_or_fail_with_a_line(seed):
             s.states()
         except TgsError as e:
             assert e.file == "m.tgs" and (e.line is None or e.line >= 1)
+
+
+def test_odd_option_values_exit_0_or_2(tmp_path, capsys):
+    script = tmp_path / "flight.tgs"
+    script.write_text(FLIGHT)
+    needs = {"--width": ["-s", "0.5", "--zero-parallax", "5"], "--zero-parallax": ["-s", "0.5", "--width", "64"],
+             "-s": [], "-p": ["-c", "6"], "-z": [], "-n": [], "--spacing": []}
+    case = 0
+    for option, extra in needs.items():
+        for value in ODD_NUMBERS + ["99999", "100000", "65536", "65537", "-0.5", "abc", ""]:
+            case += 1
+            out = tmp_path / f"o{case}"
+            code, err = run([script, f"{option}={value}", *extra, "-o", out], capsys)
+            assert code in (0, 2) and "Traceback" not in err, (option, value, err)
+            if code == 0:
+                check_whole_output(out)
+            else:
+                assert err.strip() and not out.exists(), (option, value, err)
