@@ -2,6 +2,7 @@
 
     python benchmarks/bench_morph_erosion.py            # morph 2048², 8 line pairs; erosion 1024²
     python benchmarks/bench_morph_erosion.py --quick    # 512² and 256², under a minute
+    python benchmarks/bench_morph_erosion.py --pipe     # only the virtual-pipe model, both sediment transports
 
 Prints wall times (best of --repeat) with the CPU time of that run summed over
 threads (on a shared machine the wall time also counts waiting for a core), the
@@ -71,12 +72,19 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: finishes in well under a minute")
     ap.add_argument("--repeat", type=int, default=None, help="runs per timing, best taken (default 3, quick 2)")
+    ap.add_argument("--pipe", action="store_true", help="only the virtual-pipe model (both sediment transports)")
+    ap.add_argument("--steps", type=int, default=None, help="virtual-pipe steps (default 200, quick 50)")
     args = ap.parse_args(argv)
     n_morph, n_erode = (512, 256) if args.quick else (2048, 1024)
     repeat = args.repeat or (2 if args.quick else 3)
     iterations, droplets = (50, 20_000) if args.quick else (100, 200_000)
+    pipe_steps = args.steps or (50 if args.quick else 200)
 
     print(f"numba threads: {__import__('numba').get_num_threads()}, cores: {os.cpu_count()}")
+    h = (fbm(n_erode, seed=3, scale=n_erode / 6, gain=0.6).astype(np.float64) * 2000 + 2000).astype(np.float32)
+    if args.pipe:
+        bench_pipe(h, n_erode, pipe_steps, repeat)
+        return
     rng = np.random.default_rng(0)
     start = fbm(n_morph, seed=1, scale=n_morph / 8).astype(np.float64) * 500
     stop = fbm(n_morph, seed=2, scale=n_morph / 8).astype(np.float64) * 500
@@ -89,7 +97,6 @@ def main(argv=None) -> None:
           f"ratio {t_np / t_nb:.1f}×, max |difference| {np.abs(a - b).max():.2e} m, "
           f"{n_morph * n_morph / t_nb / 1e6:.1f} Mpixel/s")
 
-    h = (fbm(n_erode, seed=3, scale=n_erode / 6, gain=0.6).astype(np.float64) * 2000 + 2000).astype(np.float32)
     thermal_erosion(h[:32, :32], iterations=1, spacing=30.0)
     t_th, res = best(lambda: thermal_erosion(h, iterations=iterations, talus_angle=15.0, spacing=30.0),
                                repeat)
@@ -105,24 +112,37 @@ def main(argv=None) -> None:
     print(f"hydraulic {n_erode}², {droplets} droplets × ≤30 steps: {t_hy:.3f} s {cpu(res)} "
           f"({droplets / t_hy / 1e3:.0f} k droplets/s), outflow {rep.outflow / rep.volume_before:.1e} of the volume, "
           f"relative mass drift {rep.relative_drift:.1e}")
-    pipe_steps = 50 if args.quick else 200
-    pipe_erosion_state(h[:32, :32], steps=2, spacing=30.0)
-    t_pi, st = best(lambda: pipe_erosion_state(h, steps=pipe_steps, spacing=30.0, rain=0.002, capacity=0.05,
-                                               rain_variation=0.5, seed=1), repeat)
-    rep = st.report
-    print(f"pipe (virtual-pipe water) {n_erode}², {pipe_steps} steps of {st.dt:.3f} s: {t_pi:.3f} s {cpu(st)} "
-          f"({n_erode * n_erode * pipe_steps / t_pi / 1e6:.1f} M cell-steps/s), largest change "
-          f"{np.abs(st.heights - h).max():.2f} m, outflow {rep.outflow / rep.volume_before:.1e} of the volume, "
-          f"relative mass drift {rep.relative_drift:.1e}, mass fixer moved {st.mass_correction:.3g} m³ "
-          f"({st.mass_correction / max(np.abs(st.heights - h).sum() * 900.0, 1e-30):.2f}× the volume displaced), "
-          f"water budget drift {st.water_drift / st.rain:.1e}")
-    t_pf, st = best(lambda: pipe_erosion_state(h, steps=pipe_steps, spacing=30.0, rain=0.002, capacity=0.05,
-                                               rain_variation=0.5, seed=1, advection="flux", conserve=False),
-                    repeat)
-    print(f"pipe, flux-form advection, no fixer: {t_pf:.3f} s {cpu(st)} "
-          f"({t_pf / t_pi:.2f}× the semi-Lagrangian), "
-          f"relative mass drift {st.report.relative_drift:.1e}")
+    bench_pipe(h, n_erode, pipe_steps, repeat)
 
+
+def bench_pipe(h: np.ndarray, n: int, steps: int, repeat: int) -> None:
+    """The virtual-pipe model with each sediment transport: time, mass drift, what the fixer moved."""
+    pipe_erosion_state(h[:32, :32], steps=2, spacing=30.0)  # compile outside the timing
+    # the flux form (the default) needs no fixer; semi-Lagrangian (the default before) with and without it
+    runs = {key: (math.inf, None) for key in (("flux", False), ("semi-lagrangian", True), ("semi-lagrangian", False))}
+    for _ in range(repeat):
+        for key in runs:
+            t, st = best(lambda: pipe_erosion_state(h, steps=steps, spacing=30.0, rain=0.002, capacity=0.05,
+                                                    rain_variation=0.5, seed=1, advection=key[0],
+                                                    conserve=key[1]), 1)
+            if t < runs[key][0]:
+                runs[key] = (t, st)
+    base = runs["flux", False][0]
+    for (advection, conserve), (t, st) in runs.items():
+        rep = st.report
+        displaced = np.abs(st.heights - h).sum() * 900.0
+        print(f"pipe {n}², {steps} steps of {st.dt:.3f} s, {advection}, fixer {'on' if conserve else 'off'}: "
+              f"{t:.3f} s {cpu(st)} ({t / base:.2f}× the flux form), "
+              f"{n * n * steps / t / 1e6:.1f} M cell-steps/s, volume displaced {displaced:.4g} m³, "
+              f"largest change {np.abs(st.heights - h).max():.2f} m, outflow {rep.outflow / rep.volume_before:.1e} "
+              f"of the volume, relative mass drift {rep.relative_drift:.1e}, fixer moved {st.mass_correction:.3g} m³ "
+              f"({st.mass_correction / max(displaced, 1e-30):.2g}× the volume displaced), "
+              f"water budget drift {st.water_drift / st.rain:.1e}")
+    a, b = runs["semi-lagrangian", True][1], runs["flux", False][1]
+    da, db = a.heights - h, b.heights - h
+    print(f"semi-Lagrangian + fixer against flux form: correlation of the height changes "
+          f"{np.corrcoef(da.ravel(), db.ravel())[0, 1]:.3f}, rms change {np.sqrt(np.mean(da ** 2)):.3f} m "
+          f"against {np.sqrt(np.mean(db ** 2)):.3f} m")
 
 if __name__ == "__main__":
     main()

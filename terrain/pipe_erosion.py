@@ -15,7 +15,8 @@ neighbours. One step of ``dt`` seconds:
 4. velocity from the mean flux through the cell over the mean depth;
 5. capacity ``C = Kc·max(sin(tilt), sin(min_tilt))·|v|``; where ``C > s`` the
    terrain gives ``Ks·dt·(C − s)``, else takes ``Kd·dt·(s − C)``;
-6. sediment is advected semi-Lagrangian (backtraced, bilinear);
+6. sediment moves with the water (flux form, the default) or semi-Lagrangian
+   (backtraced, bilinear: Mei et al.);
 7. evaporation: ``d *= 1 − Ke·dt``.
 
 Mei et al. use a constant ``A`` and no friction: on a slope the sheet of rain
@@ -28,14 +29,22 @@ runs faster. ``pipe_area=l**2, friction=0`` is the paper's model.
 Boundaries are ``closed`` (no pipe leaves the grid) or ``open`` (each edge cell
 drains into an outside cell of its own terrain height with no water); water
 leaving an open edge takes its share of the cell's sediment, counted as
-outflow. Semi-Lagrangian advection does not conserve mass by itself; with
-``conserve`` (default) a global mass fixer rescales the suspended sediment
-after each advection to what it was before it (Priestley 1993's idea for
-semi-Lagrangian transport), so the report's drift is float rounding only; the
-correction it applied is reported. ``advection="flux"`` instead moves the load
-with the pipes' water (each pipe takes the share of a cell's load that it takes
-of its water): conservative by construction, no fixer needed. Suspended
-sediment left at the end is deposited where it is.
+outflow.
+
+Sediment transport. ``advection="flux"`` (the default) moves the load with the
+pipes' water: each pipe takes the share of a cell's load that it takes of its
+water (first-order upwind on the pipe fluxes; ``K`` keeps the shares ≤ 1), so
+it conserves mass by construction and sediment carried into a basin settles
+there. ``advection="semi-lagrangian"`` is Mei et al.'s scheme: backtraced and
+sampled bilinearly, which does not conserve mass where the flow converges or
+diverges; with ``conserve`` (default) a global mass fixer rescales the
+suspended sediment after each advection to what it was before (Priestley
+1993), and the correction it applied is reported. That correction is not
+small: on the 1024² fBm terrain of benchmarks/bench_morph_erosion.py, 200
+steps, it moves 0.78 times the volume the erosion displaces, so a large part of
+the semi-Lagrangian result is the fixer's global rescaling rather than
+transport. The flux form runs at the same speed or faster (it samples no
+backtraced point). Suspended sediment left at the end is deposited where it is.
 
 Every pass reads one buffer and writes another and sums go row by row in a
 fixed order, so a run is the same bit for bit on any number of numba threads.
@@ -63,7 +72,7 @@ from .heightfield import Heightfield
 __all__ = ["PipeErosion", "PipeErosionState", "pipe_erosion", "pipe_erosion_state"]
 
 BOUNDARIES = ("closed", "open")
-ADVECTIONS = ("semi-lagrangian", "flux")
+ADVECTIONS = ("flux", "semi-lagrangian")
 _PARALLEL_CELLS = 1 << 18  # from 512² up threads pay for themselves (as in terrain.erosion)
 _TINY = 1e-200  # metres or m³/s: flushed to zero so dry cells never compute with subnormal numbers
 _DRY = 1e-6  # metres: below this mean depth a cell has no velocity (a thin film's v = q / d is meaningless)
@@ -375,7 +384,7 @@ def auto_dt(spacing: float, pipe_area: float | None = None, gravity: float = 9.8
 
 def _pipe_checks(steps, dt, rain, rain_variation, rain_steps, seed, capacity, erode, deposit, evaporate,
                  min_tilt, friction, pipe_area, gravity, boundary, spacing, check_rates: bool = True,
-                 advection: str = "semi-lagrangian") -> None:
+                 advection: str = "flux") -> None:
     for name, val in (("steps", steps), ("rain_steps", rain_steps), ("seed", seed)):
         if val is None and name == "rain_steps":
             continue
@@ -415,7 +424,7 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
                        min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
                        gravity: float = 9.81,
                        boundary: str = "open", conserve: bool = True, spacing: float = 30.0,
-                       water: np.ndarray | None = None, advection: str = "semi-lagrangian") -> PipeErosionState:
+                       water: np.ndarray | None = None, advection: str = "flux") -> PipeErosionState:
     """Run the virtual-pipe model and return everything it ends with (see :func:`pipe_erosion`).
 
     ``water`` is an optional starting water depth in metres (default dry).
@@ -452,7 +461,7 @@ def pipe_erosion_state(surface, steps: int = 400, dt: float | None = None, rain:
                                 float(rain_variation), int(seed), 0.0 if pipe_area is None else float(pipe_area),
                                 float(gravity), float(capacity), float(erode), float(deposit), float(evaporate),
                                 math.sin(math.radians(float(min_tilt))), float(friction), boundary == "open",
-                                advection == "flux", bool(conserve), l, budget)
+                                advection == "flux", bool(conserve) and advection != "flux", l, budget)
     out64 = b + s  # what is still suspended settles where it is
     out = out64.astype(np.result_type(h.dtype, np.float32), copy=False)
     report = _volumes(h0, out, l, float(budget[3]), "pipe", int(steps))
@@ -468,7 +477,7 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
                  min_tilt: float = 2.0, friction: float = 0.01, pipe_area: float | None = None,
                  gravity: float = 9.81,
                  boundary: str = "open", conserve: bool = True, spacing: float = 30.0,
-                 advection: str = "semi-lagrangian"):
+                 advection: str = "flux"):
     """Virtual-pipe hydraulic erosion (Mei, Decaudin & Hu 2007): shallow water on the grid carries sediment.
 
     Parameters
@@ -501,9 +510,10 @@ def pipe_erosion(surface, steps: int = 400, dt: float | None = None, rain: float
         ``open``: water and its sediment drain off the edges (reported as outflow); ``closed``: nothing leaves.
     conserve : bool
         Apply the global mass fixer after each semi-Lagrangian advection (see the module docstring).
-    advection : {"semi-lagrangian", "flux"}
-        How the suspended sediment moves: backtraced and sampled bilinearly (Mei et al.), or with the
-        pipes' water (each pipe takes the share of the load that it takes of the water: conservative).
+    advection : {"flux", "semi-lagrangian"}
+        How the suspended sediment moves: with the pipes' water (each pipe takes the share of the load
+        that it takes of the water: conservative; the default), or backtraced and sampled bilinearly
+        (Mei et al.; leans on the mass fixer).
     spacing : float
         Grid spacing in metres, for arrays.
 
@@ -560,8 +570,9 @@ class PipeErosion:
         "doc": "open: water and its sediment drain off the edges (outflow); closed: nothing leaves"})
     conserve: bool = field(default=True, metadata={
         "doc": "rescale the suspended sediment after each semi-Lagrangian advection so no mass drifts"})
-    advection: Literal["semi-lagrangian", "flux"] = field(default="semi-lagrangian", metadata={
-        "doc": "semi-lagrangian: backtraced, bilinear (Mei et al.); flux: with the pipes' water, conservative"})
+    advection: Literal["flux", "semi-lagrangian"] = field(default="flux", metadata={
+        "doc": "flux: with the pipes' water, conservative; semi-lagrangian: backtraced, bilinear (Mei et al.), "
+               "needs the mass fixer"})
 
     def _args(self) -> tuple:
         return (self.steps, self.dt, self.rain, self.rain_variation, self.rain_steps, self.seed, self.capacity,

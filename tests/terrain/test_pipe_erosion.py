@@ -51,7 +51,7 @@ def test_water_never_goes_negative_with_large_steps_and_variable_rain():
     assert abs(st.report.relative_drift) < 1e-9
 
 
-def test_rain_on_a_tilted_plane_runs_downhill_and_erodes_more_where_it_is_faster():
+def test_rain_on_a_tilted_plane_runs_downhill_and_carries_what_it_erodes_off_the_low_edge():
     ny, nx, l = 80, 24, 10.0
     y, x = np.mgrid[0:ny, 0:nx].astype(float)
     h = y * l * 0.1  # rises by 10 % towards +y (north): water runs to row 0
@@ -67,10 +67,21 @@ def test_rain_on_a_tilted_plane_runs_downhill_and_erodes_more_where_it_is_faster
     assert st.water[lower].mean() > 1.3 * st.water[upper].mean()
     assert speed[lower].mean() > 1.02 * speed[upper].mean()
     assert (speed * st.water)[lower].mean() > 1.3 * (speed * st.water)[upper].mean()
-    assert eroded[lower].mean() > 0.0 and eroded[lower].mean() > eroded[upper].mean() + 0.01
-    assert abs(st.report.relative_drift) < 1e-9
+    assert eroded[lower].mean() > 0.0 and eroded[upper].mean() > 0.0
+    # the sediment goes with the water (flux form, the default): what leaves the low edge is what was eroded,
+    # and the upper slope, where no sediment comes from further up, only loses material
+    assert st.report.outflow == pytest.approx(eroded.sum() * l * l, rel=1e-9)
+    assert (eroded[60:75, 5:-5] > 0).all()
+    assert abs(st.report.relative_drift) < 1e-9 and st.mass_correction < 1e-9 * st.report.outflow
+    # Mei et al.'s semi-Lagrangian transport leans on the global mass fixer, which moves more than the erosion
+    # displaces and lays sediment onto that upper slope (why it is not the default)
+    sl = pipe_erosion_state(h, steps=1200, spacing=l, rain=0.002, capacity=0.05, boundary="open",
+                            advection="semi-lagrangian")
+    sl_eroded = h - sl.heights
+    assert sl.mass_correction > np.abs(sl_eroded).sum() * l * l
+    assert sl_eroded[60:75, 5:-5].mean() < 0.0
     # without friction (Mei et al.'s pipes) the sheet accelerates until every cell drains each step: v = l / dt
-    mei = pipe_erosion_state(h, steps=300, spacing=l, rain=0.002, capacity=0.05, friction=0.0)
+    mei = pipe_erosion_state(h, steps=300, spacing=l, rain=0.002, capacity=0.0, friction=0.0)
     assert np.hypot(*mei.velocity)[core].mean() == pytest.approx(l / mei.dt, rel=1e-3)
 
 
@@ -135,9 +146,10 @@ def test_seeded_and_the_same_on_one_or_two_threads(monkeypatch):
 
 def test_without_the_mass_fixer_the_drift_is_reported_not_hidden():
     h = hills(40, 36, seed=6)
-    fixed = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, boundary="closed")
+    fixed = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, boundary="closed",
+                               advection="semi-lagrangian")
     raw = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, boundary="closed",
-                             conserve=False)
+                             conserve=False, advection="semi-lagrangian")
     assert fixed.mass_correction > 0.0 and raw.mass_correction == 0.0
     r = raw.report
     assert r.drift != 0.0 and r.volume_after + r.outflow - r.drift == pytest.approx(r.volume_before, rel=1e-12)
@@ -150,6 +162,11 @@ def test_without_the_mass_fixer_the_drift_is_reported_not_hidden():
     opened = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, conserve=False,
                                 advection="flux")
     assert opened.report.outflow > 0.0 and abs(opened.report.relative_drift) < 1e-12
+    # the flux form is the default, in the library and in the job spec
+    default = pipe_erosion_state(h, steps=100, spacing=20.0, rain=0.004, capacity=0.05, boundary="closed")
+    np.testing.assert_array_equal(default.heights, flux.heights)
+    assert default.mass_correction < 1e-12 * np.abs(default.heights - h).sum() * 400.0
+    assert PipeErosion().advection == "flux"
 
 
 def test_bad_parameters_name_the_field():
