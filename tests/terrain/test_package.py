@@ -1,0 +1,64 @@
+"""The ``terrain`` package: every name the docs' module tables list is importable from it, lazily."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+import terrain
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def table_names(doc: str) -> list[tuple[str, str]]:
+    """(module, name) for every name in the doc's `| module | public names |` table (parenthesised notes skipped)."""
+    text = open(os.path.join(ROOT, "docs", doc), encoding="utf-8").read()
+    table = text[text.index("| module | public names |"):].split("\n\n")[0].splitlines()[2:]
+    out = []
+    for row in table:
+        module, names = (c.strip() for c in row.strip().strip("|").split("|"))
+        names = re.sub(r"\([^)]*\)", "", names)  # attributes and notes in parentheses are not exports
+        for token in re.findall(r"`([^`]+)`", names):
+            out.append((module.strip("` …"), re.match(r"[A-Za-z_]\w*", token).group(0)))
+    return out
+
+
+@pytest.mark.parametrize("doc", ["terrain.md", "terrain-meshes.md"])
+def test_every_name_in_the_docs_module_table_is_importable_from_terrain(doc):
+    names = table_names(doc)
+    assert len(names) > 20
+    missing = [f"{module}: {name}" for module, name in names if not hasattr(terrain, name)]
+    assert not missing, f"{doc} lists names terrain does not export: {missing}"
+    for module, name in names:
+        assert name in terrain.__all__
+        if module.startswith("terrain.") and "…" not in module and module != "terrain.formats.ter":
+            home = __import__(module, fromlist=[name])
+            assert getattr(terrain, name) is getattr(home, name), f"terrain.{name} is not {module}.{name}"
+
+
+def test_import_terrain_is_light_and_the_clashing_names_stay_functions():
+    code = ("import sys, terrain; heavy = sorted(m for m in ('numba', 'scipy', 'OpenImageIO', 'matplotlib', "
+            "'terrain.generators', 'terrain.sources') if m in sys.modules); print(heavy)\n"
+            "import terrain.morph, terrain.pipe_erosion\n"
+            "from terrain.morph import warp\n"
+            "print(callable(terrain.morph) and terrain.morph.__module__, terrain.pipe_erosion.__module__)\n"
+            "from terrain import read_ter, plan_milling, MillSettings\n"
+            "print(read_ter.__module__, plan_milling.__module__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300,
+                         env={**os.environ, "PYTHONPATH": ROOT})
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0] == "[]", f"import terrain loaded {lines[0]}"
+    assert lines[1] == "terrain.morph terrain.pipe_erosion"
+    assert lines[2] == "terrain.formats.ter terrain.milling.plan"
+
+
+def test_unknown_names_fail_as_attribute_errors():
+    with pytest.raises(AttributeError, match="no attribute 'read_terr'"):
+        terrain.read_terr
+    with pytest.raises(ImportError):
+        from terrain import plan_milling_fast  # noqa: F401
+    assert "plan_milling" in dir(terrain)
