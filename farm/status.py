@@ -99,7 +99,7 @@ def _label(namespace: str) -> str:
     return namespace or f"(the legacy {STATE_DIR}/{JOURNAL_NAME})"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class TaskState:
     """One task as the latest run sees it; ``outputs`` are the journaled files of its last success."""
 
@@ -115,7 +115,7 @@ class TaskState:
     error: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Execution:
     """One finished execution of a task (``Done`` or ``Adopted``): who ran it, from when to when."""
 
@@ -132,7 +132,7 @@ class Execution:
         return self.end - self.start
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FailedAttempt:
     """One ``Failed`` event: an attempt that raised (``final``: no retry followed in its run)."""
 
@@ -145,7 +145,7 @@ class FailedAttempt:
     final: bool
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Failure:
     """A task that failed for good in the latest run, with its last error and its logs (paths that exist)."""
 
@@ -159,7 +159,7 @@ class Failure:
     time: float | None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class RunInfo:
     """One ``farm run`` of the job: its driver and how it ended (``end`` None: no end record yet)."""
 
@@ -316,9 +316,11 @@ def status_of(loaded: LoadedJob, now: float) -> JobStatus:
     last = runs[-1] if runs else None
     driver, alive = _driver(last)
 
+    kinds = {tid: (t.kind, t.frame) for tid, t in planned.items()}
+    unknown = (UNKNOWN_KIND, None)
+
     def kind_frame(tid: str) -> tuple[str, int | None]:
-        t = planned.get(tid)
-        return (t.kind, t.frame) if t is not None else (UNKNOWN_KIND, None)
+        return kinds.get(tid, unknown)
 
     tasks: list[TaskState] = []
     for tid, info in state.tasks.items():
@@ -368,10 +370,14 @@ def status_of(loaded: LoadedJob, now: float) -> JobStatus:
                 info[t.id].failed_at)
         for t in sorted(tasks, key=lambda t: (t.frame is None, t.frame or 0, t.id)) if t.state == "failed"
     )
-    workers = tuple(sorted({x.worker for x in executions + failed_events if x.worker}, key=_natural))
+    workers = tuple(sorted({x.worker for x in executions if x.worker} | {f.worker for f in failed_events if f.worker},
+                           key=_natural))
     latest = max(0, len(runs) - 1)
-    by_worker = {w: {"done": sum(x.worker == w and x.run == latest for x in executions),
-                     "failed": sum(f.worker == w and f.run == latest for f in failed_events)} for w in workers}
+    by_worker = {w: {"done": 0, "failed": 0} for w in workers}
+    for items, key in ((executions, "done"), (failed_events, "failed")):  # one pass: a job has many workers
+        for x in items:
+            if x.worker and x.run == latest:
+                by_worker[x.worker][key] += 1
     name = state.name or (graph.name if graph is not None else "") or loaded.namespace or os.path.basename(root)
     return JobStatus(
         root=root, name=name, now=now, driver=driver,
