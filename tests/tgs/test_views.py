@@ -92,5 +92,6 @@ def test_stereo_positions_and_widening():
     # CONVENTIONS.md: D = round(W·e/(2·f·t)), θ' = 2·atan(t·(W+D)/W)
     w, wide, d = stereo_widen(1000, 90.0, 1.0, 50.0)
     assert (w, d) == (1010, 10) and wide == pytest.approx(2 * math.degrees(math.atan(1.01)))
-    with pytest.raises(TgsError, match="180"):
+    # an absurd crop is refused by the render width it would need (before the aperture reaches 180°)
+    with pytest.raises(TgsError, match="over the 65536-pixel limit"):
         stereo_widen(100, 170.0, 1e9, 1e-9)
