@@ -56,7 +56,7 @@ class Journal:
     SYNC_INTERVAL = 0.5
 
     def __init__(self, state_dir: str):
-        self.state_dir = _compat_state_dir(state_dir)
+        self.state_dir = state_dir
         self.path = os.path.join(self.state_dir, JOURNAL_NAME)
         self.skipped: list[int] = []
         self._fh = None
@@ -84,12 +84,9 @@ class Journal:
                     raise JournalError(self.path, n, exc.message if not exc.field else str(exc)) from None
 
     # -- writing ----------------------------------------------------------------------------
-    def append(self, event: Event | str, **fields) -> None:
-        """Append ``event`` (typed). Transitional: ``append("done", task=..., ...)`` as the first executor
-        wrote it is still taken (upgraded to the typed event) until the driver writes typed events."""
-        if isinstance(event, str):
-            event = Event.from_json({"event": event, "time": time.time(), **_plain(fields)})
-        elif not isinstance(event, Event):
+    def append(self, event: Event) -> None:
+        """Append ``event``, flushed at once (fsynced at most every ``SYNC_INTERVAL`` seconds)."""
+        if not isinstance(event, Event):
             raise TypeError(f"expected a farm.events event, got {type(event).__name__}")
         if self._fh is None:
             self._open()
@@ -184,24 +181,3 @@ def _decode(line: str) -> dict | None:
             except ValueError:
                 continue
     return None
-
-
-def _plain(fields: dict) -> dict:
-    # Records the first executor passed (FileRecord objects inside ``outputs``) as JSON values.
-    outputs = fields.get("outputs")
-    if outputs is not None:
-        fields = {**fields, "outputs": [o if isinstance(o, dict) else {"path": o.path, "size": o.size, "sha256": o.sha256}
-                                        for o in outputs]}
-    return fields
-
-
-def _compat_state_dir(path: str) -> str:
-    """Transitional: the first executor passes the job's output directory; that is the legacy namespace.
-
-    A state directory is ``OUTPUT/.farm`` or ``OUTPUT/.farm/<namespace>``;
-    anything else is taken as an output directory (``OUTPUT/.farm``).
-    """
-    norm = os.path.normpath(path)
-    if os.path.basename(norm) == STATE_DIR or os.path.basename(os.path.dirname(norm)) == STATE_DIR:
-        return norm
-    return os.path.join(norm, STATE_DIR)

@@ -136,15 +136,8 @@ def test_the_recorded_journals_read(tmp_path):
     assert [e.error for e in events if isinstance(e, Failed)] == [NO_ERROR_TEXT]
 
 
-def test_transitional_untyped_append_writes_typed_lines(tmp_path):
-    # The first executor's calls, until the driver writes typed events; OUTPUT is its legacy state dir.
-    j = Journal(str(tmp_path))
-    assert j.path == os.path.join(str(tmp_path), ".farm", "journal.jsonl")
-    j.append("submit", task="t", attempt=1)
-    j.append("done", task="t", attempt=1, worker="w", start=1.0, end=2.0, outputs=[OUT[0]], meta={"fingerprint": "ab"})
-    j.close()
-    sub, done = Journal(str(tmp_path)).events()
-    assert isinstance(sub, Submitted) and done.fingerprint == "ab" and done.outputs == OUT
-    assert all(json.loads(line)["v"] == 2 for line in open(j.path))
-    record = Journal(str(tmp_path)).replay()["t"]
-    assert record.state == "done" and record.meta == {"fingerprint": "ab"} and record.runs == 1
+def test_append_takes_only_typed_events(tmp_path):
+    j = Journal(str(tmp_path / ".farm" / "tiny"))
+    with pytest.raises(TypeError, match="expected a farm.events event, got str"):
+        j.append("done")  # type: ignore[arg-type]
+    assert not os.path.exists(j.path)

@@ -157,7 +157,7 @@ def test_transitional_replay_is_a_view_of_the_fold(tmp_path):
     os.makedirs(tmp_path / ".farm")
     with open(os.path.join(DATA, "journal_v1.jsonl")) as src, open(tmp_path / ".farm" / "journal.jsonl", "w") as dst:
         dst.write(src.read())
-    records = Journal(str(tmp_path)).replay()
+    records = Journal(str(tmp_path / ".farm")).replay()
     r = records["render.0003.main"]
     assert (r.state, r.attempts, r.runs, r.meta) == ("done", 2, 1, {"fingerprint": "f0000000000000b3"})
     assert [o.path for o in r.outputs] == ["tiny.0003.txt"] and r.error is None
