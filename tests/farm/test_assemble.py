@@ -245,3 +245,33 @@ def test_output_check_holds_png_and_tiff_to_their_normal_layout(tmp_path, name, 
     write_image(tmp_path / name, pixels, **kw)
     got = check_output(str(tmp_path / name))
     assert (got is None) if problem is None else (problem in got)
+
+
+@dataclasses.dataclass(frozen=True)
+class _FileOnlyRenderer:
+    """A renderer that only writes files (as Terragen does): a colour ramp, RGB, linear EXR."""
+
+    def render(self, request) -> None:
+        cam = request.camera
+        ramp = np.linspace(0.0, 1.0, cam.width, dtype=np.float32)
+        px = np.repeat(np.repeat(ramp[None, :, None], cam.height, 0), 3, 2)
+        write_image(request.output, px, ("R", "G", "B"))
+
+
+def test_render_task_writes_a_file_only_renderers_frame_with_the_chosen_passes(tmp_path):
+    from farm.tasks.render import run_render
+    from projections.imageio import linear_to_srgb
+
+    (tmp_path / "t.exr").write_bytes(b"")  # the renderer reads no terrain
+    cam = Camera(width=12, height=4)
+    task = Task(id="render.0000.main", kind="render", frame=0, inputs=("t.exr",), outputs=("x.0000.png",),
+                params={"renderer": _FileOnlyRenderer(), "camera": cam, "view": "main", "passes": ("rgb", "alpha")})
+    run_render(task, str(tmp_path))
+    img = read_image(tmp_path / "x.0000.png")
+    assert img.channels == ("R", "G", "B", "A") and img.pixels.shape == (4, 12, 4)
+    expect = np.round(linear_to_srgb(np.linspace(0.0, 1.0, 12)) * 255) / 255
+    np.testing.assert_allclose(img.pixels[0, :, 0], expect, atol=0.5 / 255)  # sRGB once, from linear
+    assert np.all(img.channel("A") == 1.0)
+    assert not os.listdir(tmp_path / "views")  # the renderer's own file is gone
+    with pytest.raises(TaskInputError, match="no coverage to write"):
+        run_render(_with_passes(task, ["rgb", "coverage"]), str(tmp_path))
