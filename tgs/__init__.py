@@ -15,7 +15,7 @@ from .keyframes import (CameraKey, interpolate_path, key_to_state, keys_from_sta
                         tween_frames)
 from .script import Blank, Command, Comment, Script, format_number, parse_script, read_script
 from .state import FrameState, run_script, script_from_states, state_warnings
-from .views import CUBE_ORDER, cube_faces, face_angles, rig_basis, stereo_widen, view_angles
+from .views import CUBE_ORDER, cube_faces, face_angles, is_cube_view_script, rig_basis, stereo_widen, view_angles
 
 __all__ = [
     "TgsError", "TgsParseError", "TgsWriteError", "TgsOptionError", "TgsWarning", "ScriptWarning",
@@ -23,5 +23,5 @@ __all__ = [
     "Script", "Command", "Comment", "Blank", "parse_script", "read_script", "format_number",
     "FrameState", "run_script", "script_from_states", "state_warnings",
     "InterpOptions", "InterpResult", "Image", "plan_interp", "write_interp", "tgs_interp",
-    "CUBE_ORDER", "cube_faces", "face_angles", "rig_basis", "view_angles", "stereo_widen",
+    "CUBE_ORDER", "cube_faces", "face_angles", "rig_basis", "view_angles", "stereo_widen", "is_cube_view_script",
 ]
