@@ -237,6 +237,16 @@ OUTPUT_FORMATS: dict[str, OutputFormat] = {
 }
 
 
+# Further 8-bit formats ``farm stitch`` may write (a job writes those of OUTPUT_FORMATS).
+_OTHER_FORMATS = {
+    ".jpg": OutputFormat("jpeg", ".jpg", 8, ("rgb",), 0, True),
+    ".jpeg": OutputFormat("jpeg", ".jpeg", 8, ("rgb",), 0, True),
+    ".ppm": OutputFormat("ppm", ".ppm", 8, ("rgb",), 0, True),
+    ".bmp": OutputFormat("bmp", ".bmp", 8, ("rgb", "alpha", "coverage"), 1, True),
+    ".tga": OutputFormat("tga", ".tga", 8, ("rgb", "alpha", "coverage"), 1, True),
+}
+
+
 def output_format(path_or_name: str | os.PathLike) -> OutputFormat:
     """The :class:`OutputFormat` named ``exr``/``png``/``tiff``, or of a path by its extension."""
     key = os.fspath(path_or_name)
@@ -246,11 +256,13 @@ def output_format(path_or_name: str | os.PathLike) -> OutputFormat:
     for fmt in OUTPUT_FORMATS.values():
         if ext == fmt.extension or (fmt.name == "tiff" and ext == ".tiff"):
             return fmt
-    raise ImageIOError(key, f"a frame is written as {', '.join(f.extension for f in OUTPUT_FORMATS.values())}, "
-                            f"not {ext or 'a file without extension'}")
+    if ext in _OTHER_FORMATS:
+        return _OTHER_FORMATS[ext]
+    known = [f.extension for f in OUTPUT_FORMATS.values()] + [".tiff", *_OTHER_FORMATS]
+    raise ImageIOError(key, f"a frame is written as {', '.join(known)}, not {ext or 'a file without extension'}")
 
 
-def pass_problems(fmt: str, passes: Sequence[str]) -> list[str]:
+def pass_problems(fmt: str | OutputFormat, passes: Sequence[str]) -> list[str]:
     """Why ``passes`` cannot be written as format ``fmt`` (empty when they can).
 
     Examples
@@ -261,7 +273,8 @@ def pass_problems(fmt: str, passes: Sequence[str]) -> list[str]:
     ['png cannot hold the depth pass (png holds 8-bit sRGB colour (rgb) and at most one alpha channel (alpha or coverage)); write exr for depth']
     """
     out: list[str] = []
-    f = OUTPUT_FORMATS[fmt]
+    f = fmt if isinstance(fmt, OutputFormat) else OUTPUT_FORMATS[fmt]
+    fmt = f.name
     passes = list(passes)
     if not passes:
         return ["expected at least one pass, e.g. [rgb, alpha]"]
@@ -283,7 +296,7 @@ def pass_problems(fmt: str, passes: Sequence[str]) -> list[str]:
     return out
 
 
-def frame_channels(fmt: str, passes: Sequence[str]) -> tuple[str, ...]:
+def frame_channels(fmt: str | OutputFormat, passes: Sequence[str]) -> tuple[str, ...]:
     """The channel names a frame with ``passes`` has in format ``fmt`` (in the file's order).
 
     Examples
@@ -293,10 +306,10 @@ def frame_channels(fmt: str, passes: Sequence[str]) -> tuple[str, ...]:
     >>> frame_channels("exr", ["normal", "rgb", "coverage", "alpha", "depth"])
     ('R', 'G', 'B', 'A', 'Z', 'coverage', 'N.X', 'N.Y', 'N.Z')
     """
-    f = OUTPUT_FORMATS[fmt]
+    f = fmt if isinstance(fmt, OutputFormat) else OUTPUT_FORMATS[fmt]
     ordered = [p for p in PASSES if p in passes]
     if f.bits is not None:  # R G B, then the one matte as A
-        return PASSES["rgb"] + (("A",) if any(p in passes for p in _MATTES) else ())
+        return PASSES["rgb"] + (("A",) if f.mattes and any(p in passes for p in _MATTES) else ())
     return tuple(c for p in ordered for c in PASSES[p])
 
 
@@ -345,7 +358,7 @@ def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passe
     """
     path = os.fspath(path)
     fmt = output_format(path)
-    problems = pass_problems(fmt.name, passes)
+    problems = pass_problems(fmt, passes)
     if problems:
         raise ImageIOError(path, "; ".join(problems))
     arrays = {k: (np.asarray(v)[..., None] if np.asarray(v).ndim == 2 else np.asarray(v)) for k, v in layers.items()}
@@ -368,7 +381,7 @@ def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passe
     if fmt.bits is None:
         stack = [arrays[p] for p in PASSES if p in passes]
         write_image(path, np.concatenate(stack, axis=-1).astype(np.float32, copy=False),
-                    frame_channels(fmt.name, passes), metadata, half=half)
+                    frame_channels(fmt, passes), metadata, half=half)
         return
     rgb = np.asarray(arrays["rgb"], np.float64)
     matte = next((p for p in _MATTES if p in passes), None)
@@ -376,5 +389,5 @@ def write_frame(path: str | os.PathLike, layers: Mapping[str, np.ndarray], passe
         a = arrays["alpha"].astype(np.float64)
         rgb = np.where(a > 0.0, rgb / np.where(a > 0.0, a, 1.0), 0.0)  # straight alpha, as PNG and TIFF hold it
     stack = [rgb] + ([arrays[matte].astype(np.float64)] if matte else [])
-    write_image(path, np.concatenate(stack, axis=-1), frame_channels(fmt.name, passes), metadata,
+    write_image(path, np.concatenate(stack, axis=-1), frame_channels(fmt, passes), metadata,
                 bits=fmt.bits, encode_srgb=linear)

@@ -26,7 +26,9 @@ import numpy as np
 
 from projections import Assembly, cube_to_equirect, cube_to_fisheye, image_format, read_image, stereo_crop
 from projections.errors import ImageIOError, ProjectionError
-from projections.imageio import DEFAULT_PASSES, FLOAT_EXTENSIONS, PASSES, Image, layers_of, write_frame
+from projections.imageio import (
+    DEFAULT_PASSES, FLOAT_EXTENSIONS, PASSES, Image, layers_of, output_format, write_frame,
+)
 
 from ..errors import TaskInputError
 from .paths import input_path, output_path
@@ -186,14 +188,14 @@ def run_assemble(task, root: str) -> dict:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
         raise TaskInputError(p, f"view '{v}' is missing{more}")
     images = {v: _read(p, v) for v, p in paths.items()}
-    passes = tuple(params.get("passes") or (DEFAULT_PASSES if assembly.kind == "fisheye" else ("rgb",)))
+    outs = [output_path(root, o) for o in task.outputs]
+    passes = tuple(params.get("passes") or _own_passes(assembly, outs))
     try:
         results = assemble_images(assembly, images, paths, passes)
     except ProjectionError as exc:
         raise TaskInputError(paths[views[0]], f"cannot assemble frame {task.frame}: {exc}") from None
     if len(results) != len(task.outputs):
         raise TaskInputError("<outputs>", f"{assembly.kind} makes {len(results)} images, the task names {len(task.outputs)}")
-    outs = [output_path(root, o) for o in task.outputs]
     source_ext = os.path.splitext(paths[views[0]])[1].lower()
     meta = {"tgs:assembly": assembly.kind, **{f"tgs:{k}": v for k, v in assembly.params
                                               if isinstance(v, (int, float)) and not isinstance(v, bool)}}
@@ -216,6 +218,15 @@ def run_assemble(task, root: str) -> dict:
     h, w = next(iter(results[0].values())).shape[:2]
     # The faces go only once the output has passed the farm's checks (farm.worker deletes them).
     return {"kind": assembly.kind, "size": [int(w), int(h)], "delete": [] if keep else list(paths.values())}
+
+
+def _own_passes(assembly: Assembly, outs: list[str]) -> tuple[str, ...]:
+    """Without a job's passes: colour, and a dome's circle as alpha where the output format has one."""
+    try:
+        mattes = min(output_format(o).mattes for o in outs) if outs else 0
+    except ImageIOError as exc:
+        raise TaskInputError(exc.path, exc.message) from None
+    return DEFAULT_PASSES if assembly.kind == "fisheye" and mattes else ("rgb",)
 
 
 def _remove(paths: list[str]) -> None:

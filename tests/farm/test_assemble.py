@@ -275,3 +275,14 @@ def test_render_task_writes_a_file_only_renderers_frame_with_the_chosen_passes(t
     assert not os.listdir(tmp_path / "views")  # the renderer's own file is gone
     with pytest.raises(TaskInputError, match="no coverage to write"):
         run_render(_with_passes(task, ["rgb", "coverage"]), str(tmp_path))
+
+
+@pytest.mark.parametrize("name,channels", [("d.png", ("R", "G", "B", "A")), ("d.jpg", ("R", "G", "B")),
+                                           ("d.exr", ("R", "G", "B", "A"))])
+def test_without_passes_a_dome_gets_its_circle_where_the_format_holds_one(tmp_path, name, channels):
+    _, rel = _faces(tmp_path, "frblt")  # farm stitch's tasks give no passes
+    a = FisheyeRig(size=32, face_size=16, keep_faces=True).assembly()
+    run_assemble(_task(a, rel, (name,), a["faces"]), str(tmp_path))
+    assert read_image(tmp_path / name).channels == channels
+    with pytest.raises(TaskInputError, match=r"a frame is written as .*not \.xyz"):
+        run_assemble(_task(a, rel, ("d.xyz",), a["faces"]), str(tmp_path))
