@@ -23,6 +23,7 @@ True
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -431,6 +432,10 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
     if to not in ("fisheye", "equirect"):
         raise TaskInputError(to, "expected 'fisheye' or 'equirect'")
     expect = _check_size(to, int(size), int(supersample))
+    if not (math.isfinite(aperture) and 0 < aperture <= 360):
+        raise TaskInputError("--aperture", f"{aperture}: expected degrees in (0, 360]")
+    if not (math.isfinite(tilt) and -180 <= tilt <= 180):
+        raise TaskInputError("--tilt", f"{tilt}: expected degrees in [-180, 180]")
     _check_pattern(faces, "the faces", frames, "face")
     _check_pattern(out, "the output", frames, None)
     first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}

@@ -53,6 +53,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch, stitch_frames
 
     keep = not delete_inputs
+    _finite(aperture=aperture, tilt=tilt, fov=fov, eye_separation=eye_separation, zero_parallax=zero_parallax)
     try:
         frame_list = stitch_frames(frames) if frames is not None else None
         if stereo:
@@ -66,9 +67,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
                 if any(v is not None for v in numbers.values()):
                     _require(width=width, **numbers)
                     _refuse(crop=crop)
-                    from projections import stereo_widen
-
-                    crop = stereo_widen(width, fov, eye_separation, zero_parallax).crop
+                    crop = _widen_crop(width, fov, eye_separation, zero_parallax)
                 if width is None and crop is None:
                     raise click.UsageError("--stereo --eyes needs --width or --crop (or use --sidecar)")
                 plan = plan_stereo(eyes, frame_list, out, width=width, crop=crop, keep_eyes=keep)
@@ -99,3 +98,22 @@ def _refuse(**options) -> None:
     given = [k for k, v in options.items() if v is not None]
     if given:
         raise click.UsageError(", ".join("--" + g.replace("_", "-") for g in given) + " does not go with the options given")
+
+
+def _finite(**options) -> None:
+    """click's FloatRange lets NaN through (every comparison with it is false)."""
+    import math
+
+    for name, value in options.items():
+        if value is not None and not math.isfinite(value):
+            raise click.BadParameter(f"expected a finite number, got {value}", param_hint="--" + name.replace("_", "-"))
+
+
+def _widen_crop(width: int, fov: float, eye_separation: float, zero_parallax: float) -> int:
+    from projections import stereo_widen
+
+    try:
+        return stereo_widen(width, fov, eye_separation, zero_parallax).crop
+    except (OverflowError, ValueError):  # projections.stereo_widen does not bound its crop yet
+        raise click.UsageError(f"--width {width} --fov {fov:g} --eye-separation {eye_separation:g} --zero-parallax "
+                               f"{zero_parallax:g}: the crop these give is too large to render") from None

@@ -240,6 +240,33 @@ def test_sizes_are_bounded_before_anything_is_allocated(tmp_path, options, messa
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("options, message", [
+    (["--faces", "renders/x.%04d.{face}.exr", "--frames", "0", "--to", "fisheye", "--size", "32", "--aperture", "nan"],
+     "Invalid value for --aperture: expected a finite number, got nan"),
+    (["--faces", "renders/x.%04d.{face}.exr", "--frames", "0", "--to", "fisheye", "--size", "32", "--tilt", "nan"],
+     "Invalid value for --tilt: expected a finite number, got nan"),
+    (["--stereo", "--eyes", "w/x.%04d.{eye}.exr", "--frames", "1", "--width", "10", "--fov", "60",
+      "--eye-separation", "nan", "--zero-parallax", "1"], "Invalid value for --eye-separation: expected a finite"),
+    (["--stereo", "--eyes", "w/x.%04d.{eye}.exr", "--frames", "1", "--width", "1000000000", "--fov", "179.999",
+      "--eye-separation", "1e300", "--zero-parallax", "1e-300"], "the crop these give is too large to render"),
+])
+def test_absurd_numbers_are_usage_errors(tmp_path, options, message):
+    _write_faces(tmp_path, (0,), letters="frblt", n=4)
+    r = _run(["stitch", *options, "--out", "o.%04d.{eye}.exr", "--no-progress"], tmp_path)
+    assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output, r.output
+
+
+def test_plan_faces_checks_its_numbers(tmp_path):
+    _write_faces(tmp_path, (0,), letters="frblt", n=4)
+    pattern = str(tmp_path / "renders/x.%04d.{face}.exr")
+    with pytest.raises(TaskInputError, match=r"--aperture: nan: expected degrees in \(0, 360\]"):
+        plan_faces(pattern, (0,), "fisheye", 32, str(tmp_path / "o.exr"), aperture=float("nan"))
+    with pytest.raises(TaskInputError, match=r"--tilt: inf: expected degrees"):
+        plan_faces(pattern, (0,), "fisheye", 32, str(tmp_path / "o.exr"), tilt=float("inf"))
+    with pytest.raises(TaskInputError, match=r"--frames: 100,001 frames, more than the limit of 100,000"):
+        plan_faces(pattern, range(100_001), "fisheye", 32, str(tmp_path / "o.%04d.exr"))
+
+
 # --- the projections library's input checks -------------------------------------------------------
 
 def test_apply_remap_takes_faces_by_letter_and_names_the_missing_ones():
