@@ -26,7 +26,7 @@ from typing import Sequence
 
 from projections.camera import camera_basis, direction_to_angles
 
-from .errors import ScriptWarning
+from .errors import ScriptWarning, TgsError
 from .script import DEFAULT_START_FRAME, Command, Comment, Line, Script
 
 __all__ = ["FrameState", "run_script", "state_warnings", "script_from_states"]
@@ -162,7 +162,7 @@ def script_from_states(states: Sequence[FrameState], *, aim: str = "angles", ini
     InitAnim "f.", 3|CamPos 1, 2, 3|CamH 10|CamP 0|CamB 0|Zoom 1|FRend|
     """
     if aim not in ("angles", "target"):
-        raise ValueError(f"aim must be 'angles' or 'target', got {aim!r}")
+        raise TgsError(None, None, f"aim must be 'angles' or 'target', got {aim!r}")
     lines: list[Line] = [Comment(h) for h in header]
     prev = FrameState(frame=DEFAULT_START_FRAME)
     first = True

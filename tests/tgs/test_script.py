@@ -210,3 +210,10 @@ def test_target_aiming_round_trip(rows):
         dh = (a.heading - b.heading + 180.0) % 360.0 - 180.0
         assert abs(dh) < 1e-6 and b.pitch == pytest.approx(a.pitch, abs=1e-6)
         assert b.target is not None and b.position == a.position
+
+
+def test_script_from_states_refuses_an_unknown_aim_with_a_tgs_error():
+    from tgs import TgsError
+
+    with pytest.raises(TgsError, match="aim must be 'angles' or 'target', got 'north'"):
+        script_from_states([FrameState(frame=1)], aim="north")
