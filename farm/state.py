@@ -170,7 +170,7 @@ class JobState:
     anomalies: tuple[str, ...] = ()
     anomaly_count: int = 0
     last_time: float | None = None
-    events: tuple[Event, ...] = field(default=(), repr=False, compare=False)
+    events: tuple[Event, ...] | None = field(default=(), repr=False, compare=False)
     graph_ids: frozenset[str] | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -190,6 +190,8 @@ class JobState:
         """Every event of ``task`` with the transition it made, in order, run boundaries included."""
         if task not in self.tasks and task not in self.stale:
             raise KeyError(task)
+        if self.events is None:
+            raise ValueError("this state was folded with keep_events=False: it has no stories")
         mine = (e for e in self.events if not isinstance(e, TaskEvent) or e.task == task)
         folder = _Folder({task} if self.graph_ids is not None else None, strict=False, story_of=task)
         for e in mine:
@@ -197,21 +199,25 @@ class JobState:
         return tuple(folder.story)
 
 
-def fold(events: Iterable[Event], graph: "TaskGraph | None" = None, *, strict: bool = False) -> JobState:
+def fold(events: Iterable[Event], graph: "TaskGraph | None" = None, *, strict: bool = False,
+         keep_events: bool = True) -> JobState:
     """The state of a job from its journal's events (and, when known, its planned graph).
 
     With ``graph``, its tasks start pending and events of other ids are
     ``stale``; without, the tasks are those the journal names. ``strict``
     raises ``IllegalTransition`` at the first move the table forbids;
-    otherwise the move is made and recorded in ``anomalies``.
+    otherwise the move is made and recorded in ``anomalies``. The events are
+    kept for ``JobState.story``; a driver resuming a big job passes
+    ``keep_events=False`` and keeps only the states (then ``story`` raises).
     """
     ids = frozenset(t.id for t in graph) if graph is not None else None
     folder = _Folder(ids, strict=strict)
-    kept = []
+    kept: list[Event] | None = [] if keep_events else None
     for e in events:
-        kept.append(e)
+        if kept is not None:
+            kept.append(e)
         folder.apply(e)
-    return folder.result(tuple(kept), ids)
+    return folder.result(tuple(kept) if kept is not None else None, ids)
 
 
 # -- the fold ---------------------------------------------------------------------------------------
@@ -258,7 +264,7 @@ class _Folder:
     def run(self) -> int:
         return len(self.runs) - 1
 
-    def result(self, events: tuple[Event, ...], ids) -> JobState:
+    def result(self, events: tuple[Event, ...] | None, ids) -> JobState:
         tasks = {tid: TaskInfo(t.id, t.state, t.attempts, t.worker, t.last_done, t.error, t.log, t.failed_at,
                                t.blocked_by, t.executions, t.failures) for tid, t in self.tasks.items()}
         return JobState(tasks, tuple(Run(i, s, e) for i, (s, e) in enumerate(self.runs)), tuple(self.executions),

@@ -151,6 +151,10 @@ def test_story_of_a_task():
     assert lost[2].detail == "the worker holding it died" and lost[2].worker == "tcp://10.0.0.2:4000"
     with pytest.raises(KeyError):
         st.story("render.0042.main")
+    lean = fold(recorded("journal_v2.jsonl"), tiny_graph(), keep_events=False)
+    assert lean.tasks == st.tasks and lean.events is None
+    with pytest.raises(ValueError, match="keep_events=False"):
+        lean.story("render.0003.main")
 
 
 def test_transitional_replay_is_a_view_of_the_fold(tmp_path):

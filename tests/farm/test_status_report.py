@@ -619,3 +619,12 @@ def test_cli_status_task_prints_its_story(tmp_path):
     run = runner.invoke(cli, ["status", root, "--task", "render.0004.main"])
     assert run.exit_code == 2 and "no task 'render.0004.main' in this job; did you mean" in run.output
     assert "Traceback" not in run.output
+
+
+def test_a_planned_job_not_started_yet(tmp_path):
+    root = str(tmp_path / "out")
+    sd = _recorded_job(root)
+    os.unlink(os.path.join(sd, "journal.jsonl"))  # the graph is written; the driver has journaled nothing yet
+    st = job_status(root)
+    assert st.driver == "not started" and st.total == 5 and st.counts["pending"] == 5 and st.runs == ()
+    assert "0/5 done" in format_status(st)
