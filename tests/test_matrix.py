@@ -332,3 +332,18 @@ def test_erode_with_every_eroder_through_farm_run(tmp_path, client):
     plain = terrain.FbmSource(seed=3, size=33, cell=30.0, height=600.0).build()
     assert eroded.shape == plain.shape and not np.array_equal(eroded.heights, plain.heights)
     check_frame(str(tmp_path / "out" / "e.0000.png"), "png", ("rgb", "alpha"), (24, 16), "mono")
+
+
+@pytest.mark.parametrize("render,problem", [
+    ({"format": "png", "alpha": True}, "render.alpha: a job chooses its channels with render.passes"),
+    ({"format": "exr", "passes": "rgb"}, "render.passes: expected a list of pass names"),
+    ({"format": "tiff", "passes": []}, "render.passes: expected at least one pass"),
+])
+def test_validate_names_other_pass_mistakes(tmp_path, render, problem):
+    case = Case("fbm", None, "mono", "mono", (("height", 16), ("width", 32)), "exr", None)
+    doc = yaml.safe_load(spec_text(case, tmp_path))
+    doc["render"] = {"engine": "builtin", **render}
+    path = tmp_path / "job.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    with pytest.raises(SpecValidationError, match=problem.replace("(", r"\(")):
+        parse_spec(path.read_text(), str(path), RENDERERS)
