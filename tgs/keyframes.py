@@ -182,6 +182,8 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
     t0, t1 = t[0], t[-1]
     ft = np.clip(np.array(frames, dtype=float), t0, t1)
 
+    for k in keys:
+        _check_key(k)
     pos = _interpolator(t, np.array([k.position for k in keys], dtype=float), method)
     angles = np.array([[k.heading, k.pitch, k.bank] for k in keys], dtype=float)
     angles[:, 0], angles[:, 2] = _unwrap(angles[:, 0]), _unwrap(angles[:, 2])
@@ -213,6 +215,22 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
             pitch=float(np.clip(A[i, 1], -90.0, 90.0)), bank=bank,
             fov=math.degrees(2.0 * math.atan(math.exp(float(L[i, 0])))), **fields))
     return out
+
+
+def _check_key(k: CameraKey) -> None:
+    """A key the splines can use: finite numbers, a field of view strictly between 0° and 180°."""
+    values = [*k.position, k.heading, k.pitch, k.bank, k.fov]
+    for name in ("exposure", "sun", "cloud_pos", "cloud_vel"):
+        v = getattr(k, name)
+        if v is not None:
+            values += list(np.atleast_1d(v))
+    try:
+        ok = all(math.isfinite(float(v)) for v in values) and len(k.position) == 3
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or not 0.0 < k.fov < 180.0:
+        raise TgsError(None, None, f"keyframe at frame {k.frame}: expected finite numbers and a field of view "
+                                   f"between 0 and 180 degrees, got {k}")
 
 
 def tween_frames(keys: Sequence[CameraKey]) -> list[int]:

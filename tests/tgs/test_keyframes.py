@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -164,3 +165,11 @@ def test_a_skybox_loaded_without_tweens_gives_no_skybox_warning():
 def test_camera_convenience():
     cam = CameraKey(1, (1.0, 2.0, 3.0), heading=90.0, pitch=-10.0, fov=70.0).camera(64, 32)
     assert (cam.width, cam.height, cam.fov, cam.position, cam.heading, cam.pitch) == (64, 32, 70.0, (1.0, 2.0, 3.0), 90.0, -10.0)
+
+
+@pytest.mark.parametrize("bad", [dict(position=(math.inf, 0.0, 0.0)), dict(heading=math.nan), dict(fov=180.0),
+                                 dict(fov=0.0), dict(sun=(math.inf, 10.0)), dict(position=(1.0, 2.0))])
+def test_interpolate_path_refuses_keys_it_cannot_use(bad):
+    good = CameraKey(1, (0.0, 0.0, 0.0))
+    with pytest.raises(TgsError, match="keyframe at frame 5"):
+        interpolate_path([good, replace(CameraKey(5, (1.0, 0.0, 0.0)), **bad)], [1, 2, 3])
