@@ -86,10 +86,18 @@ def _terrain(value: str | int, size: int, rows: int | None, cell: float, height:
 
 
 def _terrain_problems(name: str, value) -> list[tuple[str, str]]:
+    from .errors import TerrainFormatError
+    from .formats import probe_heightfield
+
     if value is None or value == "":
         return [(name, f"required: {_TERRAIN_DOC}")]
-    if isinstance(value, str) and not os.path.isfile(value):
-        return [(name, f"no such file: {value}")]
+    if isinstance(value, str):
+        if not os.path.isfile(value):
+            return [(name, f"no such file: {value}")]
+        try:  # the header as every reader checks it, without reading the heights
+            probe_heightfield(value)
+        except TerrainFormatError as exc:
+            return [(name, str(exc))]
     return []
 
 

@@ -167,7 +167,7 @@ class FileSource:
 
     def validate(self) -> list[tuple[str, str]]:
         from .errors import TerrainFormatError
-        from .formats import format_for
+        from .formats import format_for, probe_heightfield
 
         if not self.path:
             return [("path", "a heightfield file is required")]
@@ -179,6 +179,11 @@ class FileSource:
         else:
             if not os.path.isfile(self.path):
                 out.append(("path", f"no such file: {self.path}"))
+            else:
+                try:  # the header as every reader checks it (truncated, foreign, claims beyond the file's size)
+                    probe_heightfield(self.path)
+                except TerrainFormatError as exc:
+                    out.append(("path", str(exc)))
         if self.spacing is not None and not self.spacing > 0:
             out.append(("spacing", f"must be positive (metres), got {self.spacing}"))
         if self.height_range is not None and not self.height_range[1] >= self.height_range[0]:

@@ -16,7 +16,29 @@ import click
 
 from .errors import handle_errors
 
-__all__ = ["command"]
+__all__ = ["command", "refuse_overlap", "with_sidecars"]
+
+
+def with_sidecars(*paths: str | None) -> list[str]:
+    """The files behind heightfield paths: each path and its ``<path>.json`` sidecar (images and .r16 read one,
+    .r16 writes one)."""
+    return [f for p in paths if p for f in (p, p + ".json")]
+
+
+def refuse_overlap(outputs, inputs) -> None:
+    """Exit 2, before anything is read or written, when an output is one of the inputs or named twice."""
+    from projections.files import overlapping_paths, same_file
+
+    outputs = [o for o in outputs if o]
+    clash = overlapping_paths(outputs, [i for i in inputs if i])
+    if clash:
+        out, inp = clash[0]
+        raise click.UsageError(f"the output {out} is also an input ({inp}): writing it would destroy the input; "
+                               "choose another output name")
+    for k, a in enumerate(outputs):
+        for b in outputs[k + 1:]:
+            if same_file(a, b):
+                raise click.UsageError(f"two outputs are the same file ({a} and {b})")
 
 
 def _floats(n: int):
@@ -58,31 +80,34 @@ def info(files):
 @click.option("--spacing", type=float, default=None, help="Grid spacing in metres, overriding what IN says.")
 @click.option("--height-range", callback=_floats(2), default=None, metavar="LO,HI",
               help="Heights of black and white for a 16-bit image or .r16 that does not record them.")
+@click.option("--fill-nodata", type=float, default=None, metavar="METRES",
+              help="Height to write at no-data points when OUT cannot mark them (.ter); without it such a "
+                   "conversion is refused.")
 @handle_errors
-def convert(src, dst, spacing, height_range):
-    """Convert the heightfield IN to OUT; both formats follow the extensions."""
-    import numpy as np
+def convert(src, dst, spacing, height_range, fill_nodata):
+    """Convert the heightfield IN to OUT; both formats follow the extensions.
 
-    from terrain import read_heightfield, write_heightfield
+    What OUT's format cannot keep (a georeferenced origin, no-data, precision)
+    is listed on stderr as warnings.
+    """
+    from terrain.formats import convert as convert_file
     from terrain.formats import format_for
 
-    fmt_in, fmt_out = format_for(src), format_for(dst)
+    format_for(src), format_for(dst)
+    refuse_overlap(with_sidecars(dst) if format_for(dst).name == "r16" else [dst], with_sidecars(src))
     options = {}
     if spacing is not None:
         options["spacing"] = spacing
     if height_range is not None:
         options["height_range"] = height_range
-    if os.path.abspath(src) == os.path.abspath(dst):
-        raise click.UsageError("IN and OUT are the same file")
-    hf = read_heightfield(src, **options)
-    write_heightfield(dst, hf)
-    back = read_heightfield(dst)
-    ok = np.ones(hf.shape, bool) if hf.nodata is None else ~hf.nodata
-    err = float(np.max(np.abs(back.heights[ok] - hf.heights[ok]))) if ok.any() else 0.0
-    ny, nx = hf.shape
-    lo, hi = hf.height_range()
-    click.echo(f"{src} ({fmt_in.name}) → {dst} ({fmt_out.name}): {nx} x {ny} points, {hf.spacing:g} m apart, "
-               f"heights {lo:.3f} .. {hi:.3f} m; largest change {err:.4g} m ({fmt_out.quantisation})")
+    c = convert_file(src, dst, nodata_fill=fill_nodata, **options)
+    for lost in c.losses:
+        click.echo(f"warning: {dst}: not kept: {lost}", err=True)
+    ny, nx = c.shape
+    lo, hi = c.height_range
+    click.echo(f"{src} ({c.src_format}) → {dst} ({c.dst_format}): {nx} x {ny} points, {c.spacing:g} m apart, "
+               f"heights {lo:.3f} .. {hi:.3f} m; largest change {c.largest_change:.4g} m "
+               f"({format_for(dst).quantisation})")
 
 
 def _coerce(tp, text: str, name: str):
@@ -116,6 +141,7 @@ def generate(kind, out, params):
     from terrain.formats import format_for
 
     format_for(out)
+    refuse_overlap(with_sidecars(out), [])
     cls = SOURCES[kind]
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
@@ -157,7 +183,8 @@ def generate(kind, out, params):
               help="Points without a height: refuse, fill (a smooth surface over each hole) or skip (leave the stock).")
 @click.option("--margin", type=float, default=0.0, show_default=True,
               help="Stock top left uncut on every side to set Z0 on, mm [0: Z is set on the spoilboard].")
-@click.option("--picture", type=click.Path(dir_okay=False), default=None, help="Toolpath picture (PNG) [OUT with .png].")
+@click.option("--picture", type=click.Path(dir_okay=False), default=None,
+              help="Toolpath picture (PNG) [OUT's name with .toolpath.png, e.g. dem.toolpath.png for dem.nc].")
 @click.option("--no-picture", is_flag=True, help="Do not draw the toolpath picture.")
 @handle_errors
 def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, stepover, rough_stepover, stepdown,
@@ -174,6 +201,10 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
     problems = settings.validate()
     if problems:
         raise click.BadParameter("; ".join(f"{k.replace('_', '-')}: {m}" for k, m in problems))
+    if not no_picture:
+        # not OUT's stem + .png: for `mill dem.png dem.nc` that is the input itself
+        picture = picture or toolpath_picture_name(out)
+    refuse_overlap([out, None if no_picture else picture], with_sidecars(src))
     job = plan_milling(read_heightfield(src), settings)
     for warning in job.warnings:
         click.echo(f"warning: {warning}", err=True)
@@ -183,9 +214,13 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
     click.echo(f"{out}: model {mx:.1f} x {my:.1f} mm, relief {relief:.1f} mm ({st['scale_mm_per_m'] * 1000:.4g} mm/km), "
                f"{st['cuts']} cuts, {st['feed_length_mm'] / 1000:.1f} m of feed, about {st['estimated_minutes']:.0f} min")
     if not no_picture:
-        picture = picture or os.path.splitext(out)[0] + ".png"
         render_toolpath(job, picture)
         click.echo(f"{picture}: toolpath picture")
+
+
+def toolpath_picture_name(out: str) -> str:
+    """The default toolpath picture beside the G-code ``out``: ``dem.nc`` → ``dem.toolpath.png``."""
+    return os.path.splitext(out)[0] + ".toolpath.png"
 
 
 def _add_subcommands() -> None:

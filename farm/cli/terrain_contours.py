@@ -38,6 +38,9 @@ def command(terrain_in, outs, interval, levels, base, width):
     from terrain import read_heightfield
     from terrain.contours import contour_lines, write_contour_map, write_contours_geojson, write_contours_svg
 
+    from .terrain import refuse_overlap, with_sidecars
+
+    refuse_overlap(outs, with_sidecars(terrain_in))
     if (interval is None) == (levels is None):
         raise click.UsageError("give --interval or --levels (one of them)")
     kinds = []

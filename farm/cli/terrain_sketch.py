@@ -78,8 +78,14 @@ def command(strokes, camera, out, base, size, rows, cell, altitude, noise_streng
     (concave) carve valleys; smooth strokes smooth the ground they pass over.
     """
     from terrain import write_heightfield
+    from terrain.formats import format_for, losses
     from terrain.morph_sources import SketchNoise, SketchSource
 
+    from .terrain import refuse_overlap, with_sidecars
+
+    format_for(out)
+    refuse_overlap(with_sidecars(out) if format_for(out).name == "r16" else [out],
+                   [strokes, camera if os.path.isfile(camera) else None, *with_sidecars(base)])
     cam = _camera(camera)
     noise = None
     if noise_strength is not None:
@@ -97,6 +103,9 @@ def command(strokes, camera, out, base, size, rows, cell, altitude, noise_streng
     if bad:
         raise click.BadParameter(bad[0][1], param_hint=f"--{bad[0][0]}")
     hf = src.build()
+    for lost in losses(hf, out):
+        if not lost.startswith("precision"):
+            click.echo(f"warning: {out}: not kept: {lost}", err=True)
     write_heightfield(out, hf)
     kinds = [e["kind"] for e in hf.metadata.get("sketch", [])]
     lo, hi = hf.height_range()

@@ -29,6 +29,9 @@ def command(points_in, out, distance, dz, min_distance):
     from terrain.reduction import thin, thin_adaptive
     from terrain.tin import triangulate
 
+    from .terrain import refuse_overlap
+
+    refuse_overlap([out], [points_in])
     if dz is None and min_distance:
         raise click.UsageError("--min-distance needs --height-tolerance")
     pts = read_spot_heights(points_in)

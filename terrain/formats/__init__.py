@@ -26,22 +26,28 @@ import numpy as np
 
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
+from ._checks import require_finite
 from ._info import HeightfieldInfo
 
 __all__ = [
     "FORMATS",
     "Format",
     "HeightfieldInfo",
+    "Conversion",
     "format_for",
     "read_heightfield",
     "write_heightfield",
     "read_info",
+    "probe_heightfield",
+    "losses",
+    "convert",
 ]
 
 
 @dataclass(frozen=True)
 class Format:
-    """One file format: its name, extensions, reader, writer and optional cheap info reader."""
+    """One file format: its name, extensions, reader, writer, optional cheap info and header check, and
+    what it can keep (a georeferenced origin, a no-data mask, a CRS; ``quantisation`` its precision)."""
 
     name: str
     extensions: tuple[str, ...]
@@ -49,18 +55,24 @@ class Format:
     write: Callable[..., None]
     info: Callable[[str], HeightfieldInfo] | None = None
     quantisation: str = "exact"
+    probe: Callable[[str], None] | None = None
+    keeps_origin: bool = True
+    keeps_nodata: bool = True
+    keeps_crs: bool = False
 
 
 def _formats() -> dict[str, Format]:
     from . import asc, geotiff, image, r16, ter, xyz
 
+    q16 = "16-bit: (max − min)/131070 m"
     table = [
-        Format("ter", (".ter",), ter.read_ter, ter.write_ter, ter.read_ter_info, "int16: HeightScale/65536 · SCALz / 2 m"),
-        Format("exr", (".exr",), image.read_exr, image.write_exr),
-        Format("png", (".png",), image.read_png16, image.write_png16, None, "16-bit: (max − min)/131070 m"),
-        Format("tiff", (".tif", ".tiff"), image.read_png16, image.write_png16, None, "16-bit: (max − min)/131070 m"),
-        Format("asc", (".asc",), asc.read_asc, asc.write_asc),
-        Format("r16", (".r16", ".raw"), r16.read_r16, r16.write_r16, None, "16-bit: (max − min)/131070 m"),
+        Format("ter", (".ter",), ter.read_ter, ter.write_ter, ter.read_ter_info, "int16: HeightScale/65536 · SCALz / 2 m",
+               ter.probe_ter, keeps_origin=False, keeps_nodata=False),
+        Format("exr", (".exr",), image.read_exr, image.write_exr, probe=image.probe_image),
+        Format("png", (".png",), image.read_png16, image.write_png16, None, q16, image.probe_image),
+        Format("tiff", (".tif", ".tiff"), image.read_png16, image.write_png16, None, q16, image.probe_image),
+        Format("asc", (".asc",), asc.read_asc, asc.write_asc, probe=asc.probe_asc),
+        Format("r16", (".r16", ".raw"), r16.read_r16, r16.write_r16, None, q16, r16.probe_r16),
         Format("xyz", (".xyz", ".csv", ".txt"), xyz.read_xyz_grid, xyz.write_xyz),
         Format("geotiff", (".gtif", ".geotiff"), geotiff.read_geotiff, geotiff.write_geotiff),
     ]
@@ -112,12 +124,93 @@ def read_heightfield(path: str | os.PathLike, **options) -> Heightfield:
 
 
 def write_heightfield(path: str | os.PathLike, hf: Heightfield, **options) -> None:
-    """Write ``hf`` in the format ``path``'s extension names, atomically (no partial file on error)."""
+    """Write ``hf`` in the format ``path``'s extension names, atomically (no partial file on error).
+
+    NaN or infinite heights are refused unless the no-data mask marks them.
+    """
     path = os.fspath(path)
     fmt = format_for(path)
     if not isinstance(hf, Heightfield):
         raise TypeError(f"write_heightfield needs a Heightfield, got {type(hf).__name__}")
+    require_finite(path, hf)
     fmt.write(path, hf, **options)
+
+
+def probe_heightfield(path: str | os.PathLike) -> None:
+    """Check that ``path`` is a heightfield its reader will accept, cheaply: the header and the file's size
+    as the reader checks them, not the heights (what ``farm validate`` runs on a ``file:`` terrain)."""
+    path = os.fspath(path)
+    fmt = format_for(path)
+    if os.path.isdir(path):
+        raise TerrainFormatError(path, "is a directory, not a heightfield file")
+    if not os.path.exists(path):
+        raise TerrainFormatError(path, "no such file")
+    if fmt.probe is not None:
+        fmt.probe(path)
+
+
+def losses(hf: Heightfield, path: str | os.PathLike) -> tuple[str, ...]:
+    """What writing ``hf`` to ``path`` (by extension) cannot keep, one phrase each; () when nothing is lost."""
+    fmt = format_for(path)
+    out = []
+    if not fmt.keeps_origin and tuple(hf.origin) != (0.0, 0.0):
+        out.append(f"the georeferenced origin ({hf.origin[0]:g}, {hf.origin[1]:g}) m: {fmt.name} files start at (0, 0)")
+    if hf.metadata.get("crs") and not fmt.keeps_crs:
+        out.append(f"the coordinate reference system ({hf.metadata['crs']}): {fmt.name} files record none")
+    if hf.nodata is not None and hf.nodata.any() and not fmt.keeps_nodata:
+        out.append(f"no-data: {int(hf.nodata.sum()):,} points without a height, which {fmt.name} cannot mark")
+    if hf.metadata.get("ter_curve_mode") and fmt.name != "ter":
+        out.append(f"the .ter curve mode (CRVM {hf.metadata['ter_curve_mode']}: draped over a planet)")
+    if fmt.quantisation != "exact":
+        out.append(f"precision: heights are rounded ({fmt.quantisation})")
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class Conversion:
+    """What :func:`convert` did: sizes, the largest height change, and what the target could not keep."""
+
+    src: str
+    dst: str
+    src_format: str
+    dst_format: str
+    shape: tuple[int, int]
+    spacing: float
+    height_range: tuple[float, float]
+    largest_change: float
+    losses: tuple[str, ...]
+
+
+def convert(src: str | os.PathLike, dst: str | os.PathLike, *, nodata_fill: float | None = None,
+            **options) -> Conversion:
+    """Convert the heightfield file ``src`` to ``dst`` (formats by extension), saying what was lost.
+
+    A terrain with no-data points is refused for a format that cannot mark them
+    (.ter) unless ``nodata_fill`` gives the height to write there. ``options``
+    go to the reader (``spacing=``, ``height_range=``).
+    """
+    from projections.files import overlapping_paths
+
+    src, dst = os.fspath(src), os.fspath(dst)
+    fmt_in, fmt_out = format_for(src), format_for(dst)
+    if overlapping_paths([dst], [src]):
+        raise TerrainFormatError(dst, f"is the input file {src}; write the conversion to another file")
+    hf = read_heightfield(src, **options)
+    holes = hf.nodata is not None and bool(hf.nodata.any())
+    lost = losses(hf, dst)
+    write_options = {}
+    if holes and not fmt_out.keeps_nodata:
+        if nodata_fill is None:
+            raise TerrainFormatError(dst, f"{src} has {int(hf.nodata.sum()):,} no-data points and {fmt_out.name} "
+                                          "cannot mark them; give a height to fill them with (--fill-nodata VALUE) "
+                                          "or choose a format that keeps no-data (.exr, .tif, .asc)")
+        write_options["nodata_fill"] = float(nodata_fill)
+        lost = tuple(f"{x} (filled with {nodata_fill:g} m)" if x.startswith("no-data") else x for x in lost)
+    write_heightfield(dst, hf, **write_options)
+    back = read_heightfield(dst)
+    ok = np.ones(hf.shape, bool) if hf.nodata is None else ~hf.nodata
+    err = float(np.max(np.abs(back.heights[ok].astype(np.float64) - hf.heights[ok]))) if ok.any() else 0.0
+    return Conversion(src, dst, fmt_in.name, fmt_out.name, hf.shape, hf.spacing, hf.height_range(), err, lost)
 
 
 def read_info(path: str | os.PathLike) -> HeightfieldInfo:

@@ -18,6 +18,7 @@ Example
 from __future__ import annotations
 
 import io
+import math
 import os
 
 import numpy as np
@@ -26,9 +27,10 @@ from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
 from ._atomic import atomic_write_text
 
-__all__ = ["read_asc", "write_asc"]
+__all__ = ["read_asc", "write_asc", "probe_asc"]
 
 NODATA = -9999.0
+_MAX_SIDE = 1 << 20
 _KEYS = ("ncols", "nrows", "xllcorner", "xllcenter", "yllcorner", "yllcenter", "cellsize", "nodata_value")
 
 
@@ -41,29 +43,8 @@ def read_asc(path: str | os.PathLike) -> Heightfield:
     except UnicodeDecodeError:
         raise TerrainFormatError(path, "not an ESRI ASCII grid (binary data)") from None
     lines = text.splitlines()
-    header: dict[str, float] = {}
-    n = 0
-    while n < len(lines):
-        parts = lines[n].split()
-        if not parts:
-            n += 1
-            continue
-        key = parts[0].lower()
-        if key not in _KEYS:
-            break
-        if len(parts) != 2:
-            raise TerrainFormatError(path, f"line {n + 1}: expected '{parts[0]} <number>', got {lines[n]!r}")
-        try:
-            header[key] = float(parts[1])
-        except ValueError:
-            raise TerrainFormatError(path, f"line {n + 1}: {parts[0]} expects a number, got {parts[1]!r}") from None
-        n += 1
-    for key in ("ncols", "nrows", "cellsize"):
-        if key not in header:
-            raise TerrainFormatError(path, f"not an ESRI ASCII grid: header has no '{key}' (line {n + 1})")
+    header, n = _header(path, lines)
     nx, ny, cell = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
-    if nx < 2 or ny < 2 or not cell > 0:
-        raise TerrainFormatError(path, f"bad header: ncols {nx}, nrows {ny}, cellsize {cell:g}")
     half = 0.5 * cell
     x0 = header["xllcenter"] if "xllcenter" in header else header.get("xllcorner", -half) + half
     y0 = header["yllcenter"] if "yllcenter" in header else header.get("yllcorner", -half) + half
@@ -87,6 +68,48 @@ def read_asc(path: str | os.PathLike) -> Heightfield:
         z = np.where(mask, np.nan, z)
         mask = mask if mask.any() else None
     return Heightfield(z.astype(np.float32), float(cell), (float(x0), float(y0)), mask, {"format": "asc"})
+
+
+def _header(path: str, lines: list[str]) -> tuple[dict[str, float], int]:
+    """The header's keys and values, and the index of the first data line."""
+    header: dict[str, float] = {}
+    n = 0
+    while n < len(lines):
+        parts = lines[n].split()
+        if not parts:
+            n += 1
+            continue
+        key = parts[0].lower()
+        if key not in _KEYS:
+            break
+        if len(parts) != 2:
+            raise TerrainFormatError(path, f"line {n + 1}: expected '{parts[0]} <number>', got {lines[n]!r}")
+        try:
+            header[key] = float(parts[1])
+        except ValueError:
+            raise TerrainFormatError(path, f"line {n + 1}: {parts[0]} expects a number, got {parts[1]!r}") from None
+        if not math.isfinite(header[key]):
+            raise TerrainFormatError(path, f"line {n + 1}: {parts[0]} must be a finite number, got {parts[1]!r}")
+        n += 1
+    for key in ("ncols", "nrows", "cellsize"):
+        if key not in header:
+            raise TerrainFormatError(path, f"not an ESRI ASCII grid: header has no '{key}' (line {n + 1})")
+    nx, ny, cell = header["ncols"], header["nrows"], header["cellsize"]
+    if not (2 <= nx <= _MAX_SIDE and 2 <= ny <= _MAX_SIDE and nx == int(nx) and ny == int(ny)) or not cell > 0:
+        raise TerrainFormatError(path, f"bad header: ncols {nx:g}, nrows {ny:g}, cellsize {cell:g} (expected whole "
+                                       f"numbers of 2..{_MAX_SIDE} points and a positive cell size)")
+    return header, n
+
+
+def probe_asc(path: str | os.PathLike) -> None:
+    """Check an ESRI ASCII grid's header without reading its values (for ``farm validate``)."""
+    path = os.fspath(path)
+    try:
+        with open(path, encoding="ascii", errors="strict") as fh:
+            head = [fh.readline(4096) for _ in range(8)]
+    except UnicodeDecodeError:
+        raise TerrainFormatError(path, "not an ESRI ASCII grid (binary data)") from None
+    _header(path, head)
 
 
 def write_asc(path: str | os.PathLike, hf: Heightfield) -> None:

@@ -46,7 +46,10 @@ def read_geotiff(path: str | os.PathLike) -> Heightfield:
 
 
 def write_geotiff(path: str | os.PathLike, hf: Heightfield) -> None:
+    from ._checks import require_finite
+
     path = os.fspath(path)
+    require_finite(path, hf)
     rasterio = _rasterio(path)
     from rasterio.transform import from_origin
 

@@ -27,9 +27,10 @@ from projections.imageio import read_image, write_image
 
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
+from ._checks import require_finite
 from .quant16 import DEFAULT_IMAGE_RANGE, dequantise16, quantise16
 
-__all__ = ["read_exr", "write_exr", "read_png16", "write_png16", "read_sidecar", "DEFAULT_IMAGE_RANGE"]
+__all__ = ["read_exr", "write_exr", "read_png16", "write_png16", "read_sidecar", "probe_image", "DEFAULT_IMAGE_RANGE"]
 
 _KEY = "tgsfarm"
 
@@ -48,6 +49,20 @@ def _write(path: str, *args, **kwargs) -> None:
         write_image(path, *args, **kwargs)
     except ProjectionError as exc:
         raise TerrainFormatError(path, getattr(exc, "message", str(exc))) from None
+
+
+def probe_image(path: str | os.PathLike) -> None:
+    """Check an image heightfield's header and sidecar without reading its pixels (for ``farm validate``)."""
+    from projections.imageio import image_spec
+
+    path = os.fspath(path)
+    try:
+        width, height, _ = image_spec(path)
+    except ProjectionError as exc:
+        raise TerrainFormatError(path, f"not a readable image ({getattr(exc, 'message', exc)})") from None
+    if width < 2 or height < 2:
+        raise TerrainFormatError(path, f"{width}×{height} pixels: a heightfield needs at least 2 × 2")
+    _geometry(read_sidecar(path), path)
 
 
 def read_sidecar(path: str) -> dict:
@@ -105,6 +120,7 @@ def read_exr(path: str | os.PathLike) -> Heightfield:
 def write_exr(path: str | os.PathLike, hf: Heightfield) -> None:
     """Write ``hf`` as a float32 EXR (exact); no-data becomes NaN."""
     path = os.fspath(path)
+    require_finite(path, hf)
     z = hf.heights.astype(np.float32)
     if hf.nodata is not None:
         z = np.where(hf.nodata, np.float32(np.nan), z)

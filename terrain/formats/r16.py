@@ -27,10 +27,10 @@ import numpy as np
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
 from ._atomic import atomic_write_bytes, atomic_write_text
-from .image import read_sidecar
+from .image import _geometry, read_sidecar
 from .quant16 import dequantise16, quantise16
 
-__all__ = ["read_r16", "write_r16"]
+__all__ = ["read_r16", "write_r16", "probe_r16"]
 
 
 def read_r16(
@@ -42,26 +42,44 @@ def read_r16(
     """Read a raw uint16 heightmap; ``shape`` is (rows, columns)."""
     path = os.fspath(path)
     meta = read_sidecar(path)
+    ny, nx = _shape(path, meta, shape)
+    v = np.fromfile(path, dtype="<u2", count=ny * nx).reshape(ny, nx)[::-1].astype(np.float64)
+    z, nodata, notes = dequantise16(v, meta, height_range)
+    out: dict = {"format": "r16", **notes}
+    spacing, origin = _geometry(meta, path)
+    return Heightfield(z, spacing, origin, nodata, out)
+
+
+def _shape(path: str, meta: dict, shape) -> tuple[int, int]:
+    """(rows, columns) from ``shape``, else the sidecar, else a square; checked against the file's size."""
     size = os.path.getsize(path)
     if size % 2:
         raise TerrainFormatError(path, f"{size} bytes is not a whole number of 16-bit samples")
     n = size // 2
     if shape is None and "shape" in meta:
-        shape = tuple(int(s) for s in meta["shape"])
+        shape = meta["shape"]
     if shape is None:
         side = math.isqrt(n)
         if side * side != n:
             raise TerrainFormatError(path, f"{n} samples is not a square grid; give shape=(rows, columns) or a .json sidecar")
         shape = (side, side)
-    ny, nx = shape
+    try:
+        ny, nx = (int(v) for v in shape)
+    except (TypeError, ValueError):
+        raise TerrainFormatError(path, f"shape: expected [rows, columns], got {shape!r}") from None
+    if ny < 2 or nx < 2:
+        raise TerrainFormatError(path, f"shape {ny}×{nx}: a heightfield needs at least 2 × 2")
     if ny * nx != n:
         raise TerrainFormatError(path, f"shape {ny}×{nx} needs {2 * ny * nx} bytes, the file has {size} (truncated?)")
-    v = np.fromfile(path, dtype="<u2").reshape(ny, nx)[::-1].astype(np.float64)
-    z, nodata, notes = dequantise16(v, meta, height_range)
-    out: dict = {"format": "r16", **notes}
-    spacing = float(meta.get("spacing", 30.0))
-    origin = tuple(float(o) for o in meta.get("origin", (0.0, 0.0)))
-    return Heightfield(z, spacing, origin, nodata, out)
+    return ny, nx
+
+
+def probe_r16(path: str | os.PathLike) -> None:
+    """Check a raw heightmap's size against its sidecar without reading it (for ``farm validate``)."""
+    path = os.fspath(path)
+    meta = read_sidecar(path)
+    _shape(path, meta, None)
+    _geometry(meta, path)
 
 
 def write_r16(path: str | os.PathLike, hf: Heightfield) -> None:

@@ -37,7 +37,7 @@ from ..heightfield import Heightfield
 from ._atomic import atomic_write_bytes
 from ._info import HeightfieldInfo
 
-__all__ = ["read_ter", "write_ter", "read_ter_info", "TerHeader", "ter_quantisation"]
+__all__ = ["read_ter", "write_ter", "read_ter_info", "read_ter_header", "probe_ter", "TerHeader", "ter_quantisation"]
 
 MAGIC = b"TERRAGENTERRAIN "
 DEFAULT_SCALE = 30.0
@@ -57,59 +57,73 @@ class TerHeader:
         self.height_scale = self.base_height = self.data_offset = None
 
 
-def _parse_header(path: str, buf: bytes) -> TerHeader:
-    if len(buf) < 16 or buf[:8] != b"TERRAGEN":
+#: Bounds on what a header may claim before anything is believed (Terragen's own limits are far inside).
+MAX_SCALE_M = 1e6          # metres per terrain unit in SCAL
+MAX_HEADER_BYTES = 1 << 20  # chunks before ALTW; a real header has a few dozen bytes
+
+
+class _Chunks:
+    """Reads a header from a file a little at a time, so a long header is read in full and a short file is
+    reported as truncated at the right byte."""
+
+    def __init__(self, path: str, fh, size: int):
+        self.path, self.fh, self.size = path, fh, size
+        self.buf = b""
+        self.pos = 0
+
+    def take(self, n: int, what: str) -> bytes:
+        if self.pos + n > self.size:
+            raise TerrainFormatError(self.path, f"truncated: {what} at byte {self.pos} needs {n} bytes, "
+                                                f"file has {self.size - self.pos} left")
+        if self.pos + n > MAX_HEADER_BYTES:
+            raise TerrainFormatError(self.path, f"no ALTW elevation data within the first {MAX_HEADER_BYTES:,} bytes "
+                                                "(not a terrain header)")
+        while len(self.buf) < self.pos + n:
+            more = self.fh.read(max(4096, len(self.buf)))
+            if not more:
+                raise TerrainFormatError(self.path, f"truncated: {what} at byte {self.pos} (the file shrank while read)")
+            self.buf += more
+        out = self.buf[self.pos:self.pos + n]
+        self.pos += n
+        return out
+
+
+def _parse_header(path: str, fh, size: int) -> TerHeader:
+    r = _Chunks(path, fh, size)
+    start = r.take(min(16, size), "the file signature")
+    if len(start) < 16 or start[:8] != b"TERRAGEN":
         raise TerrainFormatError(path, "not a Terragen file (it does not start with 'TERRAGEN')")
-    if buf[8:16] != b"TERRAIN ":
-        raise TerrainFormatError(path, f"a Terragen file but not a terrain ({buf[8:16]!r} instead of 'TERRAIN ')")
+    if start[8:16] != b"TERRAIN ":
+        raise TerrainFormatError(path, f"a Terragen file but not a terrain ({start[8:16]!r} instead of 'TERRAIN ')")
     h = TerHeader()
-    pos = 16
-
-    def need(n: int, what: str) -> None:
-        if pos + n > len(buf):
-            raise TerrainFormatError(path, f"truncated: {what} at byte {pos} needs {n} bytes, file has {len(buf) - pos} left")
-
     while True:
-        need(4, "a chunk marker")
-        marker = buf[pos : pos + 4]
-        pos += 4
+        marker = r.take(4, "a chunk marker")
         if marker == b"SIZE":
-            need(4, "the SIZE chunk")
-            h.size = struct.unpack_from("<h", buf, pos)[0]
-            pos += 4
+            h.size = struct.unpack("<h", r.take(4, "the SIZE chunk")[:2])[0]
         elif marker in (b"XPTS", b"YPTS"):
             if h.size is None:
                 raise TerrainFormatError(path, f"{marker.decode()} chunk before SIZE (the spec wants SIZE first)")
-            need(4, f"the {marker.decode()} chunk")
-            value = struct.unpack_from("<H", buf, pos)[0]
-            pos += 4
+            value = struct.unpack("<H", r.take(4, f"the {marker.decode()} chunk")[:2])[0]
             if marker == b"XPTS":
                 h.xpts = value
             else:
                 h.ypts = value
         elif marker == b"SCAL":
-            need(12, "the SCAL chunk")
-            h.scale = struct.unpack_from("<3f", buf, pos)
-            pos += 12
+            h.scale = struct.unpack("<3f", r.take(12, "the SCAL chunk"))
         elif marker == b"CRAD":
-            need(4, "the CRAD chunk")
-            h.radius_km = struct.unpack_from("<f", buf, pos)[0]
-            pos += 4
+            h.radius_km = struct.unpack("<f", r.take(4, "the CRAD chunk"))[0]
         elif marker == b"CRVM":
-            need(4, "the CRVM chunk")
-            h.curve_mode = struct.unpack_from("<I", buf, pos)[0]
-            pos += 4
+            h.curve_mode = struct.unpack("<I", r.take(4, "the CRVM chunk"))[0]
         elif marker == b"ALTW":
             if h.size is None:
                 raise TerrainFormatError(path, "ALTW elevation data before the SIZE chunk")
-            need(4, "the ALTW HeightScale/BaseHeight")
-            h.height_scale, h.base_height = struct.unpack_from("<hh", buf, pos)
-            h.data_offset = pos + 4
+            h.height_scale, h.base_height = struct.unpack("<hh", r.take(4, "the ALTW HeightScale/BaseHeight"))
+            h.data_offset = r.pos
             break
         elif marker == b"EOF ":
             raise TerrainFormatError(path, "EOF marker before any ALTW elevation data")
         else:
-            raise TerrainFormatError(path, f"unknown chunk {marker!r} at byte {pos - 4} (.ter chunks have no length, so it cannot be skipped)")
+            raise TerrainFormatError(path, f"unknown chunk {marker!r} at byte {r.pos - 4} (.ter chunks have no length, so it cannot be skipped)")
     if h.xpts is None:
         h.xpts = h.size + 1
     if h.ypts is None:
@@ -118,26 +132,68 @@ def _parse_header(path: str, buf: bytes) -> TerHeader:
         raise TerrainFormatError(path, f"bad grid size (SIZE {h.size}, XPTS {h.xpts}, YPTS {h.ypts})")
     if min(h.xpts, h.ypts) != h.size + 1:
         raise TerrainFormatError(path, f"SIZE {h.size} disagrees with XPTS {h.xpts} × YPTS {h.ypts} (SIZE is the shortest side − 1)")
+    for axis, v in zip("xyz", h.scale):
+        if not (math.isfinite(v) and 0 < v <= MAX_SCALE_M):
+            raise TerrainFormatError(path, f"SCAL {axis} = {v:g} m per terrain unit is outside the expected range "
+                                           f"(0, {MAX_SCALE_M:g}]")
     return h
 
 
-def _read_bytes(path: str) -> bytes:
+def read_ter_header(path: str | os.PathLike) -> TerHeader:
+    """The header of a .ter file, checked against the file's size: every reader (data, info, validation) starts here.
+
+    Reads only the chunks and the 4 bytes of the EOF marker, so a header that
+    claims more heights than the file holds is refused before anything is allocated.
+    """
+    path = os.fspath(path)
     try:
-        with open(path, "rb") as fh:
-            return fh.read()
+        fh = open(path, "rb")
     except FileNotFoundError:
         raise TerrainFormatError(path, "no such file") from None
+    except IsADirectoryError:
+        raise TerrainFormatError(path, "is a directory, not a heightfield file") from None
     except OSError as exc:
         raise TerrainFormatError(path, f"cannot read: {exc.strerror or exc}") from None
+    with fh:
+        size = os.fstat(fh.fileno()).st_size
+        h = _parse_header(path, fh, size)
+        n = h.xpts * h.ypts
+        end = h.data_offset + 2 * n
+        pad = 2 if n % 2 else 0
+        if end > size:
+            raise TerrainFormatError(
+                path, f"truncated: ALTW claims {n:,} heights ({h.xpts}×{h.ypts}, {2 * n:,} bytes from byte "
+                      f"{h.data_offset}) but the file holds only {(size - h.data_offset) // 2:,}")
+        fh.seek(end)
+        tail = fh.read(pad + 4)
+    found = tail[pad:pad + 4]
+    if found != b"EOF ":
+        hint = ""
+        if pad and tail[:4] == b"EOF ":
+            hint = " (the 2 pad bytes after an odd number of heights are missing)"
+        elif found == b"" and end + pad >= size:
+            hint = " (the file ends there)"
+        raise TerrainFormatError(path, f"no 'EOF ' marker after the elevation data{' and its 2 pad bytes' if pad else ''} "
+                                       f"at byte {end + pad} (found {found!r}){hint}")
+    return h
 
 
 def _spacing(path: str, h: TerHeader) -> float:
     sx, sy, _ = h.scale
-    if not (sx > 0 and sy > 0):
-        raise TerrainFormatError(path, f"SCAL x, y must be positive, got {sx:g}, {sy:g}")
     if not math.isclose(sx, sy, rel_tol=1e-6):
         raise TerrainFormatError(path, f"SCAL x {sx:g} ≠ y {sy:g}: non-square cells are not supported")
     return float(sx)
+
+
+def _values(path: str, h: TerHeader) -> np.ndarray:
+    n = h.xpts * h.ypts
+    try:
+        values = np.fromfile(path, dtype="<i2", count=n, offset=h.data_offset)
+    except OSError as exc:
+        raise TerrainFormatError(path, f"cannot read: {exc.strerror or exc}") from None
+    if values.size != n:
+        raise TerrainFormatError(path, f"truncated: ALTW needs {n:,} heights but only {values.size:,} are there")
+    return values.reshape(h.ypts, h.xpts)
 
 
 def read_ter(path: str | os.PathLike) -> Heightfield:
@@ -153,19 +209,9 @@ def read_ter(path: str | os.PathLike) -> Heightfield:
     (257, 257)
     """
     path = os.fspath(path)
-    buf = _read_bytes(path)
-    h = _parse_header(path, buf)
-    n = h.xpts * h.ypts
-    end = h.data_offset + 2 * n
-    pad = 2 if n % 2 else 0
-    if end > len(buf):
-        raise TerrainFormatError(
-            path, f"truncated: ALTW needs {n} heights ({h.xpts}×{h.ypts}) but only {(len(buf) - h.data_offset) // 2} are there"
-        )
-    if buf[end + pad : end + pad + 4] != b"EOF ":
-        found = buf[end + pad : end + pad + 4]
-        raise TerrainFormatError(path, f"no 'EOF ' marker after the elevation data at byte {end + pad} (found {found!r})")
-    values = np.frombuffer(buf, dtype="<i2", count=n, offset=h.data_offset).reshape(h.ypts, h.xpts)
+    h = read_ter_header(path)
+    spacing = _spacing(path, h)
+    values = _values(path, h)
     metres = (h.base_height + values.astype(np.float64) * (h.height_scale / 65536.0)) * float(h.scale[2])
     meta = {
         "format": "ter",
@@ -175,34 +221,32 @@ def read_ter(path: str | os.PathLike) -> Heightfield:
         "ter_height_scale": int(h.height_scale),
         "ter_base_height": int(h.base_height),
     }
-    return Heightfield(metres.astype(np.float32), spacing=_spacing(path, h), metadata=meta)
+    return Heightfield(metres.astype(np.float32), spacing=spacing, metadata=meta)
+
+
+def probe_ter(path: str | os.PathLike) -> None:
+    """Check a .ter file the way every reader will, without reading its heights (for ``farm validate``)."""
+    path = os.fspath(path)
+    _spacing(path, read_ter_header(path))
 
 
 def read_ter_info(path: str | os.PathLike) -> HeightfieldInfo:
     """Size, spacing and height range of a .ter file (reads the header, then min/max of the int16 data)."""
     path = os.fspath(path)
-    try:
-        fh = open(path, "rb")
-    except FileNotFoundError:
-        raise TerrainFormatError(path, "no such file") from None
-    with fh:
-        head = fh.read(256)
-        h = _parse_header(path, head)
-        n = h.xpts * h.ypts
-        fh.seek(h.data_offset)
-        values = np.fromfile(fh, dtype="<i2", count=n)
-    if values.size != n:
-        raise TerrainFormatError(path, f"truncated: ALTW needs {n} heights but only {values.size} are there")
+    h = read_ter_header(path)
+    spacing = _spacing(path, h)
+    values = _values(path, h)
     lo, hi = int(values.min()), int(values.max())
-    to_m = lambda v: (h.base_height + v * h.height_scale / 65536.0) * float(h.scale[2])
+    to_m = lambda v: (h.base_height + v * h.height_scale / 65536.0) * float(h.scale[2])  # noqa: E731
     rng = sorted((to_m(lo), to_m(hi)))
     extra = {
         "SCAL": "{:g} {:g} {:g} m/unit".format(*h.scale),
         "CRAD": f"{h.radius_km:g} km",
         "CRVM": f"{h.curve_mode} ({'draped' if h.curve_mode else 'flat'})",
         "ALTW": f"HeightScale {h.height_scale}, BaseHeight {h.base_height}",
+        "precision": "int16: HeightScale/65536 · SCALz / 2 m",
     }
-    return HeightfieldInfo(path, "ter", (h.ypts, h.xpts), _spacing(path, h), (0.0, 0.0), (rng[0], rng[1]), extra)
+    return HeightfieldInfo(path, "ter", (h.ypts, h.xpts), spacing, (0.0, 0.0), (rng[0], rng[1]), extra)
 
 
 def ter_quantisation(lo_units: float, hi_units: float) -> tuple[int, int]:
@@ -224,12 +268,15 @@ def ter_quantisation(lo_units: float, hi_units: float) -> tuple[int, int]:
     return scale, base
 
 
-def write_ter(path: str | os.PathLike, hf: Heightfield, *, curve_mode: int | None = None, radius_km: float | None = None) -> None:
+def write_ter(path: str | os.PathLike, hf: Heightfield, *, curve_mode: int | None = None, radius_km: float | None = None,
+              nodata_fill: float | None = None) -> None:
     """Write ``hf`` as .ter (atomically): SCAL = spacing in x, y and z.
 
     HeightScale and BaseHeight are chosen by :func:`ter_quantisation`; CRAD and
     CRVM come from the arguments, else from a .ter file's metadata, else the
-    spec's defaults (6370 km, flat). No-data points are written at the lowest height.
+    spec's defaults (6370 km, flat). .ter has no no-data: such points are written
+    at ``nodata_fill`` metres, else at the lowest height (``terrain.formats.convert``
+    refuses that unless asked, see :func:`terrain.formats.losses`).
     """
     path = os.fspath(path)
     ny, nx = hf.shape
@@ -237,7 +284,12 @@ def write_ter(path: str | os.PathLike, hf: Heightfield, *, curve_mode: int | Non
         raise TerrainFormatError(path, f"{nx}×{ny} is too large for .ter (at most 32768 points on the short side)")
     z = hf.heights.astype(np.float64)
     if hf.nodata is not None and hf.nodata.any():
-        fill = np.min(z[~hf.nodata]) if (~hf.nodata).any() else 0.0
+        if nodata_fill is not None:
+            if not math.isfinite(nodata_fill):
+                raise TerrainFormatError(path, f"the no-data fill height must be a finite number, got {nodata_fill}")
+            fill = float(nodata_fill)
+        else:
+            fill = np.min(z[~hf.nodata]) if (~hf.nodata).any() else 0.0
         z = np.where(hf.nodata, fill, z)
     if not np.all(np.isfinite(z)):
         raise TerrainFormatError(path, "heights contain NaN or infinity (mark such points as no-data)")

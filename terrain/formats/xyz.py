@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
 from ._atomic import atomic_write_text
+from ._checks import require_finite
 
 __all__ = ["read_points", "write_points", "read_xyz_grid", "write_xyz", "points_to_grid"]
 
@@ -108,6 +109,7 @@ def read_xyz_grid(path: str | os.PathLike) -> Heightfield:
 
 def write_xyz(path: str | os.PathLike, hf: Heightfield) -> None:
     """Write every grid point that has data as ``x y z`` (row by row from the south)."""
+    require_finite(os.fspath(path), hf)
     ny, nx = hf.shape
     jj, ii = np.mgrid[0:ny, 0:nx]
     pts = np.column_stack([hf.origin[0] + ii.ravel() * hf.spacing, hf.origin[1] + jj.ravel() * hf.spacing, hf.heights.ravel().astype(np.float64)])

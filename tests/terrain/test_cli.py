@@ -82,12 +82,85 @@ def test_mill_writes_gcode_and_picture(tmp_path):
     assert r.exit_code == 0, r.output
     text = out.read_text()
     assert text.startswith("(tgs-farm terrain milling job)") and text.rstrip().endswith("M30")
-    assert (tmp_path / "m.png").stat().st_size > 10_000
+    assert (tmp_path / "m.toolpath.png").stat().st_size > 10_000
     assert "model 30.0 x 30.0 mm" in r.output
     r = run("mill", SUNSET, tmp_path / "n.nc", "--stock", "30,30,5", "-z", "10")
     assert r.exit_code == 2 and "exaggeration" in r.output and not (tmp_path / "n.nc").exists()
     r = run("mill", SUNSET, tmp_path / "n.nc", "--stock", "30,30")
     assert r.exit_code == 2 and "3 numbers" in r.output
+
+
+def test_mill_never_draws_its_picture_over_the_input(tmp_path):
+    # issue 12: `farm terrain mill dem.png dem.nc` drew the toolpath picture over dem.png (OUT's stem + .png)
+    dem = tmp_path / "dem.png"
+    assert run("convert", SUNSET, dem).exit_code == 0
+    before = dem.read_bytes()
+    mill = ["--stock", "20,20,8", "--base", "2", "-r", "1", "--stepover", "2", "--resolution", "0.5", "--no-roughing"]
+    r = run("mill", dem, tmp_path / "dem.nc", *mill)
+    assert r.exit_code == 0, r.output
+    assert dem.read_bytes() == before and (tmp_path / "dem.toolpath.png").exists()
+    for args in (["--picture", dem], []):
+        out = tmp_path / ("dem.png" if not args else "other.nc")
+        r = run("mill", dem, out, *mill, *args)
+        assert r.exit_code == 2 and "is also an input" in r.output, r.output
+        assert dem.read_bytes() == before
+
+
+@pytest.mark.parametrize("command", [
+    ["convert", "{t}", "{t}"],
+    ["convert", "{t}", "{link}"],
+    ["contours", "{t}", "{tmp}/c.svg", "{t}", "-i", "100"],
+    ["contours", "{t}", "{tmp}/c.svg", "{tmp}/c.svg", "-i", "100"],
+    ["sketch", "{tmp}/s.yaml", "-o", "{t}", "--base", "{t}", "--camera", "{{position: [0, -10, 50]}}"],
+    ["thin", "{tmp}/p.xyz", "{tmp}/p.xyz", "-d", "5"],
+])
+def test_no_terrain_command_writes_over_its_input(tmp_path, command):
+    t = tmp_path / "t.exr"
+    assert run("convert", SUNSET, t).exit_code == 0
+    (tmp_path / "link.exr").symlink_to(t)
+    (tmp_path / "s.yaml").write_text("strokes: []\n")
+    (tmp_path / "p.xyz").write_text("0 0 1\n10 0 2\n0 10 3\n")
+    files = {p: p.read_bytes() for p in tmp_path.iterdir()}
+    args = [a.format(t=t, link=tmp_path / "link.exr", tmp=tmp_path) for a in command]
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    assert "is also an input" in r.output or "two outputs are the same file" in r.output
+    assert "Traceback" not in r.output
+    assert {p: p.read_bytes() for p in tmp_path.iterdir()} == files
+
+
+def test_convert_to_ter_says_what_it_cannot_keep(tmp_path):
+    from terrain import Heightfield, write_heightfield
+    from terrain.formats import convert
+
+    z = np.add.outer(np.arange(40.0), np.arange(50.0)).astype(np.float32)
+    holes = np.zeros(z.shape, bool)
+    holes[5:8, 10:12] = True
+    src = tmp_path / "geo.exr"
+    write_heightfield(src, Heightfield(np.where(holes, np.nan, z), 10.0, (431000.0, 4581000.0), holes))
+    out = tmp_path / "geo.ter"
+    r = run("convert", src, out)  # no-data into .ter: refused unless a fill height is given
+    assert r.exit_code == 2 and "6 no-data points" in r.output and "--fill-nodata" in r.output
+    assert not out.exists()
+    r = run("convert", src, out, "--fill-nodata", "-5")
+    assert r.exit_code == 0, r.output
+    assert "warning: " in r.output and "origin (431000, 4.581e+06)" in r.output
+    assert "no-data: 6 points" in r.output and "filled with -5 m" in r.output and "precision" in r.output
+    back = read_heightfield(out)
+    assert back.origin == (0.0, 0.0) and np.allclose(back.heights[holes], -5.0, atol=0.01)
+    c = convert(src, tmp_path / "again.ter", nodata_fill=0.0)  # the library says the same
+    assert any("origin" in x for x in c.losses) and any("no-data" in x for x in c.losses)
+    assert convert(src, tmp_path / "geo.asc").losses == ()  # .asc keeps origin, no-data and every digit
+
+
+def test_validate_reads_a_file_terrain_header_like_the_readers(tmp_path):
+    from terrain.sources import FileSource
+
+    cut = tmp_path / "cut.ter"
+    cut.write_bytes(open(SUNSET, "rb").read()[:5000])
+    assert [f for f, _ in FileSource(path=str(cut)).validate()] == ["path"]
+    assert "truncated" in FileSource(path=str(cut)).validate()[0][1]
+    assert FileSource(path=SUNSET).validate() == []
 
 
 def test_terrain_star_modules_become_subcommands():

@@ -355,3 +355,116 @@ def test_exr_with_several_channels_picks_z(tmp_path):
     z = np.arange(12, dtype=np.float32).reshape(3, 4)
     write_image(tmp_path / "depth.exr", np.stack([z * 0, z, z * 2], -1), channels=("A", "Z", "G"))
     assert np.array_equal(read_heightfield(tmp_path / "depth.exr").heights, z[::-1])
+
+
+# --- one reader path for data, info and validation (issue 12) ---------------------------------------------
+
+def _ter(header: bytes, values: np.ndarray, *, pad: bytes | None = None, eof: bytes = b"EOF ") -> bytes:
+    n = values.size
+    pad = (b"\0\0" if n % 2 else b"") if pad is None else pad
+    return b"TERRAGENTERRAIN " + header + b"ALTW" + struct.pack("<hh", 100, 0) + values.astype("<i2").tobytes() + pad + eof
+
+
+def _readers(p):
+    """What each entry point says about a file: the data reader, info, and the validation probe."""
+    from terrain.formats import probe_heightfield
+    from terrain.sources import FileSource
+
+    out = []
+    for fn in (read_heightfield, read_info, probe_heightfield):
+        try:
+            fn(p)
+            out.append("ok")
+        except TerrainFormatError as exc:
+            out.append(exc.message)
+    problems = FileSource(path=str(p)).validate()
+    out.append(problems[0][1].split(": ", 1)[1] if problems else "ok")
+    return out
+
+
+def test_a_header_claiming_more_than_the_file_holds_is_refused_before_allocating(tmp_path):
+    import resource
+    import time
+
+    p = tmp_path / "huge.ter"
+    p.write_bytes(b"TERRAGENTERRAIN " + b"SIZE" + struct.pack("<hxx", 32767) + b"XPTS" + struct.pack("<Hxx", 65535)
+                  + b"YPTS" + struct.pack("<Hxx", 32768) + b"ALTW" + struct.pack("<hh", 1, 0) + bytes(64))
+    _readers(SUNSET)  # imports done
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    t = time.perf_counter()
+    said = _readers(p)
+    assert time.perf_counter() - t < 1.0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 200_000  # KiB: nowhere near 4 GiB
+    assert len(set(said)) == 1 and said[0].startswith("truncated: ALTW claims 2,147,450,880 heights (65535×32768")
+
+
+@pytest.mark.parametrize("case", ["no EOF", "no pad", "wrong marker", "trailing bytes"])
+def test_info_convert_and_validate_agree_on_the_end_of_the_data(tmp_path, case):
+    vals = np.arange(9).reshape(3, 3)  # odd count: two pad bytes before EOF
+    data = {"no EOF": _ter(b"SIZE" + struct.pack("<hxx", 2), vals, eof=b""),
+            "no pad": _ter(b"SIZE" + struct.pack("<hxx", 2), vals, pad=b""),
+            "wrong marker": _ter(b"SIZE" + struct.pack("<hxx", 2), vals, eof=b"END "),
+            "trailing bytes": _ter(b"SIZE" + struct.pack("<hxx", 2), vals) + b"junk after the end"}[case]
+    p = tmp_path / "t.ter"
+    p.write_bytes(data)
+    said = _readers(p)
+    assert len(set(said)) == 1, said  # before: info accepted what convert refused
+    if case == "trailing bytes":
+        assert said == ["ok"] * 4
+    else:
+        assert "no 'EOF ' marker after the elevation data and its 2 pad bytes at byte" in said[0]
+    if case == "no pad":
+        assert "pad bytes after an odd number of heights are missing" in said[0]
+
+
+def test_a_long_header_is_read_in_full_not_called_truncated(tmp_path):
+    header = b"SIZE" + struct.pack("<hxx", 2) + (b"CRVM" + struct.pack("<I", 0)) * 100  # 800 bytes of chunks
+    p = tmp_path / "long.ter"
+    p.write_bytes(_ter(header, np.arange(9).reshape(3, 3)))
+    assert _readers(p) == ["ok"] * 4
+    assert read_info(p).shape == (3, 3) and read_heightfield(p).heights[2, 2] == pytest.approx(8 * 100 / 65536 * 30)
+
+
+@pytest.mark.parametrize("scal", [(1e30, 1e30, 1e30), (30.0, 30.0, 3e38), (30.0, 30.0, float("nan")), (0.0, 0.0, 30.0)])
+def test_an_absurd_scal_is_an_error_about_the_input(tmp_path, scal):
+    src = tmp_path / "scal.ter"
+    src.write_bytes(_ter(b"SIZE" + struct.pack("<hxx", 2) + b"SCAL" + struct.pack("<3f", *scal), np.arange(9).reshape(3, 3)))
+    said = _readers(src)
+    assert len(set(said)) == 1 and "SCAL" in said[0] and "outside the expected range" in said[0]
+    from terrain.formats import convert
+
+    with pytest.raises(TerrainFormatError) as ei:
+        convert(src, tmp_path / "out.ter")
+    assert ei.value.path == str(src) and not (tmp_path / "out.ter").exists()  # before: it blamed out.ter
+
+
+@pytest.mark.parametrize("ext", ["exr", "png", "tif", "asc", "r16", "xyz", "ter"])
+def test_every_writer_refuses_heights_that_are_nan_without_being_no_data(tmp_path, ext):
+    z = np.ones((4, 5), np.float32)
+    z[2, 3] = np.nan
+    out = tmp_path / f"nan.{ext}"
+    with pytest.raises(TerrainFormatError, match=r"1 height is NaN or infinite without being marked no-data \(first "
+                                                 r"at row 2, column 3\)|NaN or infinity"):
+        write_heightfield(out, Heightfield(z, 10.0))
+    assert not out.exists()
+    fmt = format_for(out)
+    with pytest.raises(TerrainFormatError):  # the format's own writer too, called directly
+        fmt.write(str(out), Heightfield(z, 10.0))
+    assert not out.exists()
+    if fmt.keeps_nodata:  # marked as no-data, the same heights are fine
+        write_heightfield(out, Heightfield(z, 10.0, nodata=np.isnan(z)))
+        assert read_heightfield(out).nodata[2, 3]
+
+
+@pytest.mark.parametrize("ext", ["exr", "png", "r16", "asc"])
+def test_validation_probes_other_formats_cheaply_and_as_their_readers_do(tmp_path, sunset, ext):
+    good = tmp_path / f"good.{ext}"
+    write_heightfield(good, sunset)
+    assert _readers(good) == ["ok"] * 4
+    bad = tmp_path / f"bad.{ext}"
+    bad.write_bytes(good.read_bytes()[: 40 if ext != "r16" else 1000])
+    if os.path.exists(str(good) + ".json"):
+        with open(str(bad) + ".json", "w") as fh:
+            fh.write(open(str(good) + ".json").read())
+    said = _readers(bad)
+    assert said[2] != "ok" and said[3] != "ok" and said[0] != "ok", said
