@@ -7,6 +7,7 @@ deep nesting). Every shipped example is a seed, so a new example is fuzzed too.
 """
 from __future__ import annotations
 
+import copy
 import os
 import random
 import shutil
@@ -16,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -109,6 +111,58 @@ def test_validate_never_crashes_on_mutated_examples(workdir):
         if result.exit_code == 2:
             assert "problem" in result.output or result.output.startswith("error: "), f"{name}:\n{result.output}"
     assert exits[2] > 100 and exits[0] > 5  # the mutants hit both sides (a fuzz that never passes tests nothing)
+
+
+_RETYPED = [None, 0, -1, 1, 10**9, -10**9, 10**30, 1.5, 1e308, float("inf"), float("nan"), "", "x", "0-3", [], [1], ["a"],
+            {}, {"a": 1}, [[1, 2, 3]], True, {"fbm": {}}, "builtin", "png", [1, 2, 3], {"hold": True}]
+
+
+def _retype(doc, rng: random.Random):
+    """Replace one to three values anywhere in the parsed spec by a value of another type or size."""
+    for _ in range(rng.randint(1, 3)):
+        spots = []
+
+        def walk(node, path):
+            spots.append(path)
+            items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+            for k, v in items:
+                walk(v, path + (k,))
+
+        walk(doc, ())
+        path = rng.choice(spots)
+        value = copy.deepcopy(rng.choice(_RETYPED))
+        if not path:
+            doc = value
+            continue
+        parent = doc
+        for k in path[:-1]:
+            parent = parent[k]
+        parent[path[-1]] = value
+    return doc
+
+
+def test_validate_and_plan_never_crash_on_retyped_values(workdir):
+    # Type confusion deeper than byte damage reaches: every field gets lists, mappings, huge and
+    # non-finite numbers; what validate accepts must also plan.
+    runner = CliRunner()
+    rng = random.Random(3)
+    path = workdir / "retyped.yaml"
+    exits = {0: 0, 2: 0}
+    for k in range(250):
+        src = rng.choice(SEEDS)
+        path.write_text(yaml.safe_dump(_retype(yaml.safe_load(src.read_text()), rng)))
+        for args in (["validate", str(path)], ["plan", "--json", str(path)]):
+            result = runner.invoke(cli, args)
+            assert result.exit_code in (0, 2), f"{src.stem}-{k} {args[0]}: {result.exception!r}\n{path.read_text()[:400]}"
+            assert result.exception is None or isinstance(result.exception, SystemExit), \
+                f"{src.stem}-{k} {args[0]}: {result.exception!r}"
+            if args[0] == "validate":
+                exits[result.exit_code] += 1
+                if result.exit_code:
+                    break
+            else:
+                assert result.exit_code == 0, f"validate accepted what plan refused:\n{result.output[:400]}"
+    assert exits[0] > 10 and exits[2] > 100
 
 
 @settings(max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
