@@ -297,6 +297,9 @@ def _check_tgs(b: Builder, cam: CameraSection, parts: dict) -> None:
     except _tgs_errors() as exc:
         b.fail("camera.tgs", str(exc))
         return
+    if not keys:
+        b.fail("camera.tgs", f"{cam.tgs}: the script has no keyframes (no FRend)")
+        return
     first, last = min(k.frame for k in keys), max(k.frame for k in keys)
     parts["camera_span"] = (first, last)
     if "frames" not in parts and "frames" not in b.source.data:
