@@ -16,21 +16,20 @@ Example
 """
 from __future__ import annotations
 
-import json
-import math
-import numbers
 import os
 import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from projections.camera import fov_to_zoom, zoom_to_fov
+from projections.camera import fov_to_zoom
 from projections.files import overlapping_paths
 
-from .errors import TgsError, TgsOptionError, TgsWarning, TgsWriteError
+from .errors import TgsError, TgsWarning, TgsWriteError
 from .keyframes import interpolate_path, keys_from_states, tween_frames
-from .limits import MAX_FRAMES, MAX_IMAGES, MAX_NUMBER, MAX_WIDTH, check_frame_number
+from .limits import MAX_IMAGES, check_frame_number
+from .options import InterpOptions
 from .outputs import write_all
+from .sidecar import sidecar, sidecar_name, sidecar_text
 from .script import Script, read_script
 from .state import FrameState, script_from_states
 from .views import (cube_faces, exact_zero_parallax, face_angles, is_cube_view_script, rig_basis, stereo_positions,
@@ -39,89 +38,8 @@ from .views import (cube_faces, exact_zero_parallax, face_angles, is_cube_view_s
 __all__ = ["InterpOptions", "Image", "InterpResult", "plan_interp", "render_outputs", "write_interp", "tgs_interp",
            "script_stem", "image_base"]
 
-SPLIT_MODES = (0, 1, 2, 6)
 #: Characters that end a directory or a name part in an InitAnim base (no separator is added after them).
 _SEPARATORS = "\\/._-"
-
-
-def _is_whole(x) -> bool:
-    return isinstance(x, numbers.Integral) and not isinstance(x, bool)
-
-
-def _finite(x) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
-
-
-@dataclass(frozen=True)
-class InterpOptions:
-    """tgs_interp's options (the original's -n -c -s -p -f -z and ours).
-
-    ``tweens`` frames between keyframes; ``cube`` 5 or 6 faces; ``eye_separation``
-    for stereo pairs; ``pitch_offset`` pitches the rig's nose down (degrees);
-    ``split`` 0/1/2/6; ``height`` is added to every camera z; ``width`` and
-    ``zero_parallax`` widen the stereo eyes for the later crop; ``interp``
-    "spline" or "linear"; ``constant_speed`` reparameterises by arc length;
-    ``spacing`` metres per terrain unit (sidecar only); ``image_prefix`` is put
-    before every InitAnim base name (a directory for the images, say);
-    ``force_tween`` tweens a script whose frames are cube views of one place
-    (refused otherwise: the in-between views belong to no face).
-    """
-
-    tweens: int = 1
-    cube: int | None = None
-    eye_separation: float | None = None
-    pitch_offset: float = 0.0
-    split: int = 0
-    height: float = 0.0
-    width: int | None = None
-    zero_parallax: float | None = None
-    interp: str = "spline"
-    constant_speed: bool = False
-    spacing: float = 30.0
-    image_prefix: str = ""
-    force_tween: bool = False
-
-    def validate(self) -> None:
-        """Raise :class:`TgsOptionError` for options that are out of range or do not go together."""
-        if not _is_whole(self.tweens) or not 0 <= self.tweens < MAX_FRAMES:
-            raise TgsOptionError("-n", f"expected a whole number of tweens from 0 to {MAX_FRAMES - 1}, got {self.tweens}")
-        if self.cube not in (None, 5, 6):
-            raise TgsOptionError("-c", f"expected 5 or 6 cube views, got {self.cube}")
-        if self.eye_separation is not None and not (_finite(self.eye_separation)
-                                                    and 0 < self.eye_separation <= MAX_NUMBER):
-            raise TgsOptionError("-s", f"expected an eye separation: a positive distance up to {MAX_NUMBER:.0e} "
-                                       f"terrain units, got {self.eye_separation}")
-        if self.cube is not None and self.eye_separation is not None:
-            raise TgsOptionError("-c", "cannot be combined with -s: parallel stereo cubes do not make a correct "
-                                       "stereo dome")
-        if self.split not in SPLIT_MODES:
-            raise TgsOptionError("-f", f"expected split mode 0, 1, 2 or 6, got {self.split}")
-        if self.split == 2 and self.eye_separation is None:
-            raise TgsOptionError("-f 2", "one file per eye needs stereo pairs (-s)")
-        if self.split == 6 and self.cube is None:
-            raise TgsOptionError("-f 6", "one file per cube face needs cube views (-c 5 or -c 6)")
-        if (self.width is None) != (self.zero_parallax is None):
-            raise TgsOptionError("--width/--zero-parallax", "go together (stereo widening needs both)")
-        if self.width is not None and self.eye_separation is None:
-            raise TgsOptionError("--width/--zero-parallax", "widen stereo pairs and need -s")
-        if self.width is not None and not (_is_whole(self.width) and 1 <= self.width <= MAX_WIDTH):
-            raise TgsOptionError("--width", f"expected a number of pixels from 1 to {MAX_WIDTH}, got {self.width}")
-        if self.zero_parallax is not None and not (_finite(self.zero_parallax)
-                                                   and 0 < self.zero_parallax <= MAX_NUMBER):
-            raise TgsOptionError("--zero-parallax", f"expected a positive distance up to {MAX_NUMBER:.0e} "
-                                                    f"terrain units, got {self.zero_parallax}")
-        if self.interp not in ("spline", "linear"):
-            raise TgsOptionError("--interp", f"expected 'spline' or 'linear', got {self.interp!r}")
-        if not (_finite(self.spacing) and 0 < self.spacing <= 1e6):
-            raise TgsOptionError("--spacing", f"expected a positive number of metres up to 1e6, got {self.spacing}")
-        if not (_finite(self.pitch_offset) and abs(self.pitch_offset) <= 180.0):
-            raise TgsOptionError("-p", f"expected a pitch offset in degrees from -180 to 180, "
-                                       f"got {self.pitch_offset}")
-        if not (_finite(self.height) and abs(self.height) <= MAX_NUMBER):
-            raise TgsOptionError("-z", f"expected a height offset in terrain units within "
-                                       f"±{MAX_NUMBER:.0e}, got {self.height}")
-        if not isinstance(self.image_prefix, str) or any(c == '"' or ord(c) < 32 for c in self.image_prefix):
-            raise TgsOptionError("--image-prefix", "cannot contain double quotes or control characters")
 
 
 @dataclass(frozen=True)
@@ -325,7 +243,7 @@ def plan_interp(script: Script, options: InterpOptions = InterpOptions()) -> Int
     for im in images:
         grouped.setdefault(im.script, []).append(im.state)
     scripts = {name: script_from_states(sts, header=header) for name, sts in grouped.items()}
-    return InterpResult(scripts, tuple(images), _sidecar(images, opts, file, stem, no_position), stem)
+    return InterpResult(scripts, tuple(images), sidecar(images, opts, file, stem, no_position), stem)
 
 
 def _images(per_frame, opts: InterpOptions, stem: str, first: int) -> list[Image]:
@@ -361,51 +279,6 @@ def _check_unique_images(images, file) -> None:
         seen[key] = im
 
 
-def _num(x: float | None):
-    return None if x is None or not math.isfinite(x) else x
-
-
-def _sidecar(images, opts: InterpOptions, file, stem, no_position) -> dict:
-    out = []
-    for im in images:
-        s = im.state
-        cam = {
-            "position_m": None if no_position else [v * opts.spacing for v in s.position],
-            "position_tu": None if no_position else list(s.position),
-            "heading": s.heading, "pitch": s.pitch, "bank": s.bank,
-            "fov": zoom_to_fov(s.zoom), "zoom": s.zoom,
-        }
-        out.append({
-            "image": im.name, "image_path": im.path, "script": im.script, "script_frame": s.frame, "frame": im.frame,
-            "view": im.view, "camera": cam, "render_width": im.render_width,
-            "final_width": opts.width if im.crop else None,
-            "crop": list(im.crop) if im.crop else None, "zero_parallax_tu": _num(im.zero_parallax),
-        })
-    return {
-        "source": str(file) if file else None, "stem": stem, "spacing": opts.spacing,
-        "options": {"tweens": opts.tweens, "cube": opts.cube, "eye_separation": opts.eye_separation,
-                    "pitch_offset": opts.pitch_offset, "split": opts.split, "height": opts.height,
-                    "width": opts.width, "zero_parallax": opts.zero_parallax, "interp": opts.interp,
-                    "constant_speed": opts.constant_speed},
-        "notes": "positions: metres (position_m) and terrain units (position_tu); image is the file name Terragen "
-                 "writes without its extension, image_path the same with the InitAnim base's directory; crop is "
-                 "[left, right] columns to drop after rendering",
-        "images": out,
-    }
-
-
-def sidecar_name(result: InterpResult) -> str:
-    """The sidecar's file name, ``<stem>.views.json``."""
-    return f"{result.stem}.views.json"
-
-
-def _sidecar_text(sidecar: dict) -> str:
-    """The sidecar as JSON, one image per line (json's indent would use its pure-Python encoder: 5× slower)."""
-    head = [f" {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in sidecar.items() if k != "images"]
-    images = ",\n".join("  " + json.dumps(im, allow_nan=False) for im in sidecar["images"])
-    return "{\n" + ",\n".join(head + [f' "images": [\n{images}\n ]']) + "\n}\n"
-
-
 def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
     """Every output file's text and line end, in memory: ``{name: (text, newline)}`` (scripts CRLF, sidecar LF).
 
@@ -419,10 +292,10 @@ def render_outputs(result: InterpResult) -> dict[str, tuple[str, str]]:
         except TgsWriteError as exc:
             raise TgsWriteError(name, exc.line, exc.message) from None
     try:
-        side = _sidecar_text(result.sidecar)
+        side = sidecar_text(result.sidecar)
     except (TypeError, ValueError) as exc:
-        raise TgsWriteError(sidecar_name(result), None, f"the sidecar cannot be written as JSON: {exc}") from None
-    out[sidecar_name(result)] = (side, "\n")
+        raise TgsWriteError(sidecar_name(result.stem), None, f"the sidecar cannot be written as JSON: {exc}") from None
+    out[sidecar_name(result.stem)] = (side, "\n")
     return out
 
 

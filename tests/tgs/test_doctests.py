@@ -6,7 +6,8 @@ import importlib
 
 import pytest
 
-MODULES = ["tgs", "tgs.errors", "tgs.script", "tgs.state", "tgs.keyframes", "tgs.views", "tgs.interp"]
+MODULES = ["tgs", "tgs.errors", "tgs.script", "tgs.state", "tgs.keyframes", "tgs.views", "tgs.interp", "tgs.limits",
+           "tgs.options", "tgs.outputs"]
 
 
 @pytest.mark.parametrize("name", MODULES)
