@@ -1,5 +1,6 @@
 """Benchmark: Delaunay (Triangle vs Qhull), contouring (contourpy vs skimage), and the reduction kernel.
 
+    pip install -e '.[bench]'                              # scikit-image, the contour contender
     python benchmarks/bench_terrain_geometry.py            # 600,000 points, 2048² grid
     python benchmarks/bench_terrain_geometry.py --quick    # 100,000 points, 1024² grid (< 1 min)
 
@@ -57,8 +58,13 @@ def main() -> None:
 
     import contourpy
     import scipy
-    import skimage
-    import skimage.measure
+
+    try:
+        import skimage
+        import skimage.measure
+    except ImportError:
+        sys.exit("this benchmark compares contourpy with scikit-image: install the bench extra, "
+                 "pip install -e '.[bench]'")
     import triangle
     from scipy.spatial import Delaunay
 

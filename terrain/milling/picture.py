@@ -55,16 +55,12 @@ def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) ->
     row = min(max(int(round((y_mid - oy) / ry)), 0), ny - 1)
     xs = ox + np.arange(nx) * rx
     bx.fill_between(xs, -s.stock[2], job.surface[row], color="0.85", label="terrain (model)")
-    bx.plot(xs, job.surface[row], color="k", lw=0.8)
+    bx.plot(xs, job.surface[row], color="0.45", lw=0.8)
     for p in job.passes:
-        pts = np.concatenate(p.cuts)
-        ys = np.unique(pts[:, 1])
-        y_line = ys[np.argmin(np.abs(ys - y_mid))]
-        sel = pts[pts[:, 1] == y_line]
-        ux, inv = np.unique(sel[:, 0], return_inverse=True)
-        deepest = np.full(ux.size, np.inf)
-        np.minimum.at(deepest, inv, sel[:, 2])  # the lowest the tool got at each X over all layers
-        bx.plot(ux, deepest, lw=0.7, color=colours.get(p.name, "blue"), label=f"{p.name} tool tip (Y {y_line:.1f})")
+        ys = np.unique(np.concatenate([c[1:, 1][(np.diff(c[:, 1]) == 0) & (np.diff(c[:, 0]) != 0)] for c in p.cuts]))
+        y_line = ys[np.argmin(np.abs(ys - y_mid))]  # the raster line (not a link along the edge) nearest the middle
+        deepest = _lowest_along(p.cuts, y_line, xs)  # the lowest the tool got at each X over all layers
+        bx.plot(xs, deepest, lw=0.7, color=colours.get(p.name, "blue"), label=f"{p.name} tool tip (Y {y_line:.1f})")
     bx.axhline(0, color="tab:brown", lw=0.8, label="stock top")
     bx.axhline(s.safe_height, color="tab:red", lw=0.8, ls="--", label="safe height (rapids)")
     bx.set(title=f"section at Y = {y_mid:.1f} mm", xlabel="X (mm)", ylabel="Z (mm)")
@@ -77,3 +73,23 @@ def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) ->
     rgba = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     plt.close(fig)
     write_image(os.fspath(path), rgba.astype(np.uint8), channels=("R", "G", "B"), bits=8)
+
+
+def _lowest_along(cuts, y_line: float, xs: np.ndarray) -> np.ndarray:
+    """The lowest tool tip over ``xs`` of every move along the line Y = ``y_line`` (inf where none passes).
+
+    Straight stretches keep only their end points (the G-code's moves), so each run of points on the line is
+    interpolated between them rather than read point by point.
+    """
+    out = np.full(xs.size, np.inf)
+    for cut in cuts:
+        on = np.abs(cut[:, 1] - y_line) < 1e-9
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            run = cut[start:stop]
+            if len(run) < 2:
+                continue
+            run = run[np.argsort(run[:, 0], kind="stable")]
+            inside = (xs >= run[0, 0] - 1e-9) & (xs <= run[-1, 0] + 1e-9)
+            out[inside] = np.minimum(out[inside], np.interp(xs[inside], run[:, 0], run[:, 2]))
+    return out

@@ -62,3 +62,38 @@ def test_unknown_names_fail_as_attribute_errors():
     with pytest.raises(ImportError):
         from terrain import plan_milling_fast  # noqa: F401
     assert "plan_milling" in dir(terrain)
+
+
+def doc_commands() -> list[str]:
+    """The `farm terrain …` lines of terrain-meshes.md's command block and terrain.md's milling example."""
+    meshes = open(os.path.join(ROOT, "docs", "terrain-meshes.md"), encoding="utf-8").read()
+    block = meshes[meshes.index("## Command line"):].split("\n\n")[2]
+    lines = [line.split("  #")[0].strip() for line in block.splitlines() if line.strip().startswith("farm terrain")]
+    milling = open(os.path.join(ROOT, "docs", "terrain.md"), encoding="utf-8").read()
+    lines += re.findall(r"`(farm terrain mill tests/data/[^`]+)`", milling)
+    return lines
+
+
+def test_the_docs_terrain_commands_run_as_written(tmp_path):
+    import shlex
+    import shutil
+
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    commands = doc_commands()
+    assert len(commands) == 9 and not any("../shared" in c for c in commands)
+    (tmp_path / "tests" / "data").mkdir(parents=True)
+    shutil.copy(os.path.join(ROOT, "tests", "data", "sunset.ter"), tmp_path / "tests" / "data")
+    cwd = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        for command in commands:
+            res = CliRunner().invoke(cli, shlex.split(command)[1:])
+            assert res.exit_code == 0, f"{command}\n{res.output}"
+    finally:
+        os.chdir(cwd)
+    for name in ("survey.xyz", "kept.xyz", "tin.obj", "dem.exr", "sunset_lod2.stl", "print.stl", "survey.ply",
+                 "c.svg", "c.geojson", "c.png", "sunset.nc"):
+        assert (tmp_path / name).stat().st_size > 0, name
