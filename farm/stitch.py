@@ -30,6 +30,7 @@ import shutil
 from dataclasses import dataclass, field, replace
 from typing import Any, Sequence
 
+from jobs.frames import MAX_FRAMES
 from jobs.graph import Task, TaskGraph
 from projections import FACES, Assembly, image_spec
 from projections.errors import ProjectionError
@@ -39,14 +40,13 @@ from projections.remap import MissingFaceError, equirect_remap, fisheye_remap
 from .errors import TaskInputError
 
 __all__ = ["StitchPlan", "expand_pattern", "plan_faces", "plan_stereo", "plan_stereo_sidecar", "run_stitch",
-           "stitch_frames", "read_views_sidecar", "ViewsSidecar", "SidecarImage", "STAGING",
-           "MAX_FRAMES", "MAX_PIXELS", "MAX_SAMPLES", "MAX_SUPERSAMPLE"]
+           "read_views_sidecar", "ViewsSidecar", "SidecarImage", "STAGING", "MAX_PIXELS", "MAX_SAMPLES",
+           "MAX_SUPERSAMPLE"]
 
 _FRAME = re.compile(r"%(0?\d*)d|(#+)")
 _IMAGE_EXTS = (".exr", ".tif", ".tiff", ".png", ".bmp", ".jpg", ".tga")
 
-# Limits, checked before anything is allocated. An hour at 24 fps is 86,400 frames.
-MAX_FRAMES = 100_000
+# Limits, checked before anything is allocated (the frame count is jobs.frames.MAX_FRAMES).
 MAX_FRAME_NUMBER = 10**9
 #: Output pixels: a 16384² dome master, a 23170-wide panorama.
 MAX_PIXELS = 16384 * 16384
@@ -94,55 +94,6 @@ def expand_pattern(pattern: str, frame: int | None = None, **fields: str) -> str
     if left:
         raise TaskInputError(pattern, f"unknown field {{{left[0]}}} (known here: {', '.join(sorted(fields)) or 'none'})")
     return text
-
-
-# --- frames -------------------------------------------------------------------------------------
-
-_RANGE_ITEM = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?:([xy])\s*(\d+))?)?\s*$")
-
-
-def stitch_frames(text: str) -> tuple[int, ...]:
-    """``jobs.frames.parse_frames``, with the count and the frame numbers bounded before any list is made.
-
-    Examples
-    --------
-    >>> stitch_frames("1-3,7")
-    (1, 2, 3, 7)
-    >>> stitch_frames("0-100000000")
-    Traceback (most recent call last):
-    ...
-    farm.errors.TaskInputError: --frames: '0-100000000' lists 100,000,001 frames, more than the limit of 100,000
-    """
-    from jobs.frames import parse_frames
-
-    count = _listed_count(str(text))
-    if count > MAX_FRAMES:
-        raise TaskInputError("--frames", f"{text!r} lists {count:,} frames, more than the limit of {MAX_FRAMES:,}")
-    return parse_frames(text)
-
-
-def _listed_count(text: str) -> int:
-    """How many frames the items of a range list (duplicates counted), from their bounds alone."""
-    count = 0
-    for item in text.split(","):
-        m = _RANGE_ITEM.match(item)
-        if m is None:
-            continue  # parse_frames says what is wrong with it
-        try:
-            numbers = [int(g) for g in (m.group(1), m.group(2)) if g is not None]
-            step = int(m.group(4) or 1)
-        except ValueError:  # more digits than Python converts
-            raise TaskInputError("--frames", f"{text!r}: a frame number has too many digits") from None
-        big = [n for n in numbers if abs(n) > MAX_FRAME_NUMBER]
-        if big:
-            raise TaskInputError("--frames", f"{text!r}: frame {big[0]} is beyond ±{MAX_FRAME_NUMBER:,}")
-        if len(numbers) == 1:
-            count += 1
-        elif numbers[1] >= numbers[0] and step >= 1:
-            span = numbers[1] - numbers[0] + 1
-            every = (span - 1) // step + 1
-            count += span - every if m.group(3) == "y" else every
-    return count
 
 
 # --- the tgs_interp views sidecar -----------------------------------------------------------------
@@ -564,14 +515,20 @@ def run_stitch(plan: StitchPlan, *, workers: int | None = None, threads: int | N
 
     result = execute(plan.graph, root=plan.root, cluster=None, scheduler=scheduler, workers=workers, threads=threads,
                      progress=progress, allow_constant=allow_constant, client=client)
-    return replace(result, errors=_promote(plan, result))
+    errors, unplaced = _promote(plan, result)
+    return replace(result, errors=errors, done=tuple(t for t in result.done if t not in unplaced),
+                   failed=tuple(sorted(set(result.failed) | unplaced)))
 
 
-def _promote(plan: StitchPlan, result) -> dict:
-    """Link each verified staged output into place; keep a failed one as ``<final>.bad``. Returns the errors."""
+def _promote(plan: StitchPlan, result) -> tuple[dict, set[str]]:
+    """Link each verified staged output into place; keep a failed one as ``<final>.bad``.
+
+    Returns the errors (messages naming the final files) and the tasks whose
+    outputs could not be put in place.
+    """
     errors = dict(result.errors)
+    unplaced: set[str] = set()
     failed = set(result.failed) | set(result.blocked)
-    done = set(result.done)
     for task in plan.graph.tasks:
         finals = plan.finals.get(task.id, ())
         staged = [os.path.join(plan.root, rel) for rel in task.outputs]
@@ -583,16 +540,22 @@ def _promote(plan: StitchPlan, result) -> dict:
             continue
         # This run's verified outputs replace the old ones; an output skipped as already done is put
         # back only where its final file is missing (a final the user replaced by hand stays).
-        if task.id in done:
+        if task.id in result.done:
             todo = list(zip(staged, finals))
         elif not result.interrupted:
             todo = [(s, f) for s, f in zip(staged, finals) if not os.path.exists(f)]
         else:
             todo = []
         for s, f in todo:
-            if not same_file(s, f):
-                _link_into_place(s, f)
-    return errors
+            try:
+                if not same_file(s, f):
+                    _link_into_place(s, f)
+            except OSError as exc:
+                unplaced.add(task.id)
+                errors[task.id] = (f"{os.path.relpath(f, plan.root)}: cannot put the verified output in place "
+                                   f"({exc.strerror or exc}); it is in {os.path.relpath(s, plan.root)}")
+                break
+    return errors, unplaced
 
 
 def _failure(root: str, message: str, staged: Sequence[str], finals: Sequence[str]) -> str:
@@ -600,8 +563,12 @@ def _failure(root: str, message: str, staged: Sequence[str], finals: Sequence[st
     for s, f in zip(staged, finals):
         message = message.replace(s, f).replace(os.path.relpath(s, root), os.path.relpath(f, root))
         if os.path.exists(s + ".bad"):
-            os.replace(s + ".bad", f + ".bad")
-            note = f"kept as {os.path.basename(f)}.bad"
+            try:
+                os.makedirs(os.path.dirname(f), exist_ok=True)
+                os.replace(s + ".bad", f + ".bad")
+                note = f"kept as {os.path.basename(f)}.bad"
+            except OSError:
+                note = f"kept as {os.path.relpath(s, root)}.bad"
             if os.path.exists(f):
                 note += f"; the earlier {os.path.basename(f)} is left as it was"
             kept.append(note)

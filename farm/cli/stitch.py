@@ -49,13 +49,19 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
       farm stitch --stereo --eyes 'w/x.%04d.{eye}.exr' --frames 1-24 --width 1920 --fov 60 \\
                   --eye-separation 0.5 --zero-parallax 20 --out 'x.%04d.{eye}.exr'
     """
+    from jobs.errors import FrameRangeError
+    from jobs.frames import parse_frames
+
     from ..errors import FarmError
-    from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch, stitch_frames
+    from ..stitch import plan_faces, plan_stereo, plan_stereo_sidecar, run_stitch
 
     keep = not delete_inputs
     _finite(aperture=aperture, tilt=tilt, fov=fov, eye_separation=eye_separation, zero_parallax=zero_parallax)
+    try:  # the count is bounded (jobs.frames.MAX_FRAMES) before any frame is listed
+        frame_list = parse_frames(frames) if frames is not None else None
+    except FrameRangeError as exc:
+        raise click.BadParameter(str(exc), param_hint="--frames") from None
     try:
-        frame_list = stitch_frames(frames) if frames is not None else None
         if stereo:
             _refuse(faces=faces, to=to, size=size)
             numbers = {"fov": fov, "eye_separation": eye_separation, "zero_parallax": zero_parallax}

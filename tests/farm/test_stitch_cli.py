@@ -209,13 +209,24 @@ def test_a_second_run_does_only_what_is_missing_and_puts_back_a_deleted_output(t
     assert _run(_DOME, tmp_path).exit_code == 0 and dome.read_bytes() == hand
 
 
+def test_an_output_that_cannot_be_put_in_place_fails_the_frame_and_says_where_it_is(tmp_path):
+    _write_faces(tmp_path, (0, 1), letters="frblt")
+    (tmp_path / "out/dome.0001.exr").mkdir(parents=True)  # a directory where frame 1 goes
+    args = [a if a != "0" else "0-1" for a in _DOME]
+    r = _run(args, tmp_path)
+    assert r.exit_code == 1 and "Traceback" not in r.output
+    assert ("failed: assemble.0001: dome.0001.exr: cannot put the verified output in place (Is a directory); "
+            "it is in .staged/dome.0001.exr") in r.output
+    assert "1 of 2 frames stitched" in r.output and read_image(tmp_path / "out/dome.0000.exr").pixels.shape[0] == 32
+
+
 # --- sizes from the user are bounded before anything is allocated ---------------------------------
 
 @pytest.mark.parametrize("options, message", [
     (["--frames", "0-100000000", "--to", "fisheye", "--size", "32"],
-     "--frames: '0-100000000' lists 100,000,001 frames, more than the limit of 100,000"),
+     "Invalid value for --frames: frame range '0-100000000': names 100000001 frames, more than the limit of 1000000"),
     (["--frames", "0-99,0-999999999x7", "--to", "fisheye", "--size", "32"],
-     "lists 142,857,243 frames, more than the limit of 100,000"),
+     "names at least 142857243 frames, more than the limit of 1000000"),
     (["--frames", "0", "--to", "fisheye", "--size", "32", "--supersample", "1000"],
      "--supersample: 1000: expected 1 to 8 samples per pixel along each axis"),
     (["--frames", "0", "--to", "fisheye", "--size", "100000"],
@@ -224,7 +235,7 @@ def test_a_second_run_does_only_what_is_missing_and_puts_back_a_deleted_output(t
      "--size: 40000: a 40000x20000 panorama is 800,000,000 pixels, more than the limit of 268,435,456"),
     (["--frames", "0", "--to", "fisheye", "--size", "16384", "--supersample", "2"],
      "--supersample: 2 at --size 16384: 1,073,741,824 samples, more than the limit of 268,435,456"),
-    (["--frames", "0-1" + "9" * 5000, "--to", "fisheye", "--size", "32"], "a frame number has too many digits"),
+    (["--frames", "0-1" + "9" * 5000, "--to", "fisheye", "--size", "32"], "(numbers of up to 18 digits)"),
 ])
 def test_sizes_are_bounded_before_anything_is_allocated(tmp_path, options, message):
     import resource
@@ -263,8 +274,8 @@ def test_plan_faces_checks_its_numbers(tmp_path):
         plan_faces(pattern, (0,), "fisheye", 32, str(tmp_path / "o.exr"), aperture=float("nan"))
     with pytest.raises(TaskInputError, match=r"--tilt: inf: expected degrees"):
         plan_faces(pattern, (0,), "fisheye", 32, str(tmp_path / "o.exr"), tilt=float("inf"))
-    with pytest.raises(TaskInputError, match=r"--frames: 100,001 frames, more than the limit of 100,000"):
-        plan_faces(pattern, range(100_001), "fisheye", 32, str(tmp_path / "o.%04d.exr"))
+    with pytest.raises(TaskInputError, match=r"--frames: 1,000,001 frames, more than the limit of 1,000,000"):
+        plan_faces(pattern, range(1_000_001), "fisheye", 32, str(tmp_path / "o.%04d.exr"))
 
 
 # --- the projections library's input checks -------------------------------------------------------
@@ -318,13 +329,13 @@ def _option(args: list[str], name: str) -> str | None:
 
 def _make_inputs(tmp_path: Path, args: list[str]) -> list[str]:
     """Write the files a documented command reads; returns the output files it should make."""
-    from farm.stitch import stitch_frames
+    from jobs.frames import parse_frames
     from projections import stereo_widen
 
     rng = np.random.default_rng(11)
     out = _option(args, "--out")
     if _option(args, "--faces"):
-        frames = stitch_frames(_option(args, "--frames"))
+        frames = parse_frames(_option(args, "--frames"))
         for f in "frbltd":  # two frames of faces; the others are links to them (100 frames in milliseconds)
             paths = [tmp_path / expand_pattern(_option(args, "--faces"), fr, face=f) for fr in frames]
             for p in paths[:2]:
@@ -339,7 +350,7 @@ def _make_inputs(tmp_path: Path, args: list[str]) -> list[str]:
                                 float(_option(args, "--zero-parallax"))).crop
         else:
             crop = int(_option(args, "--crop") or 6)
-        frames = stitch_frames(_option(args, "--frames"))
+        frames = parse_frames(_option(args, "--frames"))
         for fr in frames:
             for e in "LR":
                 write_image(tmp_path / expand_pattern(_option(args, "--eyes"), fr, eye=e),
@@ -364,7 +375,8 @@ def test_the_docs_show_stitch_commands():
 
 @pytest.mark.parametrize("where, line", _doc_commands(), ids=lambda v: v if v.startswith("farm ") else "")
 def test_every_documented_stitch_command_runs(tmp_path, where, line):
-    from farm.stitch import plan_faces, stitch_frames
+    from farm.stitch import plan_faces
+    from jobs.frames import parse_frames
 
     args = shlex.split(line)[1:]
     outputs = _make_inputs(tmp_path, args)
@@ -372,7 +384,7 @@ def test_every_documented_stitch_command_runs(tmp_path, where, line):
         old = os.getcwd()
         os.chdir(tmp_path)
         try:  # as written: planned in full (every face checked, the full-size geometry built)
-            plan = plan_faces(_option(args, "--faces"), stitch_frames(_option(args, "--frames")), _option(args, "--to"),
+            plan = plan_faces(_option(args, "--faces"), parse_frames(_option(args, "--frames")), _option(args, "--to"),
                               int(_option(args, "--size")), _option(args, "--out"),
                               aperture=float(_option(args, "--aperture") or 180),
                               tilt=float(_option(args, "--tilt") or 0),
