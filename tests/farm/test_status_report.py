@@ -628,3 +628,21 @@ def test_a_planned_job_not_started_yet(tmp_path):
     st = job_status(root)
     assert st.driver == "not started" and st.total == 5 and st.counts["pending"] == 5 and st.runs == ()
     assert "0/5 done" in format_status(st)
+
+
+def test_a_damaged_journal_is_named_not_a_traceback(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    root = str(tmp_path / "out")
+    sd = _recorded_job(root)
+    path = os.path.join(sd, "journal.jsonl")
+    lines = open(path).read().splitlines(keepends=True)
+    lines[2] = '{"v": 2, "event": "done", "time": 1003.0, "task": "terrain", "attempt": "first"}\n'
+    with open(path, "w") as fh:
+        fh.writelines(lines)
+    for cmd in ("status", "report", "verify"):
+        run = CliRunner().invoke(cli, [cmd, root])
+        assert run.exit_code == 2, (cmd, run.output)
+        assert f"{path}:3: done.attempt: bad value 'first'" in run.output and "Traceback" not in run.output
