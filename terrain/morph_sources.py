@@ -36,6 +36,9 @@ Point = tuple[float, float]
 Line = tuple[Point, Point]
 LinePair = tuple[Line, Line]
 
+_MAX_SIDE = 65536      # grid points each way, as the generated sources
+_MAX_WORLD_M = 1e9     # metres: camera positions and cell sizes
+_MAX_IMAGE = 65536     # pixels each way of the image strokes refer to
 _TERRAIN_DOC = ("a heightfield file (any supported format), or an integer: the seed of an fBm terrain "
                 "of size × rows points")
 
@@ -166,10 +169,17 @@ class SketchCamera:
 
     def validate(self) -> list[tuple[str, str]]:
         out = []
+        pos = np.asarray(self.position, float)
+        if pos.shape != (3,) or not (np.isfinite(pos).all() and np.abs(pos).max() <= _MAX_WORLD_M):
+            out.append(("position", f"expected [x, y, z], each finite within ±{_MAX_WORLD_M:g} m, got {pos.tolist()}"))
+        for name in ("heading", "pitch", "bank"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and abs(v) <= 3600):
+                out.append((name, f"expected degrees within ±3600, got {v}"))
         if not 0 < self.fov < 180:
             out.append(("fov", f"must be in (0, 180) degrees, got {self.fov}"))
-        if self.width < 1 or self.height < 1:
-            out.append(("width", f"image size must be positive, got {self.width}x{self.height}"))
+        if not (1 <= self.width <= _MAX_IMAGE and 1 <= self.height <= _MAX_IMAGE):
+            out.append(("width", f"image size must be 1..{_MAX_IMAGE} pixels each way, got {self.width}x{self.height}"))
         return out
 
     def camera(self):
@@ -192,12 +202,14 @@ class SketchNoise:
 
     def validate(self) -> list[tuple[str, str]]:
         out = []
-        if not self.noise_strength >= 0:
-            out.append(("noise_strength", f"must be ≥ 0 metres, got {self.noise_strength}"))
-        if not self.terrain_strength >= 0:
-            out.append(("terrain_strength", f"must be ≥ 0, got {self.terrain_strength}"))
-        if not self.scale > 0:
-            out.append(("scale", f"must be positive, got {self.scale}"))
+        if not 0 <= self.noise_strength <= 1e6:
+            out.append(("noise_strength", f"expected 0 ≤ noise_strength ≤ 1e6 metres, got {self.noise_strength}"))
+        if not 0 <= self.terrain_strength <= 1e3:
+            out.append(("terrain_strength", f"expected 0 ≤ terrain_strength ≤ 1000, got {self.terrain_strength}"))
+        if not 0 < self.scale <= 1e6:
+            out.append(("scale", f"expected 0 < scale ≤ 1e6 grid cells, got {self.scale}"))
+        if not 1 <= self.octaves <= 32:
+            out.append(("octaves", f"expected 1..32, got {self.octaves}"))
         return out
 
 
@@ -234,8 +246,16 @@ class SketchSource:
                 out += [("strokes", f"[{i}].{k}: {m}") for k, m in st.validate()]
         if self.size < 2 or (self.rows is not None and self.rows < 2):
             out.append(("size", "a grid needs at least 2 × 2 points"))
-        if not self.cell > 0:
-            out.append(("cell", f"must be positive (metres), got {self.cell}"))
+        elif self.size > _MAX_SIDE or (self.rows is not None and self.rows > _MAX_SIDE):
+            out.append(("size", f"expected 2..{_MAX_SIDE} grid points each way, got {self.size} × {self.rows or self.size}"))
+        if not 0 < self.cell <= _MAX_WORLD_M:
+            out.append(("cell", f"expected 0 < cell ≤ {_MAX_WORLD_M:g} metres, got {self.cell}"))
+        for name in ("altitude", "height"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and abs(v) <= 1e6):
+                out.append((name, f"expected metres within ±1e6, got {v}"))
+        if self.noise is not None:
+            out += [(f"noise.{k}", m) for k, m in self.noise.validate()]
         return out
 
     def base_terrain(self) -> Heightfield:

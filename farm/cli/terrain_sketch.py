@@ -92,7 +92,8 @@ def command(strokes, camera, out, base, size, rows, cell, altitude, noise_streng
         noise = SketchNoise(noise_strength=noise_strength, terrain_strength=terrain_strength, seed=noise_seed)
         bad = noise.validate()
         if bad:
-            raise click.BadParameter(bad[0][1], param_hint=f"--{bad[0][0].replace('_', '-')}")
+            option = {"noise_strength": "noise", "seed": "noise-seed"}.get(bad[0][0], bad[0][0].replace("_", "-"))
+            raise click.BadParameter(bad[0][1], param_hint=f"--{option}")
     if not os.path.isfile(strokes):
         raise click.BadParameter(f"no such file: {strokes}", param_hint="STROKES")
     if base is not None and not os.path.isfile(base):

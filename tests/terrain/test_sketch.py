@@ -558,3 +558,24 @@ def test_the_vectorised_resampling_and_envelope_match_the_loops_they_replace():
             on = (xs >= xa) & (xs <= xb)
             upper[on] = np.maximum(upper[on], np.interp(xs[on], [xa, xb], [ya, yb]))
         np.testing.assert_allclose(envelope(xs, xy[:, 0].copy(), xy[:, 1].copy(), True), upper, atol=1e-9)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--size", "100000000"], "--size: expected 2..65536 grid points"),
+    (["--altitude", "1e39"], "--altitude: expected metres within ±1e6"),
+    (["--noise", "1e308"], "--noise: expected 0 ≤ noise_strength ≤ 1e6"),
+    (["--camera", "{position: [1e308, 0, 60]}"], "position: expected [x, y, z], each finite within ±1e+09 m"),
+    (["--camera", "{position: [0, 0, 60], heading: .nan}"], "heading: expected degrees"),
+    (["--camera", "{position: [0, 0, 60], width: 1000000000}"], "image size must be 1..65536 pixels"),
+])
+def test_sketch_command_bounds_every_number_before_allocating(tmp_path, args, expected):
+    from click.testing import CliRunner
+
+    from farm.cli.terrain_sketch import command
+
+    strokes = tmp_path / "s.yaml"
+    strokes.write_text("strokes:\n  - {mode: mountain, points: [[70, 120], [160, 40], [240, 120]]}\n")
+    cam = ["--camera", "{position: [1280, -300, 80], pitch: -3, width: 320, height: 180}"]
+    r = CliRunner().invoke(command, [str(strokes), "-o", str(tmp_path / "o.exr"), *cam, *args])
+    assert r.exit_code == 2 and expected in r.output, r.output
+    assert not (tmp_path / "o.exr").exists()
