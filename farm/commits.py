@@ -45,6 +45,7 @@ class Started:
     task: str
     attempt: int
     worker: str | None
+    run: str | None = None
 
 
 def commit_file(state_dir: str, pid: int | None = None) -> str:
@@ -75,34 +76,37 @@ def _jsonable(value):
     return str(value)
 
 
-def append_start(state_dir: str, task: str, attempt: int, worker: str | None) -> None:
-    """Record that this worker began ``task`` (flushed, not fsynced: only a machine crash loses it)."""
-    _append(state_dir, {"event": "start", "time": time.time(), "task": task, "attempt": attempt, "worker": worker},
-            sync=False)
+def append_start(state_dir: str, task: str, attempt: int, worker: str | None, run: str | None = None) -> None:
+    """Record that this worker began ``task`` (flushed, not fsynced: only a machine crash loses it).
+    ``run`` names the driver's submission, so a record is never taken for another run's."""
+    _append(state_dir, {"event": "start", "time": time.time(), "task": task, "attempt": attempt, "worker": worker,
+                        "run": run}, sync=False)
 
 
-def append_commit(state_dir: str, record: Done) -> None:
+def append_commit(state_dir: str, record: Done, run: str | None = None) -> None:
     """Record a finished, verified task (flushed and fsynced before the task returns)."""
-    _append(state_dir, record.to_json(), sync=True)
+    _append(state_dir, {**record.to_json(), "run": run}, sync=True)
 
 
-def _parse(line: bytes) -> Done | Started | None:
+def _parse(line: bytes) -> tuple[str | None, Done | Started] | None:
     try:
         data = json.loads(line)
     except ValueError:
         return None  # a line cut short when its writer died
     if not isinstance(data, dict):
         return None
+    run = data.get("run")
+    run = run if isinstance(run, str) else None
     if data.get("event") == "start":
         try:
-            return Started(float(data["time"]), str(data["task"]), int(data["attempt"]), data.get("worker"))
+            return run, Started(float(data["time"]), str(data["task"]), int(data["attempt"]), data.get("worker"), run)
         except (KeyError, TypeError, ValueError):
             return None
     try:
-        event = Event.from_json(data)
+        event = Event.from_json({k: v for k, v in data.items() if k != "run"})
     except EventError:
         return None
-    return event if isinstance(event, Done) else None
+    return (run, event) if isinstance(event, Done) else None
 
 
 class CommitTail:
@@ -118,10 +122,18 @@ class CommitTail:
         except FileNotFoundError:
             return []
 
-    def read(self, rescan: bool = True) -> list[Done | Started]:
-        """New records from every commit file; ``rescan`` also looks for files of new workers."""
+    def skip_to_end(self) -> None:
+        """Start after what the files hold now (a driver reads only what its own run adds)."""
+        for name in self.files():
+            try:
+                self._offsets[name] = os.path.getsize(os.path.join(self.dir, name))
+            except FileNotFoundError:
+                pass
+
+    def read(self, rescan: bool = True) -> list[tuple[str | None, Done | Started]]:
+        """(run, record) for each new record in every commit file; ``rescan`` also looks for files of new workers."""
         names = self.files() if rescan or not self._offsets else list(self._offsets)
-        out: list[Done | Started] = []
+        out: list[tuple[str | None, Done | Started]] = []
         for name in names:
             offset = self._offsets.get(name, 0)
             try:
@@ -141,7 +153,7 @@ class CommitTail:
 
 def read_commits(state_dir: str) -> list[Done]:
     """Every completion record the workers of this job committed (oldest first within each file)."""
-    return [r for r in CommitTail(state_dir).read() if isinstance(r, Done)]
+    return [r for _, r in CommitTail(state_dir).read() if isinstance(r, Done)]
 
 
 def remove_dead_writers(state_dir: str) -> int:

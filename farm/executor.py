@@ -20,8 +20,6 @@ happens to the driver, a finished task is known to be finished. The driver
 """
 from __future__ import annotations
 
-import heapq
-import inspect
 import os
 import queue
 import signal
@@ -44,7 +42,7 @@ from .events import Adopted, Blocked, Done, Failed, Invalid, Lost, RunEnded, Run
 from .journal import Journal
 from .layout import GRAPH_NAME, JOURNAL_NAME, STATE_DIR, state_dir
 from .lock import JobLock
-from .schedule import Schedule
+from .schedule import BAD_WORKER_FAILURES, Schedule
 from .state import fold
 from .tasks.paths import output_path
 from .verify import check_output, file_record
@@ -53,8 +51,8 @@ __all__ = ["execute", "RunResult", "resume_state", "task_fingerprints", "DRAIN_S
 
 #: How long an interrupted run waits for the tasks already running before it stops.
 DRAIN_SECONDS = 6.0
-#: A worker on which this many different tasks failed gets no more tasks of this job.
-BAD_WORKER_FAILURES = 3
+#: How long a run waits with no worker at all before it gives up (a local cluster) or says so.
+NO_WORKERS_SECONDS = 30.0
 #: Environment hook for tests: ``stage:seconds`` makes the driver sleep once at that stage
 #: ("batch": a batch of finished tasks is in hand, "journal": half of it is journaled).
 PAUSE_ENV = "TGS_FARM_TEST_PAUSE"
@@ -351,7 +349,8 @@ def _run(graph, root, sd, ns, journal, lock, stop, say, t0, *, cluster, schedule
                 stop.check()
                 bar.dashboard(c)
                 _check_shared_output(c, sd, cluster, scheduler)
-                driver = _Driver(c, graph, root, sd, sched, journal, lock, stop, bar, fps, allow_constant, timeout)
+                driver = _Driver(c, graph, root, sd, sched, journal, lock, stop, bar, fps, allow_constant, timeout,
+                                 local=local)
                 interrupted = driver.run()
     except (_Stopped, KeyboardInterrupt):
         interrupted = True
@@ -395,7 +394,7 @@ class _Driver:
     """The submit/collect loop of one run (see the module docstring)."""
 
     def __init__(self, client, graph, root, sd, sched: Schedule, journal: Journal, lock: JobLock, stop: _Interrupts,
-                 bar, fps, allow_constant, timeout):
+                 bar, fps, allow_constant, timeout, local: bool = False):
         self.client, self.graph, self.root, self.sd = client, graph, root, sd
         self.sched, self.journal, self.lock, self.stop, self.bar = sched, journal, lock, stop, bar
         self.fps, self.allow_constant, self.timeout = fps, allow_constant, timeout
@@ -403,17 +402,18 @@ class _Driver:
         self.live: dict[str, tuple[str, int, object]] = {}  # key → (task id, attempt, future)
         self.finished: queue.SimpleQueue = queue.SimpleQueue()
         self.tail = CommitTail(sd)
+        self.tail.skip_to_end()  # what is there now was adopted (or refused) before the run
         self.committed: dict[tuple[str, int], Done] = {}
         self.started: set[tuple[str, int]] = set()
         self.done: list[str] = []
         self.errors: dict[str, str] = {}
-        self.failures_by_worker: dict[str, set[str]] = {}
-        self.avoid: set[str] = set()
-        self._ready: list = []  # heap, while Schedule.pop_ready takes no limit
-        self._limit = "limit" in inspect.signature(sched.pop_ready).parameters
+        self.keys: dict[tuple[str, int], str] = {}  # (task id, attempt) → key, while live
         self._window = 0
         self._sized = 0.0
         self._mean = 1.0  # seconds per task, learnt from the commit records
+        self.local = local
+        self._no_workers: float | None = None
+        self._told = False
 
     # -- the loop -----------------------------------------------------------------------------------
     def run(self) -> bool:
@@ -455,29 +455,33 @@ class _Driver:
             if slots:
                 per_slot = max(2, min(32, int(0.25 / max(self._mean, 1e-3)) + 1))
                 self._window = slots * per_slot
+                self._no_workers = None
+            else:
+                self._check_workers(now)
             self._window = self._window or 2
         return self._window
 
-    def _pop(self, n: int) -> list[Task]:
-        if self._limit:
-            return self.sched.pop_ready(n)
-        for t in self.sched.pop_ready():
-            heapq.heappush(self._ready, (-t.priority, self.sched.order[t.id], t.id))
-        out = []
-        while self._ready and len(out) < n:
-            out.append(self.sched.tasks[heapq.heappop(self._ready)[2]])
-        return out
+    def _check_workers(self, now: float) -> None:
+        """No worker at all: say so after a while; a local cluster that lost every worker for good is an error."""
+        if self._no_workers is None:
+            self._no_workers = now
+        elif self.local and now - self._no_workers > NO_WORKERS_SECONDS:
+            raise ClusterError(f"every local worker died and none came back for {NO_WORKERS_SECONDS:.0f} s")
+        elif not self.local and now - self._no_workers > NO_WORKERS_SECONDS and not self._told:
+            self._told = True
+            _say(f"waiting for workers: the scheduler has had none for {NO_WORKERS_SECONDS:.0f} s")
 
     def _top_up(self) -> None:
         room = self._window_size() - len(self.live)
         if room <= 0:
             return
-        ready = self._pop(room)
+        ready = self.sched.pop_ready(room)
         if not ready:
             return
         where = {}
-        if self.avoid:
-            allowed = [w for w in self.client.scheduler_info(n_workers=-1)["workers"] if w not in self.avoid]
+        avoid = self.sched.avoided_workers
+        if avoid:
+            allowed = [w for w in self.client.scheduler_info(n_workers=-1)["workers"] if w not in avoid]
             if allowed:
                 where = {"workers": allowed, "allow_other_workers": False}
         from .worker import run_attempt
@@ -491,16 +495,22 @@ class _Driver:
             keys = [f"{t.kind}-{t.id}#{a}-{self.token}" for t, a in zip(batch, attempts)]
             futures = self.client.map(run_attempt, batch, attempts, [self.fps[t.id] for t in batch], root=self.root,
                                       state_dir=self.sd, allow_constant=self.allow_constant, timeout=self.timeout,
+                                      run=self.token,
                                       key=keys, pure=False, priority=priority, **where)
             for t, a, k, fut in zip(batch, attempts, keys, futures):
                 self.live[k] = (t.id, a, fut)
+                self.keys[(t.id, a)] = k
                 fut.add_done_callback(self.finished.put)
 
     # -- collecting -----------------------------------------------------------------------------------
     def _read_tail(self) -> None:
-        for r in self.tail.read():
+        for run, r in self.tail.read():
+            if run != self.token:
+                continue  # another run's (a worker left over from a driver that died): adopted by the next run
             if isinstance(r, Started):
-                self.started.add((r.task, r.attempt))
+                if (r.task, r.attempt) in self.keys:  # still ours to settle
+                    self.started.add((r.task, r.attempt))
+                    self.sched.started(r.task, time.time())
             else:
                 self.committed[(r.task, r.attempt)] = r
                 if r.start is not None and r.end is not None:
@@ -515,6 +525,7 @@ class _Driver:
             if entry is None:
                 continue  # handled already (drained)
             tid, attempt, _ = entry
+            self.keys.pop((tid, attempt), None)
             self._settle(fut, tid, attempt)
             fut.release()
             if first:
@@ -591,16 +602,14 @@ class _Driver:
     def _lost(self, tid: str, attempt: int, worker: str | None, reason: str) -> None:
         """The task had started when its worker died: an attempt by our policy; retried or failed."""
         self.journal.append(Lost(time.time(), tid, attempt, worker, reason))
-        lost = getattr(self.sched, "lost", None)
-        outcome = lost(tid) if callable(lost) else self.sched.failed_attempt(tid, True)
+        outcome = self.sched.lost(tid)
         if outcome.action == "failed":
             self._final(tid, attempt, reason, worker, None, True, outcome)
 
     def _given_back(self, tid: str, attempt: int, worker: str | None) -> None:
         """The task's worker died before it started it: queue it again, without counting an attempt."""
         self.journal.append(Lost(time.time(), tid, attempt, worker, "its worker died before it started (not counted)"))
-        self.sched.requeue(tid)
-        self.sched.attempts[tid] = attempt - 1  # the next submission is this same attempt
+        self.sched.requeue(tid)  # the next submission is this same attempt
 
     def _failed(self, tid: str, attempt: int, exc: BaseException) -> None:
         from .worker import TaskFailed
@@ -611,11 +620,8 @@ class _Driver:
         log = getattr(exc, "log", None)
         if log and not os.path.exists(log):
             log = None
-        if worker and retryable:  # bad input says nothing about the worker
-            bad = self.failures_by_worker.setdefault(worker, set())
-            bad.add(tid)
-            if len(bad) >= BAD_WORKER_FAILURES:
-                self.avoid.add(worker)
+        if self.sched.worker_failed(worker, tid, retryable):
+            _say(f"{worker} failed {BAD_WORKER_FAILURES} different tasks: it gets no more tasks of this job")
         outcome = self.sched.failed_attempt(tid, retryable)
         if outcome.action == "failed":
             self._final(tid, attempt, message, worker, log, retryable, outcome)
@@ -648,6 +654,7 @@ class _Driver:
             for k, (tid, a, fut) in list(self.live.items()):
                 if (tid, a) in self.committed:
                     del self.live[k]
+                    self.keys.pop((tid, a), None)
                     self._finished(tid, self.committed.pop((tid, a)))
                     fut.release()
         self._read_tail()
@@ -657,6 +664,7 @@ class _Driver:
                 self._finished(tid, rec)
             fut.release()
         self.live.clear()
+        self.keys.clear()
 
 
 def _has_bokeh() -> bool:

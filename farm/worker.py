@@ -35,7 +35,8 @@ def worker_name() -> str:
 
 
 def run_task(task, root: str, allow_constant: bool = False, timeout: float | None = None, *,
-             state_dir: str | None = None, attempt: int = 1, fingerprint: str | None = None) -> dict:
+             state_dir: str | None = None, attempt: int = 1, fingerprint: str | None = None,
+             run: str | None = None) -> dict:
     """Run ``task``, verify its outputs, commit the record of it; returns that record (small).
 
     A new output that fails verification never displaces a previous good
@@ -52,7 +53,7 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
     start = time.time()
     me = worker_name()
     if state_dir is not None:
-        append_start(state_dir, task.id, attempt, me)
+        append_start(state_dir, task.id, attempt, me, run)
     limit_threads()
     log = os.path.join(root, "logs", f"{task.id}.log")
     watchdog = _watchdog(task.id, log, timeout) if timeout else None
@@ -96,14 +97,15 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
     record = Done(time=end, task=task.id, attempt=attempt, worker=me, start=start, end=end, outputs=records,
                   fingerprint=fingerprint, meta=meta)
     if state_dir is not None:
-        append_commit(state_dir, record)
+        append_commit(state_dir, record, run)
     return record.to_json()
 
 
 def run_attempt(task, attempt: int, fingerprint: str | None, root: str, state_dir: str | None,
-                allow_constant: bool = False, timeout: float | None = None) -> dict:
+                allow_constant: bool = False, timeout: float | None = None, run: str | None = None) -> dict:
     """``run_task`` with the per-submission values first, as the driver maps it over a batch."""
-    return run_task(task, root, allow_constant, timeout, state_dir=state_dir, attempt=attempt, fingerprint=fingerprint)
+    return run_task(task, root, allow_constant, timeout, state_dir=state_dir, attempt=attempt, fingerprint=fingerprint,
+                    run=run)
 
 
 def is_retryable(exc: BaseException) -> bool:

@@ -7,7 +7,8 @@ failure), ``fail_until`` (raise while fewer than this many attempts are
 recorded in ``OUTPUT/.farm/probe-attempts/``), ``hang`` (sleep forever),
 ``error`` (raise that builtin exception, e.g. ``"ValueError"``: a
 deterministic error), ``write_seconds`` (sleep halfway through writing, with
-the temporary file open), ``text`` (what to write).
+the temporary file open), ``text`` (what to write), ``empty`` (write an empty
+file: an output that fails verification).
 """
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def run_probe(task, root: str) -> dict:
     if p.get("error"):
         raise getattr(builtins, p["error"])(f"probe {task.id} raised {p['error']} on purpose")
     for rel in task.outputs:
-        text = f"{task.id} {p.get('text', '')}\n"
+        text = "" if p.get("empty") else f"{task.id} {p.get('text', '')}\n"
         with atomic_path(output_path(root, rel)) as tmp, open(tmp, "w") as fh:
             fh.write(text[: len(text) // 2])
             fh.flush()

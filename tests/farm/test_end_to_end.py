@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from farm import Journal, execute, load_spec
+from farm.layout import state_dir
+from farm.state import fold
 from jobs import plan
 from projections import read_image
 
@@ -61,11 +63,11 @@ def test_second_run_renders_nothing(job):
 
 def test_journal_records_each_task_once(job):
     spec, _ = job
-    records = Journal(spec.output).replay()
-    assert {r.state for r in records.values()} == {"done"}
-    assert all(r.runs == 1 and r.attempts == 1 for r in records.values())
-    assert all(o.size > 0 and len(o.sha256) == 64 for r in records.values() for o in r.outputs)
-    workers = {r.worker for r in records.values()}
+    tasks = fold(Journal(state_dir(spec.output, "tiny")).events()).tasks
+    assert {t.state for t in tasks.values()} == {"done"}
+    assert all(t.executions == 1 and t.attempts == 1 for t in tasks.values())
+    assert all(o.size > 0 and len(o.sha256) == 64 for t in tasks.values() for o in t.last_done.outputs)
+    workers = {t.worker for t in tasks.values()}
     assert all(w and w.startswith("tcp://") for w in workers)
 
 
