@@ -1,0 +1,108 @@
+"""The one shape of every extension point: a named table of lazily imported entries.
+
+Renderers, terrain sources, eroders, rigs and projections, image formats,
+task kinds and deliverables are each a ``Registry``: a name maps to
+``"module:attribute"``, imported the first time it is looked up, so listing
+the names (validation, docs, "did you mean") imports nothing heavy. An
+unknown name raises ``UnknownName`` listing the known ones. Adding an
+extension is one module plus one ``add`` line (or one entry in the table),
+after OpenTimelineIO's plugin manifest.
+
+Example
+-------
+>>> kinds = Registry("colour", {"grey": "builtins:str"})
+>>> kinds["grey"] is str
+True
+>>> kinds["gray"]
+Traceback (most recent call last):
+...
+projections.registry.UnknownName: unknown colour 'gray' (known: grey); did you mean 'grey'?
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Mapping
+from typing import Any, Iterator
+
+__all__ = ["Registry", "UnknownName"]
+
+
+class UnknownName(LookupError):
+    """A name that is not in a registry; ``known`` lists the names that are."""
+
+    retryable = False
+
+    def __init__(self, kind: str, name: str, known: tuple[str, ...]):
+        self.kind, self.name, self.known = kind, str(name), tuple(known)
+        close = difflib.get_close_matches(self.name, self.known, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        super().__init__(f"unknown {kind} '{name}' (known: {', '.join(self.known) or 'none'}){hint}")
+
+    def __str__(self) -> str:  # KeyError-like classes quote their message; this one reads as a sentence
+        return self.args[0]
+
+    def __reduce__(self):
+        return (type(self), (self.kind, self.name, self.known))
+
+
+class Registry(Mapping):
+    """``name → "module:attribute"``, imported on first lookup; a read-only mapping of the loaded objects.
+
+    ``names()``, ``in``, ``len`` and iteration never import anything.
+    """
+
+    def __init__(self, kind: str, entries: Mapping[str, str | Any] | None = None):
+        self.kind = kind
+        self._targets: dict[str, str | Any] = {}
+        self._loaded: dict[str, Any] = {}
+        for name, target in (entries or {}).items():
+            self.add(name, target)
+
+    def add(self, name: str, target: str | Any) -> None:
+        """Register ``name`` as ``"module:attribute"`` (or an object, for extensions built at run time)."""
+        if name in self._targets:
+            raise ValueError(f"{self.kind} '{name}' is registered twice")
+        self._targets[name] = target
+        if not isinstance(target, str):
+            self._loaded[name] = target
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._targets)
+
+    def target(self, name: str) -> str:
+        """Where ``name`` lives, as ``"module:attribute"``, without importing it."""
+        t = self._lookup(name)
+        return t if isinstance(t, str) else f"{type(t).__module__}:{getattr(t, '__qualname__', t)}"
+
+    def _lookup(self, name: str):
+        try:
+            return self._targets[name]
+        except (KeyError, TypeError):  # TypeError: an unhashable "name" from a bad spec
+            raise UnknownName(self.kind, name if isinstance(name, str) else repr(name), self.names()) from None
+
+    def __getitem__(self, name: str) -> Any:
+        if isinstance(name, str) and name in self._loaded:
+            return self._loaded[name]
+        target = self._lookup(name)
+        module, _, attribute = target.partition(":")
+        value = importlib.import_module(module)
+        for part in attribute.split(".") if attribute else ():
+            value = getattr(value, part)
+        self._loaded[name] = value
+        return value
+
+    def __contains__(self, name: object) -> bool:
+        try:
+            return name in self._targets
+        except TypeError:
+            return False
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._targets)
+
+    def __len__(self) -> int:
+        return len(self._targets)
+
+    def __repr__(self) -> str:
+        return f"Registry({self.kind!r}, {', '.join(self._targets)})"
