@@ -13,10 +13,11 @@ Example
 >>> kinds = Registry("colour", {"grey": "builtins:str"})
 >>> kinds["grey"] is str
 True
->>> kinds["gray"]
-Traceback (most recent call last):
-...
-projections.registry.UnknownName: unknown colour 'gray' (known: grey); did you mean 'grey'?
+>>> try:
+...     kinds["gray"]
+... except UnknownName as exc:
+...     print(exc)
+unknown colour 'gray' (known: grey); did you mean 'grey'?
 """
 from __future__ import annotations
 
