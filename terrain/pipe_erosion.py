@@ -40,11 +40,16 @@ sampled bilinearly, which does not conserve mass where the flow converges or
 diverges; with ``conserve`` (default) a global mass fixer rescales the
 suspended sediment after each advection to what it was before (Priestley
 1993), and the correction it applied is reported. That correction is not
-small: on the 1024² fBm terrain of benchmarks/bench_morph_erosion.py, 200
-steps, it moves 0.78 times the volume the erosion displaces, so a large part of
-the semi-Lagrangian result is the fixer's global rescaling rather than
-transport. The flux form runs at the same speed or faster (it samples no
-backtraced point). Suspended sediment left at the end is deposited where it is.
+small: on the 1024² fBm terrain of ``benchmarks/bench_morph_erosion.py --pipe``,
+200 steps, it moves 0.78 times the volume the erosion displaces, so a large
+part of the semi-Lagrangian result is the fixer's global rescaling rather than
+transport (on a uniform slope it even lays sediment on the upper slope, where
+none comes from above; a test shows it). The flux form costs the same (14.9 s
+of CPU against 15.4 s there) and displaces about 1.8 times the volume, since
+the sediment that reaches a pit settles in it. Its weakness: on a uniform
+slope, first-order upwind transport lets deposition bands a few cells apart
+form in the deeper water downhill. Suspended sediment left at the end is
+deposited where it is.
 
 Every pass reads one buffer and writes another and sums go row by row in a
 fixed order, so a run is the same bit for bit on any number of numba threads.
