@@ -210,7 +210,8 @@ def lod_meshes(hf: Heightfield, levels: int | None = None, split: int = 2, *, sm
     level (no cracks between levels) and every level's bounding box is the
     terrain's. On a grid of 2^k + 1 points these are :func:`pyramid`'s levels;
     on any other the last row and column of cells are narrower. ``smooth=True``
-    low-passes with a [1 2 1]/4 binomial filter before each halving. ``levels``
+    low-passes with a [1 2 1]/4 binomial filter before each halving (by index:
+    the narrower edge cells weigh as full ones). ``levels``
     counts all levels including the full one; by default halving goes on while
     both sides keep at least 2 points.
 
