@@ -466,7 +466,8 @@ def test_report_in_headless_chromium(job, tmp_path):
 @pytest.mark.slow
 def test_status_of_a_running_farm_run(tmp_path):
     spec = tmp_path / "live.yaml"
-    spec.write_text(SPEC.replace("frames: 0-3", "frames: 0-23").replace("width: 32, height: 24", "width: 160, height: 120"))
+    spec.write_text(SPEC.replace("frames: 0-3", "frames: 0-23").replace("{frame: 3,", "{frame: 23,")
+                    .replace("width: 32, height: 24", "width: 160, height: 120"))
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (os.getcwd(), os.environ.get("PYTHONPATH")) if p)}
     proc = subprocess.Popen([sys.executable, "-m", "farm.cli", "run", str(spec), "--no-progress"], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
