@@ -217,9 +217,7 @@ class Builder:
         if not isinstance(value, dict):
             self.fail(path, f"expected a mapping, got {_show(value)}")
             raise _Invalid
-        fields = [f for f in dataclasses.fields(cls) if f.init]
-        by_key = {yaml_key(f): f for f in fields}
-        hints = typing.get_type_hints(cls)
+        fields, by_key, hints = _layout(cls)
         ok = True
         for key in value:
             if key not in by_key and key not in skip:
@@ -312,6 +310,13 @@ def unknown_name(what: str, name: object, known, extra=(), *, show: bool = False
     """
     named = f" {_show(name)}" if show else ""
     return f"unknown {what}{named}{suggest(name, list(known) + list(extra))} (known: {', '.join(map(str, known))})"
+
+
+@functools.lru_cache(maxsize=None)
+def _layout(cls: type) -> tuple[list, dict, dict]:
+    """(init fields, fields by YAML key, resolved type hints) of a dataclass; once per class (10,000 keyframes)."""
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    return fields, {yaml_key(f): f for f in fields}, typing.get_type_hints(cls)
 
 
 def _partial(cls: type, fields, kwargs: dict) -> Any:
