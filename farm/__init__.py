@@ -4,11 +4,14 @@ from __future__ import annotations
 from .errors import ClusterError, FarmError, OutputCheckError, TaskInputError
 from .executor import RunResult, execute, resume_state
 from .journal import Journal, TaskRecord
+from .layout import stitch_namespace, state_dir
+from .lock import JobLock, LockHeld
 from .report import write_report
 from .status import JobStatus, NoJobError, format_status, job_status
 
 __all__ = [
     "execute", "RunResult", "resume_state", "Journal", "TaskRecord", "load_spec", "plan_spec",
+    "state_dir", "stitch_namespace", "JobLock", "LockHeld",
     "FarmError", "ClusterError", "OutputCheckError", "TaskInputError",
     "job_status", "format_status", "JobStatus", "NoJobError", "write_report",
 ]

@@ -13,7 +13,7 @@ import os
 import re
 
 __all__ = ["STATE_DIR", "JOURNAL_NAME", "GRAPH_NAME", "LOCK_NAME", "COMMITS_DIR", "state_dir", "namespaces",
-           "valid_namespace"]
+           "valid_namespace", "stitch_namespace"]
 
 STATE_DIR = ".farm"
 JOURNAL_NAME = "journal.jsonl"
@@ -51,3 +51,14 @@ def namespaces(root: str) -> list[str]:
                                       or os.path.exists(os.path.join(d, GRAPH_NAME))):
             out.append(name)
     return out
+
+
+def stitch_namespace(graph) -> str:
+    """``stitch-<8 hex>`` of a stitch graph's outputs and inputs: the same stitch run again finds its own
+    state, and a different stitch into the same folder never shares task ids with it."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for t in graph.tasks:
+        h.update(repr((t.outputs, t.inputs)).encode())
+    return f"stitch-{h.hexdigest()[:8]}"

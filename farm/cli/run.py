@@ -22,9 +22,14 @@ def command(spec, scheduler, workers, threads, retries, preview_every, no_progre
     from jobs import plan
 
     from .. import execute, load_spec
+    from .errors import EXIT_INTERRUPTED
 
-    job = load_spec(spec)
-    graph = plan(job)
+    try:  # the run itself drains on Ctrl-C; before it starts there is nothing to keep
+        job = load_spec(spec)
+        graph = plan(job)
+    except KeyboardInterrupt:
+        click.echo("interrupted before anything ran", err=True)
+        sys.exit(EXIT_INTERRUPTED)
     ex = job.execution
     result = execute(graph, job.output, job.cluster, scheduler=scheduler, workers=workers, threads=threads,
                      retries=ex.retries if retries is None else retries, allow_constant=ex.allow_constant,
