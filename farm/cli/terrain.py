@@ -93,7 +93,7 @@ def convert(src, dst, spacing, height_range, fill_nodata):
     from terrain.formats import convert as convert_file
     from terrain.formats import format_for
 
-    format_for(src), format_for(dst)
+    format_for(src)  # an unknown extension is the first thing to hear about
     refuse_overlap(with_sidecars(dst) if format_for(dst).name == "r16" else [dst], with_sidecars(src))
     options = {}
     if spacing is not None:

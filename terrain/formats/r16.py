@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
-from ._atomic import atomic_write_bytes, atomic_write_text
+from ._atomic import atomic_path
 from .image import _geometry, read_sidecar
 from .quant16 import dequantise16, quantise16
 
@@ -88,5 +88,10 @@ def write_r16(path: str | os.PathLike, hf: Heightfield) -> None:
     v, quant = quantise16(hf, path)
     meta = {"shape": list(hf.shape), **quant}
     data = v.astype("<u2")[::-1].tobytes()
-    atomic_write_text(path + ".json", json.dumps(meta, indent=1) + "\n")
-    atomic_write_bytes(path, data)
+    # both files are complete before either replaces its old version, so a failed write never leaves a new
+    # sidecar beside old samples
+    with atomic_path(path) as tmp_data, atomic_path(path + ".json") as tmp_side:
+        with open(tmp_data, "wb") as fh:
+            fh.write(data)
+        with open(tmp_side, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(json.dumps(meta, indent=1) + "\n")
