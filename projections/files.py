@@ -28,11 +28,19 @@ _HOST = re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname())[:40] or "host"
 _TEMP = re.compile(r"^\..*\.farmtmp-(?P<host>[A-Za-z0-9_-]+)-(?P<pid>\d+)-[A-Za-z0-9_]+(\.[A-Za-z0-9]+)?$")
 
 
-def file_mode() -> int:
-    """The mode a finished file gets: 0666 less the umask (mkstemp alone would leave 0600)."""
+def _read_umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
-    return 0o666 & ~mask
+    return mask
+
+
+# Read once: os.umask can only be read by setting it, which races with threads creating files.
+_MODE = 0o666 & ~_read_umask()
+
+
+def file_mode() -> int:
+    """The mode a finished file gets: 0666 less the umask at start-up (mkstemp alone would leave 0600)."""
+    return _MODE
 
 
 @contextmanager
