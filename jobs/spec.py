@@ -91,6 +91,12 @@ class CameraSection:
             out.append(("fov", f"expected a field of view between 0 and 180 degrees, got {self.fov}"))
         return out
 
+    def fovs(self) -> tuple[float, ...]:
+        """The horizontal field of view of each inline keyframe (fov, else from zoom, else ``fov``)."""
+        from projections import zoom_to_fov
+
+        return tuple(k.fov if k.fov is not None else zoom_to_fov(k.zoom) if k.zoom else self.fov for k in self.keyframes)
+
     def span(self) -> tuple[int, int] | None:
         """First and last keyframe of inline keyframes (None for a script, whose frames come from the file)."""
         if not self.keyframes:
@@ -302,6 +308,7 @@ def _check_tgs(b: Builder, cam: CameraSection, parts: dict) -> None:
         return
     first, last = min(k.frame for k in keys), max(k.frame for k in keys)
     parts["camera_span"] = (first, last)
+    parts["camera_fovs"] = tuple(float(k.fov) for k in keys)
     if "frames" not in parts and "frames" not in b.source.data:
         parts["frames"] = tuple(range(first, last + 1))
 
@@ -323,15 +330,30 @@ def _check_span(b: Builder, cam: CameraSection, frames: tuple[int, ...], span: t
                      "to allow that, or shorten frames)")
 
 
-def _check_task_count(b: Builder, frames: tuple[int, ...], view: ViewSection) -> None:
-    """The plan holds a task per view per frame in memory (about 2 kB each): bound their number."""
-    from projections import Camera, ProjectionError
+def _check_views(b: Builder, view: ViewSection, fovs: tuple[float, ...], frames: tuple[int, ...] | None) -> None:
+    """What the rig makes of the path's cameras, before anything renders: the views it can build
+    at the path's widest and narrowest field of view, their sizes, and the task count.
 
-    try:
-        per_frame = len(view.rig.views(Camera()))
-    except (ProjectionError, ValueError, ArithmeticError):
-        return  # the planner reports what this rig cannot do with the path's cameras
-    if len(frames) * per_frame > MAX_RENDER_TASKS:
+    The plan holds a task per view per frame in memory (about 2 kB each), so their number is bounded.
+    """
+    from projections import Camera, ProjectionError
+    from projections.rigs import MAX_IMAGE_SIDE
+
+    per_frame = None
+    for fov in sorted({min(fovs), max(fovs)}) if fovs else (90.0,):
+        try:
+            views = view.rig.views(Camera(fov=fov))
+        except (ProjectionError, ValueError, ArithmeticError) as exc:
+            b.fail(f"view.{view.kind}", f"with the camera path's {fov:g} degree field of view: {exc}")
+            return
+        per_frame = len(views)
+        for v in views:
+            w, h = v.camera.width, v.camera.height
+            if max(w, h) > MAX_IMAGE_SIDE:
+                b.fail(f"view.{view.kind}", f"with the camera path's {fov:g} degree field of view the {v.name} view "
+                                            f"is {w}x{h} pixels, more than the limit of {MAX_IMAGE_SIDE} a side")
+                return
+    if frames and per_frame and len(frames) * per_frame > MAX_RENDER_TASKS:
         b.fail("frames", f"{len(frames)} frames × {per_frame} views per frame ({view.kind}) make {len(frames) * per_frame} "
                          f"render tasks, more than the limit of {MAX_RENDER_TASKS} per job; split the job")
 
@@ -484,8 +506,9 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         _check_tgs(b, cam, parts)
     elif cam is not None:
         parts["camera_span"] = cam.span()
-    if "frames" in parts and "view" in parts:
-        _check_task_count(b, parts["frames"], parts["view"])
+        parts["camera_fovs"] = cam.fovs()
+    if "view" in parts:
+        _check_views(b, parts["view"], parts.pop("camera_fovs", ()), parts.get("frames"))
     span = parts.pop("camera_span", None)
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))

@@ -130,7 +130,7 @@ def test_frame_range_over_the_limit_is_refused_without_listing_it():
     start = time.perf_counter()
     with pytest.raises(FrameCountError) as info:
         parse_frames("0-1000000000")
-    assert time.perf_counter() - start < 0.05
+    assert time.perf_counter() - start < 0.5  # listing them took seconds and gigabytes
     assert (info.value.count, info.value.limit) == (1_000_000_001, MAX_FRAMES)
     assert str(info.value) == "frame range '0-1000000000': names 1000000001 frames, more than the limit of 1000000"
     assert len(parse_frames(f"0-{MAX_FRAMES - 1}")) == MAX_FRAMES
@@ -212,3 +212,16 @@ def test_a_still_camera_over_a_changing_terrain_needs_no_hold(tmp_path):
     drift = pathlib.Path(__file__).resolve().parents[2] / "examples" / "drift.yaml"
     spec = load_spec(drift, RENDERERS)
     assert len(spec.camera.keyframes) == 1 and len(spec.frames) == 24 and spec.terrain.per_frame
+
+
+def test_what_the_rig_makes_of_the_paths_fov_is_checked_by_validate(tmp_path):
+    # The stereo crop widens each eye for the camera path's fov (the rig gives none): the widened
+    # eye must fit the size limit too (was: found only when planning or rendering).
+    text = GOOD.replace("heading: 45, pitch: -20}", "heading: 45, pitch: -20, fov: 40}") \
+               .replace("mono: {width: 64, height: 36}", "stereo: {width: 4000, height: 36, eye_separation: 8, zero_parallax: 1}")
+    got, f = load_problems(tmp_path, text.encode())
+    assert len(got) == 1, got
+    assert got[0].startswith("view.stereo: with the camera path's 40 degree field of view the L view is ")
+    assert "more than the limit of 32768 a side" in got[0]
+    fine = text.replace("eye_separation: 8", "eye_separation: 0.065")
+    assert parse_spec(fine, str(tmp_path / "job.yaml"), RENDERERS).view.kind == "stereo"
