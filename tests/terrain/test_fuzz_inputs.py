@@ -175,3 +175,46 @@ def test_the_seeds_themselves_make_terrain(tmp_path):
         name = "s.svg" if text.startswith("<") else "s.yaml"
         r, out, seconds = _run(tmp_path, name, text.encode())
         assert r.exit_code == 0, (k, r.output)
+
+
+def test_mutated_ter_files_get_one_verdict_from_every_reader(tmp_path):
+    """Data reader, info and validation read a .ter the same way: all accept it or all refuse it with the same
+    TerrainFormatError, in milliseconds, whatever its header claims."""
+    import struct
+
+    from terrain import TerrainFormatError, read_heightfield, read_info
+    from terrain.formats import probe_heightfield
+
+    rng = random.Random(7)
+    vals = np.arange(-30, 33, dtype="<i2").reshape(7, 9)
+    good = (b"TERRAGENTERRAIN " + b"SIZE" + struct.pack("<hxx", 6) + b"XPTS" + struct.pack("<Hxx", 9)
+            + b"YPTS" + struct.pack("<Hxx", 7) + b"SCAL" + struct.pack("<3f", 30, 30, 30) + b"CRAD"
+            + struct.pack("<f", 6370) + b"CRVM" + struct.pack("<I", 0) + b"ALTW" + struct.pack("<hh", 80, 3)
+            + vals.tobytes() + b"\0\0" + b"EOF ")
+    p = tmp_path / "m.ter"
+    for _ in range(300):
+        data = bytearray(good)
+        kind = rng.randrange(5)
+        if kind == 0:  # a random byte in the header
+            data[rng.randrange(16, 80)] = rng.randrange(256)
+        elif kind == 1:  # truncated
+            data = data[:rng.randrange(len(data))]
+        elif kind == 2:  # a size claim out of all proportion
+            k = rng.choice([20, 28, 36])
+            data[k:k + 2] = struct.pack("<H", rng.choice([0, 1, 2, 32767, 32768, 65535]))
+        elif kind == 3:  # an odd SCAL
+            data[40:52] = struct.pack("<3f", *(rng.choice([0.0, -30.0, 1e30, 3e38, float("nan"), 30.0]) for _ in range(3)))
+        else:  # bytes inserted or removed
+            k = rng.randrange(16, len(data))
+            data = data[:k] + (bytes(rng.randrange(1, 5)) if rng.random() < 0.5 else b"") + data[k + rng.randrange(0, 3):]
+        p.write_bytes(bytes(data))
+        verdicts = []
+        for fn in (read_heightfield, read_info, probe_heightfield):
+            t = time.perf_counter()
+            try:
+                fn(p)
+                verdicts.append("ok")
+            except TerrainFormatError as exc:
+                verdicts.append(exc.message)
+            assert time.perf_counter() - t < 1.0
+        assert len(set(verdicts)) == 1, (bytes(data[:80]), verdicts)
