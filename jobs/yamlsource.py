@@ -173,8 +173,9 @@ def load_located(text: str, file: str) -> Located:
             lines[path] = n.start_mark.line + 1
             if n.tag not in _SAFE_TAGS:
                 # Object tags (!!python/object …) are never constructed, and not silently dropped either.
-                raise yaml.MarkedYAMLError(problem=f"the tag {n.tag} is not allowed in a job spec",
-                                           problem_mark=n.start_mark)
+                what = "merge keys (<<)" if n.tag == "tag:yaml.org,2002:merge" else f"the tag {n.tag}"
+                raise yaml.MarkedYAMLError(problem=f"{what} are not allowed in a job spec" if "<<" in what
+                                           else f"{what} is not allowed in a job spec", problem_mark=n.start_mark)
             if isinstance(n, yaml.MappingNode):
                 out: dict = {}
                 for key_node, value_node in n.value:

@@ -225,3 +225,8 @@ def test_what_the_rig_makes_of_the_paths_fov_is_checked_by_validate(tmp_path):
     assert "more than the limit of 32768 a side" in got[0]
     fine = text.replace("eye_separation: 8", "eye_separation: 0.065")
     assert parse_spec(fine, str(tmp_path / "job.yaml"), RENDERERS).view.kind == "stereo"
+
+
+def test_merge_keys_are_named(tmp_path):
+    got, f = load_problems(tmp_path, (GOOD + "execution: &e {retries: 1}\ncluster:\n  <<: *e\n").encode())
+    assert got == [f"<spec>: not valid YAML: merge keys (<<) are not allowed in a job spec ({f}:17)"]
