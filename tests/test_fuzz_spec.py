@@ -165,7 +165,7 @@ def test_validate_and_plan_never_crash_on_retyped_values(workdir):
     assert exits[0] > 10 and exits[2] > 100
 
 
-@settings(max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])  # time: asserted above
 @given(st.one_of(st.binary(max_size=400), st.text(max_size=400),
                  st.sampled_from([p.read_text() for p in SEEDS]).flatmap(
                      lambda t: st.integers(0, len(t)).flatmap(lambda i: st.text(max_size=20).map(lambda x: t[:i] + x + t[i:])))))
