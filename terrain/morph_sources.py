@@ -88,6 +88,20 @@ def _terrain(value: str | int, size: int, rows: int | None, cell: float, height:
     return _read(str(value))
 
 
+def _generated_grid_problems(src) -> list[tuple[str, str]]:
+    """The grid of a flat or generated terrain (``size``, ``rows``, ``cell``, ``height``), bounded before allocating."""
+    out = []
+    if src.size < 2 or (src.rows is not None and src.rows < 2):
+        out.append(("size", "a grid needs at least 2 × 2 points"))
+    elif src.size > _MAX_SIDE or (src.rows is not None and src.rows > _MAX_SIDE):
+        out.append(("size", f"expected 2..{_MAX_SIDE} grid points each way, got {src.size} × {src.rows or src.size}"))
+    if not 0 < src.cell <= _MAX_WORLD_M:
+        out.append(("cell", f"expected 0 < cell ≤ {_MAX_WORLD_M:g} metres, got {src.cell}"))
+    if not (np.isfinite(src.height) and abs(src.height) <= 1e6):
+        out.append(("height", f"expected metres within ±1e6, got {src.height}"))
+    return out
+
+
 def _terrain_problems(name: str, value) -> list[tuple[str, str]]:
     from .errors import TerrainFormatError
     from .formats import probe_heightfield
@@ -126,15 +140,24 @@ class MorphSource:
 
     def validate(self) -> list[tuple[str, str]]:
         out = _terrain_problems("from_", self.from_) + _terrain_problems("to", self.to)
-        arr = np.asarray(self.lines, float).reshape(-1, 2, 2, 2) if self.lines else np.zeros((0, 2, 2, 2))
+        try:
+            arr = np.asarray(self.lines, float).reshape(-1, 2, 2, 2) if self.lines else np.zeros((0, 2, 2, 2))
+        except (TypeError, ValueError):
+            arr = np.zeros((0, 2, 2, 2))
+            out.append(("lines", "expected line pairs [[[x0, y0], [x1, y1]], [[x0, y0], [x1, y1]]] of numbers"))
         for i, pair in enumerate(arr):
             for which, line in zip(("start", "stop"), pair):
-                if not np.isfinite(line).all() or np.hypot(*(line[1] - line[0])) <= 1e-9:
+                if not np.isfinite(line).all() or np.abs(line).max() > _MAX_WORLD_M:
+                    out.append(("lines", f"pair {i}: the {which} line needs finite coordinates within ±{_MAX_WORLD_M:g}"))
+                elif np.hypot(*(line[1] - line[0])) <= 1e-9:
                     out.append(("lines", f"pair {i}: the {which} line has zero length"))
-        if not self.a > 0:
+        if not 0 < self.a < np.inf:
             out.append(("a", f"must be positive, got {self.a}"))
-        if not self.b >= 0:
+        if not 0 <= self.b < np.inf:
             out.append(("b", f"must be ≥ 0, got {self.b}"))
+        if not np.isfinite(self.p):
+            out.append(("p", f"must be a finite number, got {self.p}"))
+        out += _generated_grid_problems(self)
         return out
 
     def endpoints(self) -> tuple[Heightfield, Heightfield]:
@@ -244,16 +267,11 @@ class SketchSource:
         else:
             for i, st in enumerate(self.strokes):
                 out += [("strokes", f"[{i}].{k}: {m}") for k, m in st.validate()]
-        if self.size < 2 or (self.rows is not None and self.rows < 2):
-            out.append(("size", "a grid needs at least 2 × 2 points"))
-        elif self.size > _MAX_SIDE or (self.rows is not None and self.rows > _MAX_SIDE):
-            out.append(("size", f"expected 2..{_MAX_SIDE} grid points each way, got {self.size} × {self.rows or self.size}"))
-        if not 0 < self.cell <= _MAX_WORLD_M:
-            out.append(("cell", f"expected 0 < cell ≤ {_MAX_WORLD_M:g} metres, got {self.cell}"))
-        for name in ("altitude", "height"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and abs(v) <= 1e6):
-                out.append((name, f"expected metres within ±1e6, got {v}"))
+        out += _generated_grid_problems(self)
+        if not (np.isfinite(self.altitude) and abs(self.altitude) <= 1e6):
+            out.append(("altitude", f"expected metres within ±1e6, got {self.altitude}"))
+        if isinstance(self.camera, SketchCamera):
+            out += [(f"camera.{k}", m) for k, m in self.camera.validate()]
         if self.noise is not None:
             out += [(f"noise.{k}", m) for k, m in self.noise.validate()]
         return out

@@ -105,3 +105,20 @@ def test_sources_load_through_the_job_spec(tmp_path):
     text = base + "terrain:\n  fbm: {seed: 2, size: 65, octaves: 4}\n\ncamera:" + rest
     spec = spec_mod.parse_spec(text, str(tmp_path / "s.yaml"), RENDERERS)
     assert spec.terrain.source == FbmSource(seed=2, size=65, octaves=4)
+
+
+def test_morph_and_sketch_sources_report_bad_values_instead_of_raising(tmp_path):
+    from terrain.morph_sources import MorphSource, SketchCamera, SketchSource
+
+    fields = lambda src: sorted({f for f, _ in src.validate()})  # noqa: E731
+    assert fields(MorphSource(from_=1, to=2, lines=((1, 2), (3,)))) == ["lines"]  # ragged: was a bare ValueError
+    assert fields(MorphSource(from_=1, to=2, lines=((((0, 0), (1e300, 0)), ((0, 0), (1, 0))),))) == ["lines"]
+    assert fields(MorphSource(from_=1, to=2, size=100_000_000)) == ["size"]  # was 80 PB asked of numpy
+    assert fields(MorphSource(from_=1, to=2, a=float("inf"), p=float("nan"))) == ["a", "p"]
+    cam = SketchCamera(position=(0.0, 0.0, 50.0), fov=500.0)
+    assert fields(SketchSource(camera=cam, size=257)) == ["camera.fov"]
+    cut = tmp_path / "cut.ter"
+    cut.write_bytes(open("/work/shared/samples/ter/sunset.ter", "rb").read()[:3000])
+    problems = MorphSource(from_=str(cut), to=2).validate()
+    assert [f for f, _ in problems] == ["from_"] and "truncated" in problems[0][1]
+    assert [f for f, _ in SketchSource(camera=SketchCamera((0.0, 0.0, 50.0)), base=str(cut)).validate()] == ["base"]
