@@ -139,6 +139,9 @@ class _DuplicateKey(ValueError):
     pass
 
 
+_MISSING = object()
+
+
 def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
     seen: dict[str, Any] = {}
     for key, value in pairs:
@@ -149,7 +152,10 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
 
 
 def _shown(value: Any) -> str:
-    text = json.dumps(value)
+    try:
+        text = json.dumps(value)
+    except (RecursionError, ValueError):  # nested almost as deep as the reader allows
+        text = type(value).__name__
     return text if len(text) <= 40 else text[:37] + "..."
 
 
@@ -199,7 +205,8 @@ def read_views_sidecar(path: str | os.PathLike) -> ViewsSidecar:
 
 def _sidecar_images(data: Any, problems: list[str]) -> list[SidecarImage]:
     if not isinstance(data, dict):
-        problems.append(f"expected a JSON object (a tgs_interp views sidecar), got {type(data).__name__} {_shown(data)}")
+        problems.append(f"expected a JSON object (a tgs_interp views sidecar), got {type(data).__name__} "
+                        f"{_shown(data)}")
         return []
     entries = data.get("images", _MISSING)
     if entries is _MISSING:
@@ -222,11 +229,12 @@ def _sidecar_images(data: Any, problems: list[str]) -> list[SidecarImage]:
     return out
 
 
-_MISSING = object()
+def _is_whole(value: Any, low: int, high: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
 
 
 def _whole(where: str, value: Any, low: int, high: int, what: str, problems: list[str]) -> int | None:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+    if not _is_whole(value, low, high):
         problems.append(f"{where}: expected {what} ({low:,} to {high:,}), got {_shown(value)}")
         return None
     return value
@@ -252,8 +260,7 @@ def _sidecar_image(i: int, entry: Any, problems: list[str]) -> SidecarImage | No
         problems.append(f"{where}.view: expected a view name (L, R, a face letter) or null, got {_shown(view)}")
     crop = entry.get("crop")
     if crop is not None:
-        if (not isinstance(crop, list) or len(crop) != 2
-                or any(isinstance(c, bool) or not isinstance(c, int) or not 0 <= c <= MAX_SIDECAR_PIXELS for c in crop)):
+        if not (isinstance(crop, list) and len(crop) == 2 and all(_is_whole(c, 0, MAX_SIDECAR_PIXELS) for c in crop)):
             problems.append(f"{where}.crop: expected [left, right] whole numbers of pixels (0 to "
                             f"{MAX_SIDECAR_PIXELS:,}) or null, got {_shown(crop)}")
         else:
@@ -461,14 +468,16 @@ def plan_stereo(eyes: str, frames: Sequence[int], out: str, *, width: int | None
     return _graph(entries, "stitch-stereo")
 
 
-def _find_image(directory: str, stem: str, ext: str | None) -> str:
-    base = os.path.join(directory, stem)
-    if ext:
-        return os.path.abspath(base + (ext if ext.startswith(".") else "." + ext))
-    for e in _IMAGE_EXTS:
+def _find_image(directory: str, image: SidecarImage, ext: str | None, sidecar: str) -> str:
+    base = os.path.join(directory, image.image)
+    named = f"named by {sidecar} {image.where}.image"
+    exts = [ext if ext.startswith(".") else "." + ext] if ext else _IMAGE_EXTS
+    for e in exts:
         if os.path.exists(base + e):
             return os.path.abspath(base + e)
-    raise TaskInputError(base + ".*", f"no rendered image found (looked for {' '.join(_IMAGE_EXTS)})")
+    if ext:
+        raise TaskInputError(os.path.abspath(base + exts[0]), f"no such file ({named})")
+    raise TaskInputError(base + ".*", f"no rendered image found (looked for {' '.join(_IMAGE_EXTS)}; {named})")
 
 
 def plan_stereo_sidecar(sidecar: str, out: str, *, images: str | None = None, ext: str | None = None,
@@ -497,8 +506,8 @@ def plan_stereo_sidecar(sidecar: str, out: str, *, images: str | None = None, ex
         if left.final_width != right.final_width:
             raise TaskInputError(sidecar, f"frame {frame}: final_width L {left.final_width} ({left.where}) and R "
                                           f"{right.final_width} ({right.where}) differ")
-        plan.append(_eye_entry(frame, _find_image(directory, left.image, ext), _find_image(directory, right.image, ext),
-                               out, left.final_width, crop, keep_eyes))
+        eyes = [_find_image(directory, im, ext, sidecar) for im in (left, right)]
+        plan.append(_eye_entry(frame, *eyes, out, left.final_width, crop, keep_eyes))
     return _graph(plan, "stitch-stereo", extra_inputs=(os.path.abspath(sidecar),))
 
 
@@ -511,10 +520,11 @@ def run_stitch(plan: StitchPlan, *, workers: int | None = None, threads: int | N
     Outputs are staged and verified (see the module docstring); a failure's
     message names the final file and where the bad image was kept.
     """
-    from . import execute
+    from . import execute, stitch_namespace
 
     result = execute(plan.graph, root=plan.root, cluster=None, scheduler=scheduler, workers=workers, threads=threads,
-                     progress=progress, allow_constant=allow_constant, client=client)
+                     progress=progress, allow_constant=allow_constant, client=client,
+                     namespace=stitch_namespace(plan.graph))
     errors, unplaced = _promote(plan, result)
     return replace(result, errors=errors, done=tuple(t for t in result.done if t not in unplaced),
                    failed=tuple(sorted(set(result.failed) | unplaced)))

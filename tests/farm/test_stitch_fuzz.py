@@ -1,4 +1,4 @@
-"""``farm stitch --stereo --sidecar`` on malformed and mutated views sidecars: a clear error or a good run, never a traceback.
+"""``farm stitch --sidecar`` on malformed and mutated views sidecars: a clear error or a good run, never a traceback.
 
 The sidecars are real ones, written by the ``tgs_interp`` command (``-s``), with and
 without widened eyes; the rendered eyes beside them are real EXR files. The fuzz
@@ -26,9 +26,9 @@ from farm.stitch import plan_stereo_sidecar, read_views_sidecar
 from projections import read_image, write_image
 
 SCRIPT = b'InitAnim "flight", 1\r\nCamPos 10 20 5\r\nCamH 90\r\nZoom 1\r\nFRend\r\nCamPos 30 20 5\r\nFRend\r\n'
-#: The fuzz's size and seed (FUZZ_CASES=2000 for a longer search).
+#: The fuzz's size and seed (FUZZ_CASES=2000 FUZZ_SEED=1 for a longer, other search).
 CASES = int(os.environ.get("FUZZ_CASES", "160"))
-SEED = 20261215
+SEED = int(os.environ.get("FUZZ_SEED", "20261215"))
 
 
 def _tgs_interp(*args: str) -> None:
