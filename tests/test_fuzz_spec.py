@@ -165,6 +165,31 @@ def test_validate_and_plan_never_crash_on_retyped_values(workdir):
     assert exits[0] > 10 and exits[2] > 100
 
 
+_SCRIPT_LINES = [b"CamPos 1e308, 0, 0", b'InitAnim "x", 100000000000000000', b"CamH nan", b"Zoom 0", b"Zoom -1",
+                 b"CamP 1e300", b"FRend\n" * 50, b"InitAnim", b"CamPos", b"\xff\xfe"]
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # the mutants' script warnings (tgs.TgsWarning)
+def test_validate_and_plan_never_crash_on_a_mutated_camera_script(workdir, tmp_path):
+    # The spec reads its .tgs while validating: the script's damage must come back as a problem too.
+    runner = CliRunner()
+    rng = random.Random(5)
+    script = (EXAMPLES / "flyover.tgs").read_bytes()
+    spec = tmp_path / "panorama.yaml"
+    spec.write_text((EXAMPLES / "panorama.yaml").read_text().replace("tgs: flyover.tgs", "tgs: fly.tgs"))
+    for k in range(120):
+        data = mutate(script, rng)
+        if rng.random() < 0.5:
+            lines = data.split(b"\n")
+            lines.insert(rng.randrange(len(lines) + 1), rng.choice(_SCRIPT_LINES))
+            data = b"\n".join(lines)
+        (tmp_path / "fly.tgs").write_bytes(data)
+        for args in (["validate", str(spec)], ["plan", "--json", str(spec)]):
+            result = runner.invoke(cli, args)
+            assert result.exit_code in (0, 2) and (result.exception is None or isinstance(result.exception, SystemExit)), \
+                f"script {k} {args[0]}: {result.exception!r}\n{data[:300]!r}"
+
+
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])  # time: asserted above
 @given(st.one_of(st.binary(max_size=400), st.text(max_size=400),
                  st.sampled_from([p.read_text() for p in SEEDS]).flatmap(
