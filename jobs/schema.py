@@ -107,12 +107,12 @@ def _plural(desc: str) -> str:
     return {"number": "numbers", "integer": "integers", "string": "strings", "mapping": "mappings"}.get(desc, desc)
 
 
-def _show(value: object) -> str:
-    if isinstance(value, str):
-        return repr(value)
+def _show(value: object, limit: int = 60) -> str:
+    """A value as a problem quotes it: short (a 1 MB string is not echoed back)."""
     if isinstance(value, (dict, list)):
         return "a mapping" if isinstance(value, dict) else "a list"
-    return "null" if value is None else repr(value)
+    text = "null" if value is None else repr(value)
+    return text if len(text) <= limit else text[: limit - 5] + " ...'" if isinstance(value, str) else text[:limit] + " ..."
 
 
 class Builder:

@@ -401,7 +401,7 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     def make_name(v):
         v = b.convert(v, str, "name")
         if not _NAME.match(v):
-            b.fail("name", f"expected letters, digits, '_', '-' or '.', starting with a letter or digit, got {v!r}")
+            b.fail("name", f"expected letters, digits, '_', '-' or '.', starting with a letter or digit, got {_show(v)}")
             raise _Invalid
         return v
 
@@ -409,7 +409,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         if isinstance(v, list) and v and all(isinstance(f, int) and not isinstance(f, bool) for f in v):
             v = ",".join(str(f) for f in v)  # a YAML list of frame numbers
         if not isinstance(v, (int, str)) or isinstance(v, bool):
-            b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12', got {v!r}")
+            shown = repr(v) if len(repr(v)) <= 60 else _show(v)
+            b.fail("frames", f"expected a frame range such as '0-47', '0-100x4' or '1,5,9-12', got {shown}")
             raise _Invalid
         try:
             frames = parse_frames(v)

@@ -230,3 +230,8 @@ def test_what_the_rig_makes_of_the_paths_fov_is_checked_by_validate(tmp_path):
 def test_merge_keys_are_named(tmp_path):
     got, f = load_problems(tmp_path, (GOOD + "execution: &e {retries: 1}\ncluster:\n  <<: *e\n").encode())
     assert got == [f"<spec>: not valid YAML: merge keys (<<) are not allowed in a job spec ({f}:17)"]
+
+
+def test_a_long_bad_value_is_not_echoed_whole(tmp_path):
+    got, _ = load_problems(tmp_path, GOOD.replace("heading: 45", "heading: " + "n" * 100_000).encode())
+    assert len(got) == 1 and len(got[0]) < 300 and "got 'nnnn" in got[0] and " ...'" in got[0]
