@@ -33,7 +33,7 @@ import subprocess
 import tempfile
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -61,6 +61,9 @@ class TerragenRenderer:
     >>> TerragenRenderer(template="tg4", world="missing.tgd").validate()
     [('world', 'no such file: missing.tgd')]
     """
+
+    #: The passes a job may ask of Terragen: its picture, and the frame's own matte (no depth, normal or coverage).
+    PASSES: ClassVar[frozenset[str]] = frozenset({"rgb", "alpha"})
 
     template: Literal["classic", "tg4"] = field(default="classic", metadata={"doc": "command-line template: 'classic' (Terragen 0.9 Terragen.exe) or 'tg4' (Terragen 4 tgdcli)"})
     program: str | None = field(default=None, metadata={"doc": "the executable, replacing the template's first word (e.g. a full path to Terragen.exe)"})

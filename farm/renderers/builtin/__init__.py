@@ -1,11 +1,34 @@
-"""The built-in heightfield renderer (numba ray casting through a maximum mip-map)."""
+"""The built-in heightfield renderer (numba ray casting through a maximum mip-map).
+
+``BuiltinRenderer`` (the settings, :mod:`.settings`) imports no numba; the
+other names load the kernels on first use (module ``__getattr__``, PEP 562),
+so a spec can name and check this renderer without compiling anything.
+"""
 from __future__ import annotations
 
-from .accel import Accel, build_accel, trace
-from .renderer import BuiltinRenderer, render_heightfield, sample_offsets, warm_up, write_passes
-from .scene import Prepared, cached_terrain, load_terrain, prepare
+import importlib
 
-__all__ = [
-    "BuiltinRenderer", "render_heightfield", "write_passes", "sample_offsets", "warm_up",
-    "Accel", "build_accel", "trace", "Prepared", "prepare", "load_terrain", "cached_terrain",
-]
+from .settings import BuiltinRenderer
+
+# name → the submodule that defines it
+_EXPORTS = {
+    "renderer": ("render_heightfield", "render_layers", "write_passes", "sample_offsets", "warm_up"),
+    "accel": ("Accel", "build_accel", "trace"),
+    "scene": ("Prepared", "prepare", "load_terrain", "cached_terrain"),
+}
+_HOME = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = ["BuiltinRenderer", *_HOME]
+
+
+def __getattr__(name: str):
+    module = _HOME.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,12 +1,10 @@
-"""The built-in renderer: settings (the job spec's ``render:`` options) and the render entry points."""
+"""The built-in renderer's implementation: numba kernels driven per view (the settings live in :mod:`.settings`)."""
 from __future__ import annotations
 
 import math
 import os
 import threading
 import weakref
-from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
@@ -17,10 +15,11 @@ from ..errors import RenderError
 from ..request import RenderRequest
 from . import kernel as K
 from .scene import Prepared, cached_terrain, prepare
+from .settings import BuiltinRenderer
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
 from .sunmap import NO_BOUNDS, build_sun_bounds
 
-__all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets", "warm_up"]
+__all__ = ["BuiltinRenderer", "render_heightfield", "render_layers", "sample_offsets", "warm_up", "write_passes"]
 
 # One parallel kernel at a time per process: numba's workqueue threading layer (used where
 # neither OpenMP nor TBB is present) aborts on concurrent launches, and each launch already
@@ -28,104 +27,27 @@ __all__ = ["BuiltinRenderer", "render_heightfield", "sample_offsets", "warm_up"]
 _KERNEL_LOCK = threading.Lock()
 
 
-@dataclass(frozen=True)
-class BuiltinRenderer:
-    """Ray-cast heightfield renderer: sun with cast shadows, analytic sky, haze, materials by height and slope.
+def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str, np.ndarray]:
+    """:meth:`BuiltinRenderer.render_layers`: render ``request`` to linear passes by name, logging the timings."""
+    import time
 
-    Example
-    -------
-    >>> r = BuiltinRenderer(samples=4, sun_elevation=15.0)
-    >>> r.validate()
-    []
-    """
-
-    samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
-    adaptive: bool = field(default=True, metadata={"doc": "trace the extra samples only where a pixel differs from its neighbours (edges, silhouettes, texture)"})
-    contrast: float = field(default=0.02, metadata={"doc": "with adaptive sampling: the tone difference (about display units) that counts as an edge"})
-    sun_heading: float = field(default=150.0, metadata={"doc": "direction the sunlight comes from, degrees clockwise from north"})
-    sun_elevation: float = field(default=30.0, metadata={"doc": "sun's height above the horizon in degrees (a script's SunDir overrides both)"})
-    sun_intensity: float = field(default=2.2, metadata={"doc": "brightness of a white surface facing the sun (linear units)"})
-    sun_size: float = field(default=0.53, metadata={"doc": "apparent diameter of the sun disc in degrees"})
-    turbidity: float = field(default=3.0, metadata={"doc": "haziness of the sky model (Preetham), 2 clear to 10 hazy"})
-    haze_distance: float | None = field(default=30000.0, metadata={"doc": "metres after which haze hides 95% of the ground at the terrain's lowest altitude; null for no haze"})
-    haze_height: float = field(default=2000.0, metadata={"doc": "scale height of the haze in metres (it thins by e per this much altitude)"})
-    shadows: bool = field(default=True, metadata={"doc": "cast shadows from the sun"})
-    shadow_bounds: bool = field(default=True, metadata={"doc": "end shadow rays early with per-terrain height bounds swept along the sun direction (built once per terrain and sun; the same shadows); false walks every shadow ray in full"})
-    water_level: float | None = field(default=None, metadata={"doc": "altitude in metres of a water plane that reflects the sky and terrain; null for none"})
-    snow_line: float | None = field(default=None, metadata={"doc": "altitude in metres above which flat ground is snow; null: 85% up the terrain's height range"})
-    rock_slope: float = field(default=38.0, metadata={"doc": "slope in degrees above which ground is bare rock"})
-    beach: float = field(default=6.0, metadata={"doc": "height in metres of the sandy shore above the water level"})
-    colormap: str | None = field(default=None, metadata={"doc": "image draped over the whole terrain (north at the top) instead of the materials", "path": True})
-    water_mask: str | None = field(default=None, metadata={"doc": "image over the whole terrain (north at the top), white where rivers and lakes lie on the ground; they reflect like the water plane", "path": True})
-    surroundings: Literal["ground", "sky"] = field(default="ground", metadata={"doc": "what lies beyond the terrain's edges: 'ground' (level ground at its lowest point, or the sea at water_level) or 'sky'"})
-    exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
-    half: bool = field(default=False, metadata={"doc": "write the EXR as half floats (half the size; depth then keeps only about 3 significant digits)"})
-    alpha: bool = field(default=False, metadata={"doc": "outside a job: add the terrain coverage (0 for sky) as alpha to PNG and TIFF output; a job chooses with render.passes instead"})
-
-    def validate(self) -> list[tuple[str, str]]:
-        problems = []
-        if self.contrast < 0:
-            problems.append(("contrast", f"expected a non-negative tone difference, got {self.contrast}"))
-        if not 1 <= self.samples <= 256:
-            problems.append(("samples", f"expected 1 to 256 samples per pixel, got {self.samples}"))
-        if not -90.0 <= self.sun_elevation <= 90.0:
-            problems.append(("sun_elevation", f"expected -90 to 90 degrees, got {self.sun_elevation}"))
-        for name in ("sun_intensity", "exposure"):
-            if getattr(self, name) < 0:
-                problems.append((name, f"expected a non-negative number, got {getattr(self, name)}"))
-        if not 0.0 < self.sun_size < 20.0:
-            problems.append(("sun_size", f"expected 0 to 20 degrees, got {self.sun_size}"))
-        if not 1.7 <= self.turbidity <= 10.0:
-            problems.append(("turbidity", f"expected 1.7 to 10, got {self.turbidity}"))
-        if self.haze_distance is not None and self.haze_distance <= 0:
-            problems.append(("haze_distance", f"expected a positive distance in metres or null, got {self.haze_distance}"))
-        if self.haze_height <= 0:
-            problems.append(("haze_height", f"expected a positive height in metres, got {self.haze_height}"))
-        if not 0.0 < self.rock_slope < 90.0:
-            problems.append(("rock_slope", f"expected 0 to 90 degrees, got {self.rock_slope}"))
-        for name in ("colormap", "water_mask"):
-            value = getattr(self, name)
-            if value is not None and not os.path.exists(value):
-                problems.append((name, f"no such file: {value}"))
-        return problems
-
-    @staticmethod
-    def prepare() -> None:
-        """Called once by the farm before it starts local workers: compile the kernels into numba's cache."""
-        warm_up()
-
-    def render(self, request: RenderRequest) -> None:
-        """Render ``request`` and write ``request.output`` atomically (EXR passes or sRGB PNG/TIFF)."""
-        write_passes(request.output, self.render_layers(request), self, request)
-
-    def render_layers(self, request: RenderRequest) -> dict[str, np.ndarray]:
-        """Render ``request`` without writing it: linear passes by name (``projections.imageio.PASSES``).
-
-        ``rgb``, ``coverage`` (the terrain matte: 0 for sky), ``depth`` and
-        ``normal``; the farm writes the ones a job chose (``render.passes``).
-        """
-        import time
-
-        start = time.perf_counter()
-        prepared = cached_terrain(request.terrain)
-        loaded = time.perf_counter()
-        passes = render_heightfield(prepared, request.camera, self, sun=request.sun)
-        rendered = time.perf_counter()
-        if request.log:
-            cam = request.camera
-            line = (f"builtin: frame {request.frame} view {request.view} {cam.width}x{cam.height} "
-                    f"{self.samples} spp: terrain {loaded - start:.2f} s, render {rendered - loaded:.2f} s "
-                    f"-> {request.output}\n")
-            try:
-                os.makedirs(os.path.dirname(os.path.abspath(request.log)), exist_ok=True)
-                with open(request.log, "a") as f:
-                    f.write(line)
-            except OSError:
-                pass  # the log is a courtesy; the image is what the task promised
-        return {"rgb": passes["rgb"], "coverage": passes["alpha"], "depth": passes["depth"], "normal": passes["normal"]}
-
-    def __call__(self, request: RenderRequest) -> None:
-        self.render(request)
+    start = time.perf_counter()
+    prepared = cached_terrain(request.terrain)
+    loaded = time.perf_counter()
+    passes = render_heightfield(prepared, request.camera, settings, sun=request.sun)
+    rendered = time.perf_counter()
+    if request.log:
+        cam = request.camera
+        line = (f"builtin: frame {request.frame} view {request.view} {cam.width}x{cam.height} "
+                f"{settings.samples} spp: terrain {loaded - start:.2f} s, render {rendered - loaded:.2f} s "
+                f"-> {request.output}\n")
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(request.log)), exist_ok=True)
+            with open(request.log, "a") as f:
+                f.write(line)
+        except OSError:
+            pass  # the log is a courtesy; the image is what the task promised
+    return {"rgb": passes["rgb"], "coverage": passes["alpha"], "depth": passes["depth"], "normal": passes["normal"]}
 
 
 def sample_offsets(n: int) -> np.ndarray:

@@ -81,7 +81,9 @@ def test_missing_terrain_is_a_render_error(tmp_path):
 def test_registry():
     assert RENDERERS["builtin"] is BuiltinRenderer
     assert get_renderer("terragen").__name__ == "TerragenRenderer"
-    with pytest.raises(RenderError, match="known: builtin, terragen"):
+    from projections.registry import UnknownName
+
+    with pytest.raises(UnknownName, match="known: builtin, terragen"):
         get_renderer("povray")
 
 
