@@ -193,7 +193,7 @@ def test_a_bad_name_is_not_also_a_missing_output(tmp_path):
     ("engine: builtin", "engine: bultin", "render.engine: unknown renderer 'bultin'; did you mean 'builtin'? (known: builtin, terragen)"),
     ("format: png", "format: jpg", "render.format: unknown image format 'jpg'; did you mean 'png'? (known: exr, png, tiff)"),
     ("fbm:", "fmb:", "terrain.fmb: unknown terrain source; did you mean 'fbm'? (known: fbm, "),
-    ("mono:", "mnoo:", "view.mnoo: unknown view; did you mean 'mono'? (known: mono, stereo, cube, fisheye, equirect)"),
+    ("mono:", "mnoo:", "view.mnoo: unknown view; did you mean 'mono'? (known: mono, stereo, cube, fisheye, equirect"),
     ("  fbm: {seed: 1, size: 65, cell: 30, height: 500}", "  fbm: {seed: 1, size: 65, cell: 30, height: 500}\n  erode: {thermall: {}}",
      "terrain.erode.thermall: unknown erosion model; did you mean 'thermal'? (known: thermal, "),
 ])

@@ -105,7 +105,9 @@ def test_a_list_where_a_registry_name_is_expected(tmp_path, section):
 
 def test_unknown_view_named_as_a_string_lists_the_options(tmp_path):
     got, _ = load_problems(tmp_path, GOOD.replace("mono: {width: 64, height: 36}", "fishey").replace("view:\n  ", "view: ").encode())
-    assert got[0].startswith("view: unknown view 'fishey'; did you mean 'fisheye'? (known: mono, stereo, cube, fisheye, equirect)")
+    import projections
+
+    assert got[0].startswith(f"view: unknown view 'fishey'; did you mean 'fisheye'? (known: {', '.join(projections.RIGS)})")
 
 
 @pytest.mark.parametrize("value", ["!!timestamp 2020-13-45", "1" * 5000])
