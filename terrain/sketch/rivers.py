@@ -42,7 +42,9 @@ def terrain_path(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, i
         raise SketchError(f"{stroke.mode}: the stroke is {n:,} pixels long; at most {MAX_STROKE_PIXELS:,} are "
                           "followed (simplify it)", stroke=index)
     xy = resample_polyline(stroke.xy, 1.0)
-    pts, ok = ground_points(hf, camera, xy, heights)
+    # rays a million at a time: the ray arrays of a long scribble would otherwise be its size several times over
+    hits = [ground_points(hf, camera, xy[k:k + 1_000_000], heights) for k in range(0, len(xy), 1_000_000)]
+    pts, ok = np.concatenate([h[0][:, :2] for h in hits]), np.concatenate([h[1] for h in hits])
     if ok.sum() < 2:
         raise SketchError(f"{stroke.mode}: fewer than two points of the stroke lie on the terrain", stroke=index)
     ground = pts[ok, :2]
