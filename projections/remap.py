@@ -32,16 +32,15 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+from numba import types
 
 from .errors import ProjectionError
 from .rigs import FACES
 
-__all__ = ["Remap", "fisheye_remap", "equirect_remap", "fisheye_directions", "equirect_directions", "MissingFaceError"]
+__all__ = ["Remap", "build_remap", "remap_for", "fisheye_remap", "equirect_remap", "compile_direction", "DIRECTION",
+           "MissingFaceError"]
 
-KIND_FISHEYE = 0
-KIND_EQUIRECT = 1
 _Q = 65536.0  # fixed-point scale of the compact weights (error 1e-5 px)
-_MAX_TAPS = 16  # 4 taps, each a ghost of up to 4 neighbour pixels
 SLOT_SHIFT = 28
 OFFSET_MASK = (1 << SLOT_SHIFT) - 1
 
@@ -80,38 +79,16 @@ class Remap:
 
 # --- directions ---------------------------------------------------------------------------------
 
-@numba.njit(cache=True, inline="always")
-def _fisheye_dir(i, j, size, half_ap, ct, st):
-    # CONVENTIONS.md: x = 2(j+.5)/S - 1, y = 1 - 2(i+.5)/S (i, j continuous here), theta = r·aperture/2
-    x = 2.0 * j / size - 1.0
-    y = 1.0 - 2.0 * i / size
-    r = math.sqrt(x * x + y * y)
-    if r > 1.0:
-        return False, 0.0, 0.0, 0.0
-    th = r * half_ap
-    s = math.sin(th)
-    if r > 0.0:
-        cp, sp = x / r, y / r
-    else:
-        cp, sp = 1.0, 0.0
-    dx, dy, dz = s * cp, math.cos(th), -s * sp
-    # tilt t rotates the view axis from the zenith (+y) toward the front (+z)
-    return True, dx, dy * ct - dz * st, dy * st + dz * ct
+#: The type of every projection's direction function once compiled: (row, col, params) → (inside, x, y, z).
+#: Passed to the builders as a first-class function of this one type, so each builder is compiled (and
+#: cached on disk) once for every projection, and a new projection compiles only its own small function.
+DIRECTION = types.FunctionType(types.UniTuple(types.float64, 4)(types.float64, types.float64, types.float64[::1]))
 
 
-@numba.njit(cache=True, inline="always")
-def _equirect_dir(i, j, width, height):
-    lam = 2.0 * math.pi * (j / width - 0.5)
-    phi = math.pi * (0.5 - i / height)
-    c = math.cos(phi)
-    return True, c * math.sin(lam), math.sin(phi), c * math.cos(lam)
-
-
-@numba.njit(cache=True, inline="always")
-def _sample_dir(kind, i, j, p0, p1, p2, p3):
-    if kind == KIND_FISHEYE:
-        return _fisheye_dir(i, j, p0, p1, p2, p3)
-    return _equirect_dir(i, j, p0, p1)
+@functools.lru_cache(maxsize=None)
+def compile_direction(fn):
+    """``fn`` (a projection's plain ``direction`` function) compiled by numba to :data:`DIRECTION`'s signature."""
+    return numba.njit(DIRECTION.signature, cache=True)(fn)
 
 
 @numba.njit(cache=True, inline="always")
@@ -149,17 +126,22 @@ def _face_dir(f, a, b):
 
 # --- building ---------------------------------------------------------------------------------------
 
-@numba.njit(parallel=True, cache=True)
-def _build_fast(kind, out_h, out_w, ss, p0, p1, p2, p3, n, slot, base, fx, fy):
+_i8, _f8, _u2 = types.int64, types.float64, types.uint16
+_A = lambda t: t[::1]  # noqa: E731  a contiguous 1-D array type
+
+
+@numba.njit(types.void(DIRECTION, _i8, _i8, _i8, _A(_f8), _i8, _A(_i8), _A(types.int32), _A(_u2), _A(_u2)),
+            parallel=True, cache=True)
+def _build_fast(direction, out_h, out_w, ss, params, n, slot, base, fx, fy):
     for i in numba.prange(out_h):
         for j in range(out_w):
             for si in range(ss):
                 for sj in range(ss):
                     k = ((i * out_w + j) * ss + si) * ss + sj
-                    inside, x, y, z = _sample_dir(kind, i + (si + 0.5) / ss, j + (sj + 0.5) / ss, p0, p1, p2, p3)
+                    inside, x, y, z = direction(i + (si + 0.5) / ss, j + (sj + 0.5) / ss, params)
                     fx[k] = 0
                     fy[k] = 0
-                    if not inside:
+                    if not inside > 0.0:
                         base[k] = -1
                         continue
                     f, a, b = _to_face(x, y, z)
@@ -177,31 +159,95 @@ def _build_fast(kind, out_h, out_w, ss, p0, p1, p2, p3, n, slot, base, fx, fy):
 
 
 @numba.njit(cache=True)
-def _bilinear_taps(f, col, row, n, slot, idx, w, m, weight):
-    """Append the (up to 4) taps of face f at (col, row), clamped into the face, scaled by weight."""
+def _push(idx, w, m, i, wt):
+    """Append tap (i, wt) at m, growing the arrays when full; returns (idx, w, m + 1)."""
+    if m == idx.shape[0]:
+        idx2 = np.empty(2 * m, np.int64)
+        w2 = np.empty(2 * m, np.float64)
+        idx2[:m] = idx
+        w2[:m] = w
+        idx, w = idx2, w2
+    idx[m] = i
+    w[m] = wt
+    return idx, w, m + 1
+
+
+@numba.njit(cache=True, inline="always")
+def _ghost(f, c, r, n):
+    """The face a pixel (c, r) off face f's edge (a ghost pixel, on f's plane extended) falls on, and its
+    position there in face pixel units."""
+    gx, gy, gz = _face_dir(f, 2.0 * (c + 0.5) / n - 1.0, 1.0 - 2.0 * (r + 0.5) / n)
+    g, a, b = _to_face(gx, gy, gz)
+    return g, (a + 1.0) * n * 0.5 - 0.5, (1.0 - b) * n * 0.5 - 0.5
+
+
+@numba.njit(cache=True)
+def _taps_clamped(f, col, row, n, slot, idx, w, m, weight):
+    """Append the 4 bilinear taps of face f at (col, row) clamped into the face, scaled by ``weight``."""
     col = min(max(col, 0.0), n - 1.0)
     row = min(max(row, 0.0), n - 1.0)
     c0 = min(int(math.floor(col)), n - 2)
     r0 = min(int(math.floor(row)), n - 2)
     tx, ty = col - c0, row - r0
-    b = (slot[f] << SLOT_SHIFT) | (r0 * n + c0)
     for dr in range(2):
         for dc in range(2):
-            wt = weight * (tx if dc else 1 - tx) * (ty if dr else 1 - ty)
+            wt = weight * (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
             if wt > 0.0:  # zero-weight taps are left out (0·inf would be NaN)
-                idx[m] = b + dr * n + dc
-                w[m] = wt
-                m += 1
-    return m
+                idx, w, m = _push(idx, w, m, (slot[f] << SLOT_SHIFT) | ((r0 + dr) * n + c0 + dc), wt)
+    return idx, w, m
+
+
+# Taps off a face are ghost pixels, sampled from the face their direction falls on: one level reaches the
+# neighbour across an edge, a second the third face at a cube corner (whose ghosts fall beyond the
+# neighbour's edge too); only there, a fraction of a pixel from the corner, is a position clamped.
+# Taps into an absent face are dropped (the caller renormalises). Two functions, as numba does not recurse.
+
+@numba.njit(cache=True)
+def _taps_ghost1(f, col, row, n, slot, idx, w, m, weight):
+    c0, r0 = int(math.floor(col)), int(math.floor(row))
+    tx, ty = col - c0, row - r0
+    for dr in range(2):
+        for dc in range(2):
+            wt = weight * (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
+            if not wt > 0.0:
+                continue
+            c, r = c0 + dc, r0 + dr
+            if 0 <= c < n and 0 <= r < n:
+                idx, w, m = _push(idx, w, m, (slot[f] << SLOT_SHIFT) | (r * n + c), wt)
+            else:
+                g, gc, gr = _ghost(f, c, r, n)
+                if g != f and slot[g] >= 0:
+                    idx, w, m = _taps_clamped(g, gc, gr, n, slot, idx, w, m, wt)
+    return idx, w, m
 
 
 @numba.njit(cache=True)
-def _build_edges(kind, out_w, ss, p0, p1, p2, p3, n, slot, base, todo, missing):
+def _taps_ghost2(f, col, row, n, slot, idx, w, m, weight):
+    c0, r0 = int(math.floor(col)), int(math.floor(row))
+    tx, ty = col - c0, row - r0
+    for dr in range(2):
+        for dc in range(2):
+            wt = weight * (tx if dc else 1.0 - tx) * (ty if dr else 1.0 - ty)
+            if not wt > 0.0:
+                continue
+            c, r = c0 + dc, r0 + dr
+            if 0 <= c < n and 0 <= r < n:
+                idx, w, m = _push(idx, w, m, (slot[f] << SLOT_SHIFT) | (r * n + c), wt)
+            else:
+                g, gc, gr = _ghost(f, c, r, n)
+                if g != f and slot[g] >= 0:
+                    idx, w, m = _taps_ghost1(g, gc, gr, n, slot, idx, w, m, wt)
+    return idx, w, m
+
+
+@numba.njit(types.Tuple((_A(_i8), _A(_i8), _A(_f8)))(DIRECTION, _i8, _i8, _A(_f8), _i8, _A(_i8), _A(types.int32),
+                                                       _A(_i8), _A(_i8)), cache=True)
+def _build_edges(direction, out_w, ss, params, n, slot, base, todo, missing):
     """Tap lists of the samples marked −2 (edge or missing face), in CSR form."""
     ne = todo.shape[0]
     ptr = np.zeros(ne + 1, np.int64)
-    idx = np.empty(ne * _MAX_TAPS, np.int64)
-    w = np.empty(ne * _MAX_TAPS, np.float64)
+    idx = np.empty(max(ne * 8, 16), np.int64)
+    w = np.empty(idx.shape[0], np.float64)
     m = 0
     for e in range(ne):
         k = todo[e]
@@ -209,36 +255,13 @@ def _build_edges(kind, out_w, ss, p0, p1, p2, p3, n, slot, base, todo, missing):
         si = (k // ss) % ss
         pix = k // (ss * ss)
         i, j = pix // out_w, pix % out_w
-        inside, x, y, z = _sample_dir(kind, i + (si + 0.5) / ss, j + (sj + 0.5) / ss, p0, p1, p2, p3)
+        inside, x, y, z = direction(i + (si + 0.5) / ss, j + (sj + 0.5) / ss, params)
         f, a, b = _to_face(x, y, z)
         start = m
         if slot[f] < 0:
             missing[f] += 1
         else:
-            col = (a + 1.0) * n * 0.5 - 0.5
-            row = (1.0 - b) * n * 0.5 - 0.5
-            c0 = int(math.floor(col))
-            r0 = int(math.floor(row))
-            tx, ty = col - c0, row - r0
-            for dr in range(2):
-                for dc in range(2):
-                    wt = (tx if dc else 1 - tx) * (ty if dr else 1 - ty)
-                    if wt == 0.0:
-                        continue
-                    c, r = c0 + dc, r0 + dr
-                    if 0 <= c < n and 0 <= r < n:
-                        idx[m] = (slot[f] << SLOT_SHIFT) | (r * n + c)
-                        w[m] = wt
-                        m += 1
-                        continue
-                    # ghost pixel: the face's plane extended past its edge, seen on the neighbour face
-                    ga = 2.0 * (c + 0.5) / n - 1.0
-                    gb = 1.0 - 2.0 * (r + 0.5) / n
-                    gx, gy, gz = _face_dir(f, ga, gb)
-                    g, a2, b2 = _to_face(gx, gy, gz)
-                    if g == f or slot[g] < 0:
-                        continue  # a face that is not there: drop the tap, renormalise below
-                    m = _bilinear_taps(g, (a2 + 1.0) * n * 0.5 - 0.5, (1.0 - b2) * n * 0.5 - 0.5, n, slot, idx, w, m, wt)
+            idx, w, m = _taps_ghost2(f, (a + 1.0) * n * 0.5 - 0.5, (1.0 - b) * n * 0.5 - 0.5, n, slot, idx, w, m, 1.0)
         total = 0.0
         for t in range(start, m):
             total += w[t]
@@ -252,35 +275,69 @@ def _build_edges(kind, out_w, ss, p0, p1, p2, p3, n, slot, base, todo, missing):
     return ptr, idx[:m].copy(), w[:m].copy()
 
 
-def _build(kind: int, shape: tuple[int, int], ss: int, params: tuple[float, float, float, float],
-           n: int, faces: tuple[str, ...], what: str) -> Remap:
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=8)
+def build_remap(projection: str, shape: tuple[int, int], params: tuple[float, ...], face_size: int,
+                supersample: int = 1, faces: tuple[str, ...] = FACES, what: str = "the output") -> Remap:
+    """The map of ``PROJECTIONS[projection]`` at ``shape`` (H, W) with direction parameters ``params``.
+
+    Built once per geometry and process (cached); the arrays are read-only, so no caller can
+    change the map another frame will use. :func:`remap_for` takes an :class:`~projections.rigs.Assembly`.
+    """
+    from .proj import PROJECTIONS
+
+    n, ss = int(face_size), int(supersample)
     if n < 2:
         raise ProjectionError(f"cube faces must be at least 2x2 pixels, got {n}x{n}")
     if ss < 1:
         raise ProjectionError(f"supersample must be >= 1, got {ss}")
+    if n * n > OFFSET_MASK:
+        raise ProjectionError(f"cube faces of {n}x{n} are too large for the remap (at most 16384x16384)")
+    proj = PROJECTIONS[projection]
+    direction = compile_direction(proj.direction)
     slot = np.full(6, -1, np.int64)
     present = tuple(f for f in FACES if f in faces)
     for s, f in enumerate(present):
         slot[FACES.index(f)] = s
-    h, w = shape
+    h, w = (int(v) for v in shape)
     total = h * w * ss * ss
-    if n * n > OFFSET_MASK:
-        raise ProjectionError(f"cube faces of {n}x{n} are too large for the remap (at most 16384x16384)")
     base = np.empty(total, np.int32)
     fx = np.empty(total, np.uint16)
     fy = np.empty(total, np.uint16)
     missing = np.zeros(6, np.int64)
-    p = tuple(float(v) for v in params)
-    _build_fast(kind, h, w, ss, p[0], p[1], p[2], p[3], n, slot, base, fx, fy)
+    p = np.asarray(params, np.float64)
+    _build_fast(direction, h, w, ss, p, n, slot, base, fx, fy)
     todo = np.flatnonzero(base == -2).astype(np.int64)
-    ptr, idx, wts = _build_edges(kind, w, ss, p[0], p[1], p[2], p[3], n, slot, base, todo, missing)
+    ptr, idx, wts = _build_edges(direction, w, ss, p, n, slot, base, todo, missing)
     for f in range(6):
         if missing[f]:
             raise MissingFaceError(FACES[f], int(missing[f]), what)
-    return Remap((h, w), ss * ss, n, present, base, fx, fy, ptr, idx, wts, kind == KIND_FISHEYE)
+    _readonly(base, fx, fy, ptr, idx, wts)
+    return Remap((h, w), ss * ss, n, present, base, fx, fy, ptr, idx, wts, proj.outside)
 
 
-@functools.lru_cache(maxsize=4)
+def remap_for(assembly, face_size: int | None = None, faces: tuple[str, ...] | None = None) -> Remap:
+    """The map of a projection assembly (``assembly.kind`` one of ``PROJECTIONS``), from its own
+    ``face_size`` and ``faces`` unless given (the sizes and letters of the faces at hand).
+
+    Examples
+    --------
+    >>> from projections.rigs import Assembly
+    >>> remap_for(Assembly.make("cylindrical", width=64, height=16, face_size=8, faces=tuple("frbl"))).shape
+    (16, 64)
+    """
+    from .proj import PROJECTIONS
+
+    g = PROJECTIONS[assembly.kind].geometry(assembly)
+    return build_remap(assembly.kind, g.shape, g.params, int(assembly["face_size"] if face_size is None else face_size),
+                       int(assembly.get("supersample", 1)), tuple(assembly.get("faces", FACES) if faces is None else faces),
+                       g.what)
+
+
 def fisheye_remap(size: int, face_size: int, aperture: float = 180.0, tilt: float = 0.0, supersample: int = 1,
                   faces: tuple[str, ...] = FACES) -> Remap:
     """The map of a ``size``² angular fisheye (CONVENTIONS.md) from cube faces of ``face_size``.
@@ -290,17 +347,12 @@ def fisheye_remap(size: int, face_size: int, aperture: float = 180.0, tilt: floa
     >>> fisheye_remap(32, 16, faces=("f", "r", "b", "l", "t")).shape
     (32, 32)
     """
-    if not (0.0 < aperture <= 360.0):
-        raise ProjectionError(f"fisheye aperture must be in (0, 360] degrees, got {aperture}")
-    if size < 1:
-        raise ProjectionError(f"fisheye size must be positive, got {size}")
-    t = math.radians(tilt)
-    params = (float(size), math.radians(aperture) / 2.0, math.cos(t), math.sin(t))
-    what = f"a {aperture:g} degree fisheye tilted {tilt:g} degrees"
-    return _build(KIND_FISHEYE, (size, size), supersample, params, face_size, tuple(faces), what)
+    from .proj.fisheye import fisheye_geometry
+
+    g = fisheye_geometry(int(size), float(aperture), float(tilt))
+    return build_remap("fisheye", g.shape, g.params, face_size, supersample, tuple(faces), g.what)
 
 
-@functools.lru_cache(maxsize=4)
 def equirect_remap(width: int, face_size: int, supersample: int = 1, faces: tuple[str, ...] = FACES) -> Remap:
     """The map of a ``width`` × ``width/2`` equirectangular panorama (CONVENTIONS.md) from cube faces.
 
@@ -309,35 +361,7 @@ def equirect_remap(width: int, face_size: int, supersample: int = 1, faces: tupl
     >>> equirect_remap(16, 4).base.shape
     (128,)
     """
-    if width < 2 or width % 2:
-        raise ProjectionError(f"equirect width must be even and >= 2, got {width}")
-    params = (float(width), float(width // 2), 0.0, 0.0)
-    return _build(KIND_EQUIRECT, (width // 2, width), supersample, params, face_size, tuple(faces), "an equirect panorama")
+    from .proj.equirect import equirect_geometry
 
-
-def _directions(kind: int, shape, params) -> tuple[np.ndarray, np.ndarray]:
-    h, w = shape
-    out = np.zeros((h, w, 3))
-    ok = np.zeros((h, w), bool)
-    _fill_dirs(kind, h, w, *params, out, ok)
-    return out, ok
-
-
-@numba.njit(cache=True)
-def _fill_dirs(kind, h, w, p0, p1, p2, p3, out, ok):
-    for i in range(h):
-        for j in range(w):
-            inside, x, y, z = _sample_dir(kind, i + 0.5, j + 0.5, p0, p1, p2, p3)
-            ok[i, j] = inside
-            out[i, j, 0], out[i, j, 1], out[i, j, 2] = x, y, z
-
-
-def fisheye_directions(size: int, aperture: float = 180.0, tilt: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(size, size, 3) rig-local unit directions of the fisheye's pixel centres, and the inside mask."""
-    t = math.radians(tilt)
-    return _directions(KIND_FISHEYE, (size, size), (float(size), math.radians(aperture) / 2, math.cos(t), math.sin(t)))
-
-
-def equirect_directions(width: int) -> np.ndarray:
-    """(width/2, width, 3) rig-local unit directions of the panorama's pixel centres."""
-    return _directions(KIND_EQUIRECT, (width // 2, width), (float(width), float(width // 2), 0.0, 0.0))[0]
+    g = equirect_geometry(int(width))
+    return build_remap("equirect", g.shape, g.params, face_size, supersample, tuple(faces), g.what)

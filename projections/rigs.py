@@ -23,11 +23,13 @@ import numpy as np
 
 from .camera import Camera, basis_to_angles
 from .errors import ProjectionError, ProjectionParameterError
+from .proj import PROJECTIONS
+from .registry import Registry
 from .stereo import stereo_widen
 
 __all__ = [
     "View", "Assembly", "MonoRig", "StereoRig", "CubeRig", "FisheyeRig", "EquirectRig", "RIGS",
-    "FACES", "face_basis", "face_camera", "fisheye_faces", "eye_offset",
+    "FACES", "face_basis", "face_camera", "face_views", "fisheye_faces", "eye_offset",
 ]
 
 #: Face letters in the order rigs render them (CONVENTIONS.md's table).
@@ -46,10 +48,10 @@ class View:
 
 @dataclass(frozen=True)
 class Assembly:
-    """How a frame's views become its output: ``kind`` ("fisheye", "equirect", "stereo_crop")
+    """How a frame's views become its output: ``kind`` (a projection's name, or "stereo_crop")
     and frozen ``params`` as sorted (key, value) items; read them with ``a["size"]`` or ``a.get``.
 
-    Fisheye and equirect assemblies take the face images in the order of ``params["faces"]``;
+    Projection assemblies (fisheye, equirect, ...) take the face images in the order of ``params["faces"]``;
     ``keep_faces`` says whether the faces survive assembly. The stereo crop takes (L, R) wide
     eyes and writes (L, R) with ``params["crop"]`` columns dropped.
     """
@@ -57,11 +59,13 @@ class Assembly:
     kind: str
     params: tuple[tuple[str, Any], ...] = ()
 
-    KINDS: ClassVar[tuple[str, ...]] = ("fisheye", "equirect", "stereo_crop")
+    #: Kinds besides the projections of ``projections.proj.PROJECTIONS`` (each one an assembly kind).
+    OTHER_KINDS: ClassVar[tuple[str, ...]] = ("stereo_crop",)
 
     def __post_init__(self) -> None:
-        if self.kind not in self.KINDS:
-            raise ProjectionParameterError("kind", f"unknown assembly kind {self.kind!r} (known: {', '.join(self.KINDS)})")
+        if self.kind not in self.OTHER_KINDS and self.kind not in PROJECTIONS:
+            known = ", ".join((*PROJECTIONS.names(), *self.OTHER_KINDS))
+            raise ProjectionParameterError("kind", f"unknown assembly kind {self.kind!r} (known: {known})")
 
     @classmethod
     def make(cls, kind: str, **params: Any) -> "Assembly":
@@ -116,6 +120,11 @@ def face_camera(camera: Camera, letter: str, face_size: int) -> Camera:
     """The 90° square camera of face ``letter`` of a cube rig whose front is ``camera``."""
     h, p, b = basis_to_angles(*face_basis(letter, *camera.basis()))
     return camera.replace(heading=h, pitch=p, bank=b, fov=90.0, width=face_size, height=face_size, shift=(0.0, 0.0))
+
+
+def face_views(camera: Camera, letters: tuple[str, ...], face_size: int) -> tuple[View, ...]:
+    """The face views ``letters`` of a cube rig whose front is ``camera``: what every projection rig renders."""
+    return tuple(View(f, face_camera(camera, f, face_size)) for f in letters)
 
 
 def fisheye_faces(aperture: float, tilt: float, faces: int | None = None) -> tuple[str, ...]:
@@ -378,10 +387,11 @@ class EquirectRig:
         )
 
 
-RIGS: dict[str, type] = {
+#: The ``view:`` choices: the rigs that render their views as they are, and every projection's rig
+#: (looked up lazily through ``PROJECTIONS``, so a new projection is a rig here without a line).
+RIGS = Registry("rig", {
     "mono": MonoRig,
     "stereo": StereoRig,
     "cube": CubeRig,
-    "fisheye": FisheyeRig,
-    "equirect": EquirectRig,
-}
+    **{name: f"{PROJECTIONS.target(name)}.rig" for name in PROJECTIONS},
+})

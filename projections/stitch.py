@@ -32,11 +32,11 @@ from typing import Literal, Mapping
 import numpy as np
 
 from .errors import ProjectionError
-from .remap import equirect_remap, fisheye_remap
+from .remap import equirect_remap, fisheye_remap, remap_for
 from .rigs import FACES
 from .sample import apply_remap
 
-__all__ = ["cube_to_fisheye", "cube_to_equirect", "has_alpha"]
+__all__ = ["cube_to_fisheye", "cube_to_equirect", "cube_to_projection", "has_alpha"]
 
 
 def has_alpha(channels: int | tuple[str, ...]) -> bool:
@@ -158,3 +158,28 @@ def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: i
     letters, arrays, n = _faces(faces)
     remap = equirect_remap(int(width), n, int(supersample), letters)
     return apply_remap(remap, arrays, out=out)
+
+
+def cube_to_projection(faces: Mapping[str, np.ndarray], assembly, *, alpha: Literal["auto", "add"] | None = "auto",
+                       out: np.ndarray | None = None) -> np.ndarray:
+    """Assemble any registered projection (``assembly.kind`` in ``projections.PROJECTIONS``) from cube faces.
+
+    ``alpha`` as for :func:`cube_to_fisheye`, for projections with pixels outside the image
+    (``Projection.outside``: dome masters); others add no channel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from projections import Assembly
+    >>> faces = {f: np.ones((4, 4, 3), np.float32) for f in "frbl"}
+    >>> cube_to_projection(faces, Assembly.make("cylindrical", width=32, height=8)).shape
+    (8, 32, 3)
+    """
+    from .proj import PROJECTIONS
+
+    letters, arrays, n = _faces(faces)
+    remap = remap_for(assembly, n, letters)
+    if alpha not in ("auto", "add", None):
+        raise ProjectionError(f"alpha must be 'auto', 'add' or None, got {alpha!r}")
+    add = PROJECTIONS[assembly.kind].outside and (alpha == "add" or (alpha == "auto" and not has_alpha(arrays[0].shape[2])))
+    return apply_remap(remap, arrays, coverage=add, out=out)
