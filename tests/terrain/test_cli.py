@@ -180,3 +180,14 @@ def test_real_process_exit_code_and_stderr(tmp_path):
     p = subprocess.run([sys.executable, "-m", "farm.cli", "terrain", "info", str(bad)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 2
     assert "truncated" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_farm_validate_refuses_a_truncated_terrain_file(tmp_path):
+    # issue 12: validate accepted a truncated terrain file that every run then failed on
+    (tmp_path / "cut.ter").write_bytes(open(SUNSET, "rb").read()[:5000])
+    spec = open("examples/flight.yaml").read().replace(
+        "fbm: {seed: 7, size: 257, cell: 30, height: 1400, octaves: 8}", "file: {path: cut.ter}")
+    (tmp_path / "s.yaml").write_text(spec.replace("output: ../renders/flight", "output: out"))
+    r = CliRunner().invoke(cli, ["validate", str(tmp_path / "s.yaml")])
+    assert r.exit_code == 2, r.output
+    assert "terrain.file.path" in r.output and "truncated: ALTW claims 66,049 heights" in r.output
