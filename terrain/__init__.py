@@ -31,7 +31,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "formats.xyz": ("read_points", "write_points", "read_xyz_grid", "write_xyz"),
     "formats.geotiff": ("read_geotiff", "write_geotiff"),
     "generators": ("perlin", "fbm", "ridged", "diamond_square", "permutation"),
-    "sources": ("SOURCES", "ERODERS", "FbmSource", "RidgedSource", "DiamondSquareSource", "FileSource"),
+    "manifest": ("SOURCES", "ERODERS"),
+    "sources": ("FbmSource", "RidgedSource", "DiamondSquareSource", "FileSource"),
     "milling": ("MillSettings", "MillPass", "MillJob", "plan_milling", "tool_tip_surface", "simulate_cut",
                 "write_gcode", "render_toolpath", "fill_nodata"),
     # spot heights, Bourke's data reduction, gridding, TINs, grid meshes / LOD / export, contours

@@ -149,6 +149,8 @@ def grid_spot_heights(points: SpotHeights, spacing: float | None = None, *,
     if len(points) < 3:
         raise TerrainError(f"gridding needs at least 3 spot heights, got {len(points)}")
     spacing, (x0, y0), (ny, nx) = grid_geometry(points.bounds, spacing, shape, origin)
+    import scipy.interpolate  # noqa: F401  (loads SciPy's OpenBLAS, so that the limit below reaches it)
+    import scipy.spatial  # noqa: F401
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):  # tiny LAPACK calls per triangle: threads only spin
@@ -245,5 +247,6 @@ class SpotHeightsSource:
 
 
 def register(sources: dict) -> None:
-    """Add ``points`` (:class:`SpotHeightsSource`) to ``terrain.SOURCES``."""
+    """Add ``points`` (:class:`SpotHeightsSource`) to the mapping given (``terrain.manifest`` lists it for
+    the spec; nothing calls this on import)."""
     sources.setdefault("points", SpotHeightsSource)

@@ -25,9 +25,7 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from .erosion import HydraulicErosion, ThermalErosion
 from .heightfield import Heightfield
-from .morph import MorphError, blend, morph
 from .sketch.strokes import Stroke
 
 __all__ = ["MorphSource", "SketchSource", "SketchCamera", "SketchNoise", "register"]
@@ -44,7 +42,7 @@ _TERRAIN_DOC = ("a heightfield file (any supported format), or an integer: the s
 
 
 def _generated(seed: int, size: int, rows: int | None, cell: float, height: float) -> Heightfield:
-    from .sources import FbmSource  # late: terrain.sources imports this module to register it
+    from .sources import FbmSource
 
     return FbmSource(seed=int(seed), size=size, rows=rows, cell=cell, height=height).build()
 
@@ -165,6 +163,8 @@ class MorphSource:
                 _terrain(self.to, self.size, self.rows, self.cell, self.height))
 
     def build(self, mu: float | None = None) -> Heightfield:
+        from .morph import MorphError, blend, morph  # the warp kernels (numba), when a frame is built
+
         start, stop = self.endpoints()
         if start.shape != stop.shape:
             raise MorphError(f"from and to must have the same grid, got {start.shape} and {stop.shape}")
@@ -308,7 +308,10 @@ class SketchSource:
 
 
 def register(sources: dict, eroders: dict) -> None:
-    """Add ``morph`` and ``sketch`` to ``terrain.SOURCES`` and ``thermal``, ``hydraulic`` to ``terrain.ERODERS``."""
+    """Add ``morph``, ``sketch`` and the eroders to the mappings given (``terrain.manifest`` lists them for
+    the spec; nothing calls this on import)."""
+    from .erosion import HydraulicErosion, ThermalErosion
+
     sources.setdefault("morph", MorphSource)
     sources.setdefault("sketch", SketchSource)
     eroders.setdefault("thermal", ThermalErosion)

@@ -1,14 +1,16 @@
 """Terrain sources for the job spec's ``terrain:`` section.
 
-``terrain: {fbm: {seed: 3, size: 513}}`` picks ``SOURCES["fbm"]`` and builds it
-with the loader in ``jobs.schema`` from these frozen dataclasses (each field's
+``terrain: {fbm: {seed: 3, size: 513}}`` picks ``SOURCES["fbm"]`` (listed in
+:mod:`terrain.manifest`) and builds it with the loader in ``jobs.schema`` from
+these frozen dataclasses (each field's
 ``metadata["doc"]`` is its reference text). A source's ``build(mu)`` returns a
 :class:`~terrain.heightfield.Heightfield` in metres.
 
 Generated terrains span ``size`` × ``rows`` grid points ``cell`` metres apart,
 and are scaled so the lowest point is at ``base`` and the highest at
 ``base + height``. ``scale`` is the feature size in metres: the wavelength of
-the first (largest) octave.
+the first (largest) octave. The classes import no numba: the noise kernels
+(:mod:`terrain.generators`) load when a terrain is built.
 
 Example
 -------
@@ -24,8 +26,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from . import generators
 from .heightfield import Heightfield
+from .manifest import ERODERS, SOURCES  # the names live in the manifest; kept here for old imports
 
 __all__ = ["SOURCES", "ERODERS", "FbmSource", "RidgedSource", "DiamondSquareSource", "FileSource"]
 
@@ -114,6 +116,8 @@ class FbmSource(_OctaveSource):
     """Improved-Perlin fractional Brownian motion (rolling hills to rugged mountains)."""
 
     def build(self, mu: float | None = None) -> Heightfield:
+        from . import generators
+
         z = generators.fbm(self.shape(), self.seed, octaves=self.octaves, lacunarity=self.lacunarity,
                            gain=self.gain, scale=self.scale / self.cell)
         return self._heightfield(z, "fbm")
@@ -133,6 +137,8 @@ class RidgedSource(_OctaveSource):
         return out
 
     def build(self, mu: float | None = None) -> Heightfield:
+        from . import generators
+
         z = generators.ridged(self.shape(), self.seed, octaves=self.octaves, lacunarity=self.lacunarity,
                               gain=self.gain, scale=self.scale / self.cell, offset=self.offset, ridge_gain=self.ridge_gain)
         return self._heightfield(z, "ridged")
@@ -151,6 +157,8 @@ class DiamondSquareSource(_GridSource):
         return out
 
     def build(self, mu: float | None = None) -> Heightfield:
+        from . import generators
+
         return self._heightfield(generators.diamond_square(self.shape(), self.seed, gain=self.gain), "diamond_square")
 
 
@@ -224,18 +232,3 @@ class FileSource:
             hf = Heightfield(hf.heights, hf.spacing, (0.0, 0.0), hf.nodata,
                              {**hf.metadata, "file_origin": list(hf.origin)})
         return hf
-
-
-SOURCES: dict[str, type] = {
-    "fbm": FbmSource,
-    "ridged": RidgedSource,
-    "diamond_square": DiamondSquareSource,
-    "file": FileSource,
-}
-
-# Filled by the erosion module (terrain/erosion.py adds e.g. ERODERS["hydraulic"] = HydraulicErosion);
-# an eroder is a frozen dataclass with apply(self, hf: Heightfield) -> Heightfield.
-ERODERS: dict[str, type] = {}
-
-from .morph_sources import register as _register_morph; _register_morph(SOURCES, ERODERS)  # noqa: E402,E702
-from .gridding import register as _register_points; _register_points(SOURCES)  # noqa: E402,E702

@@ -16,7 +16,9 @@ SUNSET = "/work/shared/samples/ter/sunset.ter"
 def test_registry():
     assert SOURCES["fbm"] is FbmSource and SOURCES["ridged"] is RidgedSource
     assert SOURCES["diamond_square"] is DiamondSquareSource and SOURCES["file"] is FileSource
-    assert isinstance(ERODERS, dict) and terrain.ERODERS is ERODERS
+    from projections.registry import Registry
+
+    assert isinstance(SOURCES, Registry) and isinstance(ERODERS, Registry) and terrain.ERODERS is ERODERS
 
 
 @pytest.mark.parametrize("cls", sorted(set(SOURCES.values()) & {FbmSource, RidgedSource, DiamondSquareSource, FileSource}, key=str))
