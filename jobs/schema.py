@@ -280,7 +280,7 @@ class Builder:
         if isinstance(value, str) and value in registry:
             value = {value: {}}
         elif isinstance(value, str):
-            self.fail(path, unknown_name(what, value, registry, extra, show=True))
+            self.fail(path, unknown_name(what, value, registry, extra))
             raise _Invalid
         if not isinstance(value, dict):
             self.fail(path, f"expected a mapping with one {what} ({', '.join(registry)}), got {_show(value)}")
@@ -303,13 +303,13 @@ class Builder:
         return built[0]
 
 
-def unknown_name(what: str, name: object, known, extra=(), *, show: bool = False) -> str:
-    """The one message for a name that is not in a registry: a close match, then every option.
+def unknown_name(what: str, name: object, known, extra=()) -> str:
+    """The one message for a name that is not in a registry, worded as ``projections.registry.UnknownName``
+    words it everywhere else: the name, every option, then a close match (among ``extra`` keys too)."""
+    from projections.registry import UnknownName
 
-    ``show`` puts the name in the message (when the YAML path does not end with it).
-    """
-    named = f" {_show(name)}" if show else ""
-    return f"unknown {what}{named}{suggest(name, list(known) + list(extra))} (known: {', '.join(map(str, known))})"
+    text = str(UnknownName(what, name if isinstance(name, str) else _show(name), tuple(map(str, known))))
+    return text if "did you mean" in text else text + suggest(name, extra)
 
 
 @functools.lru_cache(maxsize=None)

@@ -455,14 +455,14 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
             b.fail("render.engine", f"expected the name of a renderer ({', '.join(renderers)}), got {_show(engine)}")
             ok = False
         elif engine not in renderers:
-            b.fail("render.engine", unknown_name("renderer", engine, renderers, show=True))
+            b.fail("render.engine", unknown_name("renderer", engine, renderers))
             ok = False
         fmt = v.get("format", "exr")
         if not isinstance(fmt, str):
             b.fail("render.format", f"expected the name of an image format ({', '.join(IMAGE_EXTENSIONS)}), got {_show(fmt)}")
             ok = False
         elif fmt not in IMAGE_EXTENSIONS:
-            b.fail("render.format", unknown_name("image format", fmt, IMAGE_EXTENSIONS, show=True))
+            b.fail("render.format", unknown_name("image format", fmt, IMAGE_EXTENSIONS))
             ok = False
         if not ok and not (isinstance(engine, str) and engine in renderers):
             raise _Invalid  # the settings cannot be checked without knowing the engine

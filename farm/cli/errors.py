@@ -18,7 +18,10 @@ def _input_error_types() -> tuple[type[BaseException], ...]:
     from projections.errors import ProjectionError
     from terrain.errors import TerrainError
 
-    types: list[type[BaseException]] = [SpecError, ProjectionError, TerrainError, FarmError]
+    from projections.registry import UnknownName
+
+    # UnknownName: a name missing from any registry (renderer, source, rig, format, task kind); it lists the known ones.
+    types: list[type[BaseException]] = [SpecError, ProjectionError, TerrainError, FarmError, UnknownName]
     try:
         from tgs.errors import TgsError
 

@@ -14,6 +14,7 @@ from jobs.errors import FrameCountError, FrameRangeError, SpecError
 from jobs.frames import chunk_frames
 from projections.camera import Camera
 from projections.errors import ProjectionError, ProjectionParameterError
+from projections.registry import UnknownName
 from projections.rigs import Assembly, face_basis, fisheye_faces
 from terrain.errors import TerrainError, TerrainParameterError
 from terrain.heightfield import Heightfield
@@ -54,7 +55,8 @@ def test_frame_count_error_pickles_with_its_fields():
 
 @pytest.mark.parametrize("exc", [ProjectionParameterError("fov", "too wide"), TerrainParameterError("spacing", "zero"),
                                  FrameRangeError("x", "cannot read 'x'"), ProjectionError("a projection problem"),
-                                 TerrainError("a terrain problem"), SpecError("a spec problem")])
+                                 TerrainError("a terrain problem"), SpecError("a spec problem"),
+                                 UnknownName("renderer", "bultin", ("builtin", "terragen"))])
 def test_the_cli_handler_catches_every_package_error(exc):
     @click.command()
     @handle_errors

@@ -49,7 +49,7 @@ def test_every_problem_at_once_with_lines(tmp_path):
     assert f"frames: expected a frame range such as '0-47', '0-100x4' or '1,5,9-12': '5-1' ends before it starts ({f}:3)" in got
     assert f"camera.keyframes[0].heading: expected a number, got 'north' ({f}:8)" in got
     assert f"view.mono.widht: unknown key; did you mean 'width'? ({f}:11)" in got
-    assert f"render.format: unknown image format 'jpg'; did you mean 'png'? (known: exr, png, tiff) ({f}:14)" in got
+    assert f"render.format: unknown image format 'jpg' (known: exr, png, tiff); did you mean 'png'? ({f}:14)" in got
     assert len(got) == 4
 
 
@@ -63,7 +63,7 @@ def test_misspelt_section_and_missing_section(tmp_path):
 
 def test_unknown_terrain_source_lists_known(tmp_path):
     got = problems(GOOD.replace("fbm:", "fmb:"), tmp_path)
-    assert any(g.startswith("terrain.fmb: unknown terrain source; did you mean 'fbm'?") and "(known: " in g for g in got)
+    assert any(g.startswith("terrain.fmb: unknown terrain source 'fmb' (known: fbm, ") and "did you mean 'fbm'?" in g for g in got)
 
 
 def test_position_needs_three_numbers(tmp_path):
@@ -73,7 +73,7 @@ def test_position_needs_three_numbers(tmp_path):
 
 def test_unknown_renderer(tmp_path):
     got = problems(GOOD.replace("engine: builtin", "engine: bultin"), tmp_path)
-    assert got[0].startswith("render.engine: unknown renderer 'bultin'; did you mean 'builtin'?")
+    assert got[0].startswith("render.engine: unknown renderer 'bultin' (known: builtin, terragen); did you mean 'builtin'?")
 
 
 def test_yaml_syntax_error_has_line(tmp_path):
@@ -190,14 +190,14 @@ def test_a_bad_name_is_not_also_a_missing_output(tmp_path):
 
 
 @pytest.mark.parametrize("old,new,message", [
-    ("engine: builtin", "engine: bultin", "render.engine: unknown renderer 'bultin'; did you mean 'builtin'? (known: builtin, terragen)"),
-    ("format: png", "format: jpg", "render.format: unknown image format 'jpg'; did you mean 'png'? (known: exr, png, tiff)"),
-    ("fbm:", "fmb:", "terrain.fmb: unknown terrain source; did you mean 'fbm'? (known: fbm, "),
-    ("mono:", "mnoo:", "view.mnoo: unknown view; did you mean 'mono'? (known: mono, stereo, cube, fisheye, equirect"),
+    ("engine: builtin", "engine: bultin", "render.engine: unknown renderer 'bultin' (known: builtin, terragen); did you mean 'builtin'?"),
+    ("format: png", "format: jpg", "render.format: unknown image format 'jpg' (known: exr, png, tiff); did you mean 'png'?"),
+    ("fbm:", "fmb:", "terrain.fmb: unknown terrain source 'fmb' (known: fbm, "),
+    ("mono:", "mnoo:", "view.mnoo: unknown view 'mnoo' (known: mono, stereo, cube, fisheye, equirect"),
     ("  fbm: {seed: 1, size: 65, cell: 30, height: 500}", "  fbm: {seed: 1, size: 65, cell: 30, height: 500}\n  erode: {thermall: {}}",
-     "terrain.erode.thermall: unknown erosion model; did you mean 'thermal'? (known: thermal, "),
+     "terrain.erode.thermall: unknown erosion model 'thermall' (known: thermal, "),
 ])
 def test_unknown_names_in_every_registry_read_alike(tmp_path, old, new, message):
     # One form for every registry: the close match, then every option.
     got = problems(GOOD.replace(old, new), tmp_path)
-    assert any(g.startswith(message) for g in got), got
+    assert any(g.startswith(message) and "did you mean '" in g for g in got), got

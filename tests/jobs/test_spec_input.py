@@ -107,7 +107,7 @@ def test_unknown_view_named_as_a_string_lists_the_options(tmp_path):
     got, _ = load_problems(tmp_path, GOOD.replace("mono: {width: 64, height: 36}", "fishey").replace("view:\n  ", "view: ").encode())
     import projections
 
-    assert got[0].startswith(f"view: unknown view 'fishey'; did you mean 'fisheye'? (known: {', '.join(projections.RIGS)})")
+    assert got[0].startswith(f"view: unknown view 'fishey' (known: {', '.join(projections.RIGS)}); did you mean 'fisheye'?")
 
 
 @pytest.mark.parametrize("value", ["!!timestamp 2020-13-45", "1" * 5000])
