@@ -185,7 +185,10 @@ def test_real_process_exit_code_and_stderr(tmp_path):
 def test_farm_validate_refuses_a_truncated_terrain_file(tmp_path):
     # issue 12: validate accepted a truncated terrain file that every run then failed on
     (tmp_path / "cut.ter").write_bytes(open(SUNSET, "rb").read()[:5000])
-    spec = open("examples/flight.yaml").read().replace(
+    import os
+
+    example = os.path.join(os.path.dirname(__file__), "..", "..", "examples", "flight.yaml")
+    spec = open(example).read().replace(
         "fbm: {seed: 7, size: 257, cell: 30, height: 1400, octaves: 8}", "file: {path: cut.ter}")
     (tmp_path / "s.yaml").write_text(spec.replace("output: ../renders/flight", "output: out"))
     r = CliRunner().invoke(cli, ["validate", str(tmp_path / "s.yaml")])
