@@ -65,12 +65,15 @@ def decode_spec_bytes(data: bytes, file: str) -> str:
                                                    "expected UTF-8: save it as UTF-8", file, 1)])
     if data.startswith(codecs.BOM_UTF8):
         data = data[len(codecs.BOM_UTF8):]
+    if data[1:200:2].count(0) > 10 or data[0:200:2].count(0) > 10:  # ASCII text in UTF-16 without its mark
+        line = data[: data.index(0)].count(b"\n") + 1
+        raise SpecValidationError([Problem("", "every other byte is 0: the file looks like UTF-16 (without a "
+                                               "byte-order mark); expected UTF-8: save it as UTF-8", file, line)])
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = data[: exc.start].count(b"\n") + 1
-        hint = " (every other byte is 0: it looks like UTF-16)" if data[1:200:2].count(0) > 10 else ""
-        raise SpecValidationError([Problem("", f"byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8{hint}; "
+        raise SpecValidationError([Problem("", f"byte 0x{data[exc.start]:02x} at offset {exc.start} is not UTF-8; "
                                                "expected a UTF-8 text file", file, line)]) from None
 
 

@@ -64,8 +64,10 @@ def test_utf16_and_utf32_files_are_named(tmp_path, bom, name):
 
 
 def test_utf16_without_bom_and_latin1(tmp_path):
-    got, f = load_problems(tmp_path, GOOD.encode("utf-16-le"))
-    assert "(every other byte is 0: it looks like UTF-16)" in got[0] or "not allowed in YAML text" in got[0]
+    for enc in ("utf-16-le", "utf-16-be"):
+        got, f = load_problems(tmp_path, GOOD.encode(enc))
+        assert got == [f"<spec>: every other byte is 0: the file looks like UTF-16 (without a byte-order mark); "
+                       f"expected UTF-8: save it as UTF-8 ({f}:1)"]
     got, f = load_problems(tmp_path, GOOD.replace("name: demo", "name: caf\u00e9").encode("latin-1"))
     assert got == [f"<spec>: byte 0xe9 at offset 9 is not UTF-8; expected a UTF-8 text file ({f}:1)"]
 
