@@ -21,7 +21,6 @@ Example
 """
 from __future__ import annotations
 
-import difflib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -193,124 +192,11 @@ def write_image(
 
 
 # ---------------------------------------------------------------- a job's frames: passes and formats
-
-#: The passes a frame can carry, and their channel names in an EXR. ``alpha`` is the picture's own
-#: matte (a dome master's circle; 1 where a projection fills its whole frame); ``coverage`` is the
-#: terrain matte (the fraction of a pixel that shows terrain, 0 for sky).
-PASSES: dict[str, tuple[str, ...]] = {
-    "rgb": ("R", "G", "B"),
-    "alpha": ("A",),
-    "depth": ("Z",),
-    "coverage": ("coverage",),
-    "normal": ("N.X", "N.Y", "N.Z"),
-}  # in the order OpenImageIO reads an EXR's channels back
-DEFAULT_PASSES: tuple[str, ...] = ("rgb", "alpha")
-_MATTES = ("alpha", "coverage")
-
-
-@dataclass(frozen=True)
-class OutputFormat:
-    """An image format a job writes: its extension, integer depth (None: float) and the passes it holds.
-
-    ``mattes`` is how many of alpha and coverage it holds at once: PNG and TIFF
-    have one alpha channel (RGBA, as every reader expects), an EXR names its channels.
-    """
-
-    name: str
-    extension: str
-    bits: int | None
-    passes: tuple[str, ...]
-    mattes: int
-    needs_rgb: bool
-
-    def describe(self) -> str:
-        if self.bits is None:
-            return f"{self.name} holds float channels for any of the passes {', '.join(self.passes)}"
-        return (f"{self.name} holds {self.bits}-bit sRGB colour (rgb) and at most one alpha channel "
-                f"(alpha or coverage)")
-
-
-OUTPUT_FORMATS: dict[str, OutputFormat] = {
-    "exr": OutputFormat("exr", ".exr", None, tuple(PASSES), 2, False),
-    "png": OutputFormat("png", ".png", 8, ("rgb", "alpha", "coverage"), 1, True),
-    "tiff": OutputFormat("tiff", ".tif", 16, ("rgb", "alpha", "coverage"), 1, True),
-}
-
-
-# Further 8-bit formats ``farm stitch`` may write (a job writes those of OUTPUT_FORMATS).
-_OTHER_FORMATS = {
-    ".jpg": OutputFormat("jpeg", ".jpg", 8, ("rgb",), 0, True),
-    ".jpeg": OutputFormat("jpeg", ".jpeg", 8, ("rgb",), 0, True),
-    ".ppm": OutputFormat("ppm", ".ppm", 8, ("rgb",), 0, True),
-    ".bmp": OutputFormat("bmp", ".bmp", 8, ("rgb", "alpha", "coverage"), 1, True),
-    ".tga": OutputFormat("tga", ".tga", 8, ("rgb", "alpha", "coverage"), 1, True),
-}
-
-
-def output_format(path_or_name: str | os.PathLike) -> OutputFormat:
-    """The :class:`OutputFormat` named ``exr``/``png``/``tiff``, or of a path by its extension."""
-    key = os.fspath(path_or_name)
-    if key in OUTPUT_FORMATS:
-        return OUTPUT_FORMATS[key]
-    ext = Path(key).suffix.lower()
-    for fmt in OUTPUT_FORMATS.values():
-        if ext == fmt.extension or (fmt.name == "tiff" and ext == ".tiff"):
-            return fmt
-    if ext in _OTHER_FORMATS:
-        return _OTHER_FORMATS[ext]
-    known = [f.extension for f in OUTPUT_FORMATS.values()] + [".tiff", *_OTHER_FORMATS]
-    raise ImageIOError(key, f"a frame is written as {', '.join(known)}, not {ext or 'a file without extension'}")
-
-
-def pass_problems(fmt: str | OutputFormat, passes: Sequence[str]) -> list[str]:
-    """Why ``passes`` cannot be written as format ``fmt`` (empty when they can).
-
-    Examples
-    --------
-    >>> pass_problems("exr", ["rgb", "depth"])
-    []
-    >>> pass_problems("png", ["rgb", "depth"])
-    ['png cannot hold the depth pass (png holds 8-bit sRGB colour (rgb) and at most one alpha channel (alpha or coverage)); write exr for depth']
-    """
-    out: list[str] = []
-    f = fmt if isinstance(fmt, OutputFormat) else OUTPUT_FORMATS[fmt]
-    fmt = f.name
-    passes = list(passes)
-    if not passes:
-        return ["expected at least one pass, e.g. [rgb, alpha]"]
-    for p in passes:
-        if p not in PASSES:
-            close = difflib.get_close_matches(str(p), PASSES, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            out.append(f"unknown pass {p!r}{hint}; known: {', '.join(PASSES)}")
-    for p in sorted({p for p in passes if passes.count(p) > 1}):
-        out.append(f"pass {p!r} is given twice")
-    for p in passes:
-        if p in PASSES and p not in f.passes:
-            out.append(f"{fmt} cannot hold the {p} pass ({f.describe()}); write exr for {p}")
-    mattes = [p for p in _MATTES if p in passes]
-    if len(mattes) > f.mattes:
-        out.append(f"{fmt} has one alpha channel: choose alpha or coverage (or write exr for both)")
-    if f.needs_rgb and "rgb" not in passes:
-        out.append(f"{fmt} needs the rgb pass ({f.describe()})")
-    return out
-
-
-def frame_channels(fmt: str | OutputFormat, passes: Sequence[str]) -> tuple[str, ...]:
-    """The channel names a frame with ``passes`` has in format ``fmt`` (in the file's order).
-
-    Examples
-    --------
-    >>> frame_channels("png", ["coverage", "rgb"])
-    ('R', 'G', 'B', 'A')
-    >>> frame_channels("exr", ["normal", "rgb", "coverage", "alpha", "depth"])
-    ('R', 'G', 'B', 'A', 'Z', 'coverage', 'N.X', 'N.Y', 'N.Z')
-    """
-    f = fmt if isinstance(fmt, OutputFormat) else OUTPUT_FORMATS[fmt]
-    ordered = [p for p in PASSES if p in passes]
-    if f.bits is not None:  # R G B, then the one matte as A
-        return PASSES["rgb"] + (("A",) if f.mattes and any(p in passes for p in _MATTES) else ())
-    return tuple(c for p in ordered for c in PASSES[p])
+# The table lives in a light module (no OpenImageIO) so that validating a spec does not load this one.
+from .image_formats import (  # noqa: E402
+    _MATTES, DEFAULT_PASSES, OUTPUT_FORMATS, PASSES, OutputFormat, frame_channels, output_format,
+    pass_problems,
+)
 
 
 def layers_of(image: Image) -> dict[str, np.ndarray]:
