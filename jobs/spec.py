@@ -12,6 +12,8 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping
 
+from projections.image_formats import OUTPUT_FORMATS, PASSES, pass_problems
+
 from .errors import FrameCountError, FrameRangeError, Problem, SpecValidationError
 from .frames import MAX_FRAMES, format_frames, parse_frames
 from .schema import Builder, _Invalid, _show, suggest, unknown_name
@@ -32,7 +34,9 @@ MAX_RENDER_TASKS = 1_000_000
 #: Most local worker processes, threads per worker, and retries of a task.
 MAX_WORKERS, MAX_THREADS, MAX_RETRIES = 1024, 256, 100
 
-IMAGE_EXTENSIONS = {"exr": "exr", "png": "png", "tiff": "tif"}
+#: The image formats ``render.format`` names: the one table, ``projections.image_formats.OUTPUT_FORMATS``
+#: (name → OutputFormat; its ``extension`` names the files).
+IMAGE_EXTENSIONS = OUTPUT_FORMATS
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -130,9 +134,10 @@ class ViewSection:
 class RenderSection:
     """The renderer (``engine``), the image format, the passes each frame carries, and the engine's own settings.
 
-    ``passes`` are names from ``projections.imageio.PASSES`` (rgb, alpha, depth,
+    ``passes`` are names from ``projections.image_formats.PASSES`` (rgb, alpha, depth,
     coverage, normal; default rgb and alpha); ``validate`` refuses what the
-    format cannot hold (``projections.imageio.pass_problems``), before anything renders.
+    format cannot hold (``projections.image_formats.pass_problems``) and what the
+    renderer cannot produce (its class's ``PASSES``), before anything renders.
     """
 
     engine: str
@@ -142,12 +147,16 @@ class RenderSection:
 
     @property
     def extension(self) -> str:
-        return IMAGE_EXTENSIONS[self.format]
+        return OUTPUT_FORMATS[self.format].extension.lstrip(".")
 
     def validate(self) -> list[tuple[str, str]]:
-        from projections.imageio import pass_problems
-
         out = [("passes", p) for p in pass_problems(self.format, self.passes)]
+        produces = getattr(type(self.renderer), "PASSES", None)  # None: the renderer does not say
+        cannot = [p for p in PASSES if p in self.passes and produces is not None and p not in produces]
+        if cannot:
+            out.append(("passes", f"the {self.engine} renderer cannot produce the {', '.join(cannot)} "
+                                  f"pass{'es' if len(cannot) > 1 else ''} (it produces "
+                                  f"{', '.join(p for p in PASSES if p in produces)})"))
         if getattr(self.renderer, "alpha", False) is True:
             out.append(("alpha", "a job chooses its channels with render.passes: [rgb, coverage] gives the "
                                  "terrain matte (0 for sky) as alpha"))
