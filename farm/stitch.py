@@ -569,20 +569,27 @@ def _promote(plan: StitchPlan, result) -> tuple[dict, set[str]]:
 
 
 def _failure(root: str, message: str, staged: Sequence[str], finals: Sequence[str]) -> str:
-    kept = []
+    """The failure's message naming the final files, once each new (bad) image is moved beside them."""
+    kept, untouched = [], []
     for s, f in zip(staged, finals):
         message = message.replace(s, f).replace(os.path.relpath(s, root), os.path.relpath(f, root))
-        if os.path.exists(s + ".bad"):
-            try:
-                os.makedirs(os.path.dirname(f), exist_ok=True)
-                os.replace(s + ".bad", f + ".bad")
-                note = f"kept as {os.path.basename(f)}.bad"
-            except OSError:
-                note = f"kept as {os.path.relpath(s, root)}.bad"
-            if os.path.exists(f):
-                note += f"; the earlier {os.path.basename(f)} is left as it was"
-            kept.append(note)
-    return message + (f" ({'; '.join(kept)})" if kept else "")
+        if not os.path.exists(s + ".bad"):
+            continue
+        try:
+            os.makedirs(os.path.dirname(f), exist_ok=True)
+            os.replace(s + ".bad", f + ".bad")
+            kept.append(os.path.basename(f) + ".bad")
+        except OSError:
+            kept.append(os.path.relpath(s, root) + ".bad")
+        if os.path.exists(f):
+            untouched.append(os.path.basename(f))
+    if not kept:
+        return message
+    note = f"kept as {', '.join(kept)}"
+    if untouched:
+        note += f"; the earlier {', '.join(untouched)} " + ("is left as it was" if len(untouched) == 1 else
+                                                              "are left as they were")
+    return f"{message} ({note})"
 
 
 def _link_into_place(staged: str, final: str) -> None:

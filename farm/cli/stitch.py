@@ -40,7 +40,9 @@ from .errors import EXIT_INPUT, exit_for, handle_errors
 def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sidecar, images, ext, eyes, width, crop,
             fov, eye_separation, zero_parallax, out, delete_inputs, workers, threads, scheduler, no_progress):
     """Assemble frames rendered elsewhere: cube faces into dome masters (--to fisheye) or panoramas
-    (--to equirect), or, with --stereo, widened eyes into a cropped pair.
+    (--to equirect), or, with --stereo, widened eyes into a cropped pair. Each frame is verified before it
+    replaces an earlier file of its name (a frame that fails is kept as NAME.bad beside it); running the same
+    command again does only what is missing.
 
     \b
       farm stitch --faces 'renders/x.%04d.{face}.exr' --frames 0-99 --to fisheye --size 2048 --out 'dome.%04d.exr'

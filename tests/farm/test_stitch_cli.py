@@ -193,6 +193,23 @@ def test_a_restitch_that_fails_its_check_keeps_the_good_dome(tmp_path):
     np.testing.assert_array_equal(read_image(dome).pixels, cube_to_fisheye(mended, 32))
 
 
+def test_a_recropped_pair_that_fails_its_check_keeps_the_good_pair(tmp_path):
+    rng = np.random.default_rng(8)
+    for e in "LR":
+        write_image(tmp_path / f"wide/x.0001.{e}.exr", rng.random((4, 12, 3), dtype=np.float32))
+    args = ["stitch", "--stereo", "--eyes", "wide/x.%04d.{eye}.exr", "--frames", "1", "--crop", "2",
+            "--out", "pairs/x.%04d.{eye}.exr", "--workers", "1", "--no-progress"]
+    assert _run(args, tmp_path).exit_code == 0
+    good = {e: (tmp_path / f"pairs/x.0001.{e}.exr").read_bytes() for e in "LR"}
+    write_image(tmp_path / "wide/x.0001.R.exr", np.full((4, 12, 3), np.nan, np.float32))  # one eye re-rendered broken
+    r = _run(args, tmp_path)
+    assert r.exit_code == 1 and ("x.0001.R.exr: every pixel has the same value (kept as x.0001.L.exr.bad, "
+                                 "x.0001.R.exr.bad; the earlier x.0001.L.exr, x.0001.R.exr are left as they were)"
+                                 ) in r.output
+    assert {e: (tmp_path / f"pairs/x.0001.{e}.exr").read_bytes() for e in "LR"} == good  # the pair stays whole
+    assert (tmp_path / "pairs/x.0001.R.exr.bad").exists()
+
+
 def test_a_second_run_does_only_what_is_missing_and_puts_back_a_deleted_output(tmp_path):
     _write_faces(tmp_path, (0,), letters="frblt")
     assert _run(_DOME, tmp_path).exit_code == 0
