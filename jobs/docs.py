@@ -1,12 +1,16 @@
 """The spec reference (docs/spec.md), generated from the spec's dataclasses (``python -m farm.docs docs/spec.md``).
 
 The reference is never written by hand: every key, type, default and
-description comes from the dataclasses and registries the loader uses.
+description comes from the dataclasses and registries the loader uses
+(``projections.registry.Registry`` tables: sources, eroders, rigs, formats,
+renderers, and each renderer's ``PASSES``).
 """
 from __future__ import annotations
 
 import dataclasses
 import typing
+
+from projections.image_formats import DEFAULT_PASSES, PASS_DOCS, PASSES
 
 from .schema import describe_type, field_doc, yaml_key
 from .spec import TOP_LEVEL_KEYS, CameraSection, ClusterSection, ExecutionSection, Keyframe, IMAGE_EXTENSIONS
@@ -38,6 +42,22 @@ def _first_line(cls: type) -> str:
     return (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
 
 
+def _passes(renderers: typing.Mapping[str, type]) -> list[str]:
+    """``render.passes``: every pass, and which formats and renderers can hold or produce it."""
+    out = ["", "### `render.passes`", "",
+           "A list of pass names, each at most once. `farm validate` refuses a pass the format cannot hold or the "
+           "renderer cannot produce, before anything renders.", "",
+           "| pass | EXR channels | meaning | formats | renderers |", "|---|---|---|---|---|"]
+    for p, channels in PASSES.items():
+        formats = ", ".join(f"`{n}`" for n, f in IMAGE_EXTENSIONS.items() if p in f.passes)
+        engines = ", ".join(f"`{n}`" for n, cls in renderers.items()
+                            if getattr(cls, "PASSES", None) is None or p in cls.PASSES)
+        out.append(f"| `{p}` | {' '.join(channels)} | {PASS_DOCS.get(p, '')} | {formats} | {engines} |")
+    out.extend(["", "| format | file | holds |", "|---|---|---|"])
+    out += [f"| `{n}` | `{f.extension}` | {f.describe()} |" for n, f in IMAGE_EXTENSIONS.items()]
+    return out
+
+
 def spec_reference(renderers: typing.Mapping[str, type]) -> str:
     import projections
     import terrain
@@ -62,9 +82,14 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
     out.extend(["", "### `camera.keyframes[]`", "", _first_line(Keyframe), ""] + _table(Keyframe))
     registry("`view`", "One rig, as `view: {NAME: {...}}`.", projections.RIGS)
     out.extend(["", "## `render`", "", "`engine` picks the renderer (default `builtin`); `format` is one of "
-                + ", ".join(f"`{k}`" for k in IMAGE_EXTENSIONS) + " (default `exr`); the other keys are the engine's settings."])
+                + ", ".join(f"`{k}`" for k in IMAGE_EXTENSIONS) + " (default `exr`); `passes` lists what each frame "
+                "carries (default " + ", ".join(f"`{p}`" for p in DEFAULT_PASSES) + "); the other keys are the engine's "
+                "settings."])
+    out.extend(_passes(renderers))
     for name, cls in renderers.items():
-        out.extend(["", f"### `engine: {name}`", "", _first_line(cls), ""] + _table(cls))
+        produces = getattr(cls, "PASSES", None)
+        can = ("Produces the passes " + ", ".join(f"`{p}`" for p in PASSES if p in produces) + ".") if produces else ""
+        out.extend(["", f"### `engine: {name}`", "", " ".join(filter(None, [_first_line(cls), can])), ""] + _table(cls))
     out.extend(["", "## `cluster`", "", _first_line(ClusterSection), ""] + _table(ClusterSection))
     for sub in (ClusterSection.__dataclass_fields__["local"], ClusterSection.__dataclass_fields__["jobqueue"]):
         cls = [a for a in typing.get_args(typing.get_type_hints(ClusterSection)[sub.name]) if a is not type(None)][0]

@@ -276,7 +276,11 @@ class Builder:
 
     def build_choice(self, registry: Mapping[str, type], value: Any, path: str, what: str,
                      extra: tuple[str, ...] = ()) -> tuple[str, Any]:
-        """A section naming exactly one entry of ``registry`` as its key: ``{fbm: {...}}``."""
+        """A section naming exactly one entry of ``registry`` as its key: ``{fbm: {...}}``.
+
+        ``registry`` is any mapping of names to dataclasses, usually a lazy
+        ``projections.registry.Registry``: only the named entry is imported.
+        """
         if isinstance(value, str) and value in registry:
             value = {value: {}}
         elif isinstance(value, str):
@@ -294,8 +298,13 @@ class Builder:
             self.fail(path, f"expected exactly one {what} ({', '.join(registry)}), got {got}")
         built = []
         for name in names:  # each named entry is checked, even beside a problem, so all are reported
+            try:  # a lazy registry (projections.registry.Registry) imports the entry's module only now
+                cls = registry[name]
+            except (ImportError, AttributeError) as exc:  # its module, or a library it needs, is missing
+                self.fail(_child(path, name), f"the {what} '{name}' cannot be loaded: {exc}")
+                continue
             try:
-                built.append((name, self.build(registry[name], value[name], _child(path, name))))
+                built.append((name, self.build(cls, value[name], _child(path, name))))
             except _Invalid:
                 pass
         if len(names) != 1 or unknown or len(built) != 1:

@@ -28,7 +28,7 @@ from typing import Sequence
 from .errors import ImageIOError
 from .registry import Registry
 
-__all__ = ["PASSES", "DEFAULT_PASSES", "OutputFormat", "OUTPUT_FORMATS", "output_format", "pass_problems",
+__all__ = ["PASSES", "PASS_DOCS", "DEFAULT_PASSES", "OutputFormat", "OUTPUT_FORMATS", "output_format", "pass_problems",
            "frame_channels"]
 
 #: The passes a frame can carry, and their channel names in an EXR. ``alpha`` is the picture's own
@@ -42,6 +42,14 @@ PASSES: dict[str, tuple[str, ...]] = {
     "normal": ("N.X", "N.Y", "N.Z"),
 }  # in the order OpenImageIO reads an EXR's channels back
 DEFAULT_PASSES: tuple[str, ...] = ("rgb", "alpha")
+#: What each pass holds (the spec reference, docs/spec.md, lists these).
+PASS_DOCS: dict[str, str] = {
+    "rgb": "the picture: linear colour in EXR, sRGB in PNG and TIFF",
+    "alpha": "the frame's own matte: a dome master's circle, 1 where a projection fills its whole frame",
+    "depth": "distance along the view ray in metres (inf for sky)",
+    "coverage": "the terrain matte: the fraction of a pixel that shows terrain (0 for sky)",
+    "normal": "world-space unit normal of the surface (0 for sky)",
+}
 _MATTES = ("alpha", "coverage")
 
 
