@@ -9,6 +9,7 @@ Example
 >>> import numpy as np
 >>> from projections.camera import Camera
 >>> from terrain import Heightfield
+>>> from terrain.sketch import Stroke, sketch_terrain
 >>> base = Heightfield(np.zeros((65, 65), np.float32), spacing=10.0)
 >>> cam = Camera(position=(320.0, -150.0, 40.0), pitch=-5.0, fov=60.0, width=160, height=90)
 >>> hf = sketch_terrain(base, cam, [Stroke("mountain", ((50, 60), (80, 30), (110, 60)))])
@@ -17,15 +18,29 @@ True
 """
 from __future__ import annotations
 
-from .edits import Edit, Sketch, resolve_stroke, sketch_terrain
-from .errors import SketchError
-from .noise import add_noise, neighbour_average, noise_map
-from .raycast import ground_points, pixel_rays, raycast, silhouette
-from .strokes import MODES, Stroke, StrokeSet, load_strokes, parse_strokes_yaml, resample_polyline
-from .svg import parse_path_data, parse_svg
+import importlib
 
-__all__ = [
-    "SketchError", "MODES", "Stroke", "StrokeSet", "load_strokes", "parse_strokes_yaml", "parse_svg",
-    "parse_path_data", "resample_polyline", "Edit", "Sketch", "resolve_stroke", "sketch_terrain",
-    "add_noise", "noise_map", "neighbour_average", "pixel_rays", "raycast", "ground_points", "silhouette",
-]
+# Names load with their module on first use: reading a stroke file (terrain.sketch.strokes, for
+# `farm validate`) need not import the numba ray-march the resolvers use.
+_WHERE = {
+    "SketchError": "errors", "MODES": "strokes", "Stroke": "strokes", "StrokeSet": "strokes",
+    "load_strokes": "strokes", "parse_strokes_yaml": "strokes", "resample_polyline": "strokes",
+    "parse_svg": "svg", "parse_path_data": "svg", "Edit": "edits", "Sketch": "edits",
+    "resolve_stroke": "edits", "sketch_terrain": "edits", "add_noise": "noise", "noise_map": "noise",
+    "neighbour_average": "noise", "pixel_rays": "raycast", "raycast": "raycast",
+    "ground_points": "raycast", "silhouette": "raycast",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE))

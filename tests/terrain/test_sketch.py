@@ -579,3 +579,14 @@ def test_sketch_command_bounds_every_number_before_allocating(tmp_path, args, ex
     r = CliRunner().invoke(command, [str(strokes), "-o", str(tmp_path / "o.exr"), *cam, *args])
     assert r.exit_code == 2 and expected in r.output, r.output
     assert not (tmp_path / "o.exr").exists()
+
+
+def test_reading_stroke_files_does_not_import_the_numba_kernels():
+    """``farm validate`` reads a sketch's stroke file; the ray-march and envelope kernels load only to draw."""
+    import subprocess
+    import sys
+
+    code = ("import sys, terrain.morph_sources, terrain.sketch.strokes, terrain.sketch.svg;"
+            "from terrain.sketch import load_strokes, Stroke; print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "False", out.stderr
