@@ -1,6 +1,8 @@
 """``farm plan``: the task graph of a spec, as a table or JSON (nothing runs)."""
 from __future__ import annotations
 
+import sys
+
 import click
 
 from .errors import handle_errors
@@ -16,7 +18,7 @@ def command(spec, as_json):
 
     job, graph = plan_spec(spec)
     if as_json:
-        graph.write_json(click.get_text_stream("stdout"))  # streamed: a 120,000-task graph in bounded memory
+        graph.write_json(sys.stdout)  # streamed: a 120,000-task graph in bounded memory (click's runner swaps sys.stdout)
         return
     from rich.console import Console
     from rich.table import Table
