@@ -17,12 +17,15 @@ Example
 """
 from __future__ import annotations
 
+import importlib
 import inspect
 import os
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+
+from projections.registry import Registry, UnknownName
 
 from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
@@ -46,40 +49,62 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Format:
-    """One file format: its name, extensions, reader, writer, optional cheap info and header check, and
-    what it can keep (a georeferenced origin, a no-data mask, a CRS; ``quantisation`` its precision)."""
+    """One file format: its name, extensions, where its reader, writer, optional cheap info and header check
+    live (``"module:function"``, imported on first use), and what it can keep (a georeferenced origin, a
+    no-data mask, a CRS; ``quantisation`` its precision)."""
 
     name: str
     extensions: tuple[str, ...]
-    read: Callable[..., Heightfield]
-    write: Callable[..., None]
-    info: Callable[[str], HeightfieldInfo] | None = None
+    reader: str
+    writer: str
+    info_reader: str | None = None
     quantisation: str = "exact"
-    probe: Callable[[str], None] | None = None
+    prober: str | None = None
     keeps_origin: bool = True
     keeps_nodata: bool = True
     keeps_crs: bool = False
 
+    @property
+    def read(self) -> Callable[..., Heightfield]:
+        return _load(self.reader)
 
-def _formats() -> dict[str, Format]:
-    from . import asc, geotiff, image, r16, ter, xyz
+    @property
+    def write(self) -> Callable[..., None]:
+        return _load(self.writer)
 
+    @property
+    def info(self) -> Callable[[str], HeightfieldInfo] | None:
+        return _load(self.info_reader) if self.info_reader else None
+
+    @property
+    def probe(self) -> Callable[[str], None] | None:
+        return _load(self.prober) if self.prober else None
+
+
+def _load(target: str) -> Callable:
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module, __name__), name)
+
+
+def _formats() -> Registry:
     q16 = "16-bit: (max − min)/131070 m"
     table = [
-        Format("ter", (".ter",), ter.read_ter, ter.write_ter, ter.read_ter_info, "int16: HeightScale/65536 · SCALz / 2 m",
-               ter.probe_ter, keeps_origin=False, keeps_nodata=False),
-        Format("exr", (".exr",), image.read_exr, image.write_exr, probe=image.probe_image),
-        Format("png", (".png",), image.read_png16, image.write_png16, None, q16, image.probe_image),
-        Format("tiff", (".tif", ".tiff"), image.read_png16, image.write_png16, None, q16, image.probe_image),
-        Format("asc", (".asc",), asc.read_asc, asc.write_asc, probe=asc.probe_asc),
-        Format("r16", (".r16", ".raw"), r16.read_r16, r16.write_r16, None, q16, r16.probe_r16),
-        Format("xyz", (".xyz", ".csv", ".txt"), xyz.read_xyz_grid, xyz.write_xyz),
-        Format("geotiff", (".gtif", ".geotiff"), geotiff.read_geotiff, geotiff.write_geotiff),
+        Format("ter", (".ter",), ".ter:read_ter", ".ter:write_ter", ".ter:read_ter_info",
+               "int16: HeightScale/65536 · SCALz / 2 m", ".ter:probe_ter", keeps_origin=False, keeps_nodata=False),
+        Format("exr", (".exr",), ".image:read_exr", ".image:write_exr", prober=".image:probe_image"),
+        Format("png", (".png",), ".image:read_png16", ".image:write_png16", None, q16, ".image:probe_image"),
+        Format("tiff", (".tif", ".tiff"), ".image:read_png16", ".image:write_png16", None, q16, ".image:probe_image"),
+        Format("asc", (".asc",), ".asc:read_asc", ".asc:write_asc", prober=".asc:probe_asc"),
+        Format("r16", (".r16", ".raw"), ".r16:read_r16", ".r16:write_r16", None, q16, ".r16:probe_r16"),
+        Format("xyz", (".xyz", ".csv", ".txt"), ".xyz:read_xyz_grid", ".xyz:write_xyz"),
+        Format("geotiff", (".gtif", ".geotiff"), ".geotiff:read_geotiff", ".geotiff:write_geotiff"),
     ]
-    return {ext: f for f in table for ext in f.extensions}
+    return Registry("heightfield extension", {ext: f for f in table for ext in f.extensions})
 
 
-FORMATS: dict[str, Format] = _formats()
+#: Extension → :class:`Format`, a :class:`projections.registry.Registry`; a format's module (and what it
+#: needs: OpenImageIO for images) is imported when a file of that format is first read or written.
+FORMATS: Registry = _formats()
 
 
 def format_for(path: str | os.PathLike) -> Format:
@@ -88,9 +113,8 @@ def format_for(path: str | os.PathLike) -> Format:
     ext = os.path.splitext(path)[1].lower()
     try:
         return FORMATS[ext]
-    except KeyError:
-        known = ", ".join(sorted(FORMATS))
-        raise TerrainFormatError(path, f"unknown heightfield extension {ext or '(none)'!r}; known: {known}") from None
+    except UnknownName as exc:  # said about the file, with every extension and a close match
+        raise TerrainFormatError(path, str(UnknownName(exc.kind, ext or "(none)", tuple(sorted(FORMATS))))) from None
 
 
 def read_heightfield(path: str | os.PathLike, **options) -> Heightfield:
