@@ -520,8 +520,13 @@ def run_stitch(plan: StitchPlan, *, workers: int | None = None, threads: int | N
     Outputs are staged and verified (see the module docstring); a failure's
     message names the final file and where the bad image was kept.
     """
+    from jobs.spec import MAX_THREADS, MAX_WORKERS
+
     from . import execute, stitch_namespace
 
+    for name, value, limit in (("--workers", workers, MAX_WORKERS), ("--threads", threads, MAX_THREADS)):
+        if value is not None and not 1 <= value <= limit:
+            raise TaskInputError(name, f"{value}: expected 1 to {limit}")
     result = execute(plan.graph, root=plan.root, cluster=None, scheduler=scheduler, workers=workers, threads=threads,
                      progress=progress, allow_constant=allow_constant, client=client,
                      namespace=stitch_namespace(plan.graph))

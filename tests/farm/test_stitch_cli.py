@@ -253,6 +253,8 @@ def test_an_output_that_cannot_be_put_in_place_fails_the_frame_and_says_where_it
     (["--frames", "0", "--to", "fisheye", "--size", "16384", "--supersample", "2"],
      "--supersample: 2 at --size 16384: 1,073,741,824 samples, more than the limit of 268,435,456"),
     (["--frames", "0-1" + "9" * 5000, "--to", "fisheye", "--size", "32"], "(numbers of up to 18 digits)"),
+    (["--frames", "0", "--to", "fisheye", "--size", "32", "--workers", "100000"], "--workers: 100000: expected 1 to 1024"),
+    (["--frames", "0", "--to", "fisheye", "--size", "32", "--threads", "5000"], "--threads: 5000: expected 1 to 256"),
 ])
 def test_sizes_are_bounded_before_anything_is_allocated(tmp_path, options, message):
     import resource
