@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import sys
 
 import click
@@ -41,6 +42,13 @@ def handle_errors(fn):
         except _input_error_types() as exc:
             click.echo(f"error: {exc}", err=True)
             sys.exit(EXIT_INPUT)
+        except BrokenPipeError:
+            # The reader went away (``farm plan --json | head``): nothing to say, and nothing more to write.
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            except (OSError, ValueError):  # no real stdout (a test runner's)
+                pass
+            sys.exit(EXIT_FAILED)
         except OSError as exc:
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             click.echo(f"error: {where}{exc.strerror or exc}", err=True)

@@ -79,3 +79,20 @@ def test_no_bare_builtin_errors_raised(path):
     text = (ROOT / path).read_text()
     found = re.findall(r"raise (?:ValueError|KeyError|TypeError)\(.*", text)
     assert [f for f in found if not any(f.startswith(a) for a in allowed.get(path, []))] == []
+
+
+def test_a_closed_pipe_is_not_reported_as_an_error(tmp_path):
+    # ``farm plan --json spec | head`` : the reader leaves early; no "error: Broken pipe".
+    import subprocess
+    import sys
+
+    from .test_spec import GOOD
+
+    spec = tmp_path / "long.yaml"  # megabytes of JSON: far more than a pipe holds
+    spec.write_text(GOOD.replace("frames: 0-3", "frames: 0-1999").replace("frame: 3,", "frame: 1999,"))
+    proc = subprocess.Popen([sys.executable, "-c", "from farm.cli import main; main()", "plan", "--json", str(spec)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.read(10) == b'{"type": "'
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 1 and "error" not in err and "Traceback" not in err
