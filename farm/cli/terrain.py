@@ -14,6 +14,8 @@ import typing
 
 import click
 
+from terrain.manifest import SOURCES  # names only: no source module is imported until one is used
+
 from .errors import handle_errors
 
 __all__ = ["command", "refuse_overlap", "with_sidecars"]
@@ -130,14 +132,15 @@ def _coerce(tp, text: str, name: str):
 
 
 @command.command("generate")
-@click.argument("kind", type=click.Choice(["fbm", "ridged", "diamond_square"]))
+@click.argument("kind", metavar="KIND", type=click.Choice(SOURCES.names()))
 @click.argument("out", type=click.Path(dir_okay=False))
 @click.option("-p", "--param", "params", multiple=True, metavar="KEY=VALUE",
               help="A source setting, e.g. -p seed=3 -p size=513 -p height=1500 (see docs/terrain.md).")
 @handle_errors
 def generate(kind, out, params):
-    """Generate a KIND terrain (the job spec's terrain sources) and write it to OUT."""
-    from terrain import SOURCES, write_heightfield
+    """Generate a KIND terrain and write it to OUT; KIND is one of the job spec's terrain sources:
+    fbm, ridged, diamond_square, or any other in terrain.manifest.SOURCES given its required -p settings."""
+    from terrain import write_heightfield
     from terrain.formats import format_for
 
     format_for(out)
@@ -151,6 +154,11 @@ def generate(kind, out, params):
         if not sep or key not in names:
             raise click.BadParameter(f"expected KEY=VALUE with KEY one of {', '.join(sorted(names))}, got {p!r}", param_hint="-p")
         values[key] = _coerce(hints[key], text, key)
+    required = [f.name for f in dataclasses.fields(cls) if f.init and f.name not in values
+                and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if required:
+        raise click.BadParameter(f"the {kind} source needs {', '.join(f'-p {r}=...' for r in required)}",
+                                 param_hint="-p")
     src = cls(**values)
     problems = src.validate()
     if problems:

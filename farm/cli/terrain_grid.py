@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import click
 
+from terrain.gridding import GRIDDING_METHODS  # numpy only; SciPy loads when a method runs
+
 from .errors import handle_errors
 
 
@@ -32,7 +34,7 @@ def _origin(ctx, param, value):
 @click.option("-s", "--spacing", type=float, default=None, help="Grid spacing in metres.")
 @click.option("--size", callback=_size, default=None, help="Grid points COLSxROWS (e.g. 513x257).")
 @click.option("--origin", callback=_origin, default=None, help="World X,Y of grid point (0, 0) [SW corner of IN].")
-@click.option("-m", "--method", type=click.Choice(["linear", "cubic"]), default="linear", show_default=True,
+@click.option("-m", "--method", type=click.Choice(list(GRIDDING_METHODS)), default="linear", show_default=True,
               help="linear: Delaunay barycentric; cubic: Clough–Tocher (C1 smooth).")
 @handle_errors
 def command(points_in, out, spacing, size, origin, method):
