@@ -6,7 +6,7 @@ import importlib
 
 import pytest
 
-MODULES = ["projections.camera", "projections.imageio", "projections.rigs", "projections.stereo",
+MODULES = ["projections.camera", "projections.imageio", "projections.rigs", "projections.stereo", "projections.proj",
            "projections.remap", "projections.sample", "projections.stitch"]
 
 
