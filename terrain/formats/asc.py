@@ -62,6 +62,8 @@ def read_asc(path: str | os.PathLike) -> Heightfield:
     if values.size != nx * ny:
         raise TerrainFormatError(path, f"expected {nx}×{ny} = {nx * ny} values, found {values.size} (truncated?)")
     z = values.reshape(ny, nx)[::-1]
+    if not np.isfinite(values).all() or np.abs(values).max() > 3.4e38:  # float32 holds the heights
+        raise TerrainFormatError(path, "values must be finite numbers within ±3.4e38 (use NODATA_value for holes)")
     mask = None
     if "nodata_value" in header:
         mask = z == header["nodata_value"]

@@ -42,6 +42,8 @@ def _read(path: str, what: str):
         return read_image(path)
     except ProjectionError as exc:
         raise TerrainFormatError(path, f"not a readable {what} image ({getattr(exc, 'message', exc)})") from None
+    except UnicodeDecodeError:  # a header attribute that is not text (projections.imageio decodes them all)
+        raise TerrainFormatError(path, f"not a readable {what} image (a header attribute is not valid text)") from None
 
 
 def _write(path: str, *args, **kwargs) -> None:
@@ -60,6 +62,8 @@ def probe_image(path: str | os.PathLike) -> None:
         width, height, _ = image_spec(path)
     except ProjectionError as exc:
         raise TerrainFormatError(path, f"not a readable image ({getattr(exc, 'message', exc)})") from None
+    except UnicodeDecodeError:  # OpenImageIO's message about a corrupt header is not always valid text
+        raise TerrainFormatError(path, "not a readable image (corrupt header)") from None
     if width < 2 or height < 2:
         raise TerrainFormatError(path, f"{width}×{height} pixels: a heightfield needs at least 2 × 2")
     _geometry(read_sidecar(path), path)
@@ -157,7 +161,7 @@ def read_png16(
         z = raw.astype(np.float32)
         nan = np.isnan(z)
         return Heightfield(z, sp, origin, nan if nan.any() else None, out_meta)
-    z, nodata, notes = dequantise16(np.rint(raw.astype(np.float64) * 65535.0), meta, height_range)
+    z, nodata, notes = dequantise16(np.rint(raw.astype(np.float64) * 65535.0), meta, height_range, path)
     return Heightfield(z, sp, origin, nodata, {**out_meta, **notes})
 
 

@@ -39,16 +39,23 @@ def quantise16(hf: Heightfield, path: str) -> tuple[np.ndarray, dict]:
     return np.clip(v, 0, 65535).astype(np.uint16), meta
 
 
-def dequantise16(v: np.ndarray, meta: dict, height_range=None) -> tuple[np.ndarray, np.ndarray | None, dict]:
+def dequantise16(v: np.ndarray, meta: dict, height_range=None,
+                 path: str = "<heightfield>") -> tuple[np.ndarray, np.ndarray | None, dict]:
     """(heights float32, no-data mask or None, notes) from codes ``v`` (0..65535 as floats) and ``meta``."""
     notes: dict = {}
     if height_range is not None:
-        lo, hi = map(float, height_range)
+        lo, hi, where = height_range[0], height_range[1], "the height range given"
     elif "height_min" in meta and "height_max" in meta:
-        lo, hi = float(meta["height_min"]), float(meta["height_max"])
+        lo, hi, where = meta["height_min"], meta["height_max"], "height_min/height_max in its description or sidecar"
     else:
-        lo, hi = DEFAULT_IMAGE_RANGE
+        lo, hi, where = *DEFAULT_IMAGE_RANGE, ""
         notes["height_range_assumed"] = True
+    try:
+        lo, hi = float(lo), float(hi)
+    except (TypeError, ValueError):
+        raise TerrainFormatError(path, f"{where}: expected two numbers, got {lo!r}, {hi!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi >= lo and max(abs(lo), abs(hi)) <= 3e38):
+        raise TerrainFormatError(path, f"{where}: expected finite heights with min ≤ max, got {lo:g}, {hi:g}")
     nodata = None
     if meta.get("nodata") == 0:
         nodata = v == 0

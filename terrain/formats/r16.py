@@ -44,7 +44,7 @@ def read_r16(
     meta = read_sidecar(path)
     ny, nx = _shape(path, meta, shape)
     v = np.fromfile(path, dtype="<u2", count=ny * nx).reshape(ny, nx)[::-1].astype(np.float64)
-    z, nodata, notes = dequantise16(v, meta, height_range)
+    z, nodata, notes = dequantise16(v, meta, height_range, path)
     out: dict = {"format": "r16", **notes}
     spacing, origin = _geometry(meta, path)
     return Heightfield(z, spacing, origin, nodata, out)

@@ -27,6 +27,8 @@ from ..heightfield import Heightfield
 from ._atomic import atomic_write_text
 from ._checks import require_finite
 
+_MAX_SIDE = 65536
+
 __all__ = ["read_points", "write_points", "read_xyz_grid", "write_xyz", "points_to_grid"]
 
 
@@ -58,6 +60,11 @@ def read_points(path: str | os.PathLike) -> np.ndarray:
         raise TerrainFormatError(path, "no points in the file")
     if pts.shape[1] < 3:
         raise TerrainFormatError(path, f"expected three numbers per line (x y z), found {pts.shape[1]}")
+    finite = np.isfinite(pts[:, :3]).all(axis=1)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        raise TerrainFormatError(path, f"point {k + 1} ({' '.join(f'{v:g}' for v in pts[k, :3])}) is not three finite "
+                                       "numbers")
     return np.ascontiguousarray(pts[:, :3])
 
 
@@ -82,6 +89,9 @@ def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
             raise TerrainFormatError(path, "points do not span a 2-D grid (one row or column only)")
         step = float(np.min(np.diff(u)))
         f = (c - u[0]) / step
+        if not f.max() < _MAX_SIDE:  # refuse before asking for a grid of that size
+            raise TerrainFormatError(path, f"the points span {f.max() + 1:.6g} grid steps of {step:g} m; at most "
+                                           f"{_MAX_SIDE} points each way")
         k = np.rint(f).astype(np.int64)
         if np.max(np.abs(f - k)) > 1e-6:
             raise TerrainFormatError(path, "points are scattered, not on a regular grid; grid them first (terrain.gridding)")
@@ -90,6 +100,8 @@ def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
     dx = steps[0]
     if not np.isclose(steps[0], steps[1], rtol=1e-6):
         raise TerrainFormatError(path, f"grid steps differ in x ({steps[0]:g}) and y ({steps[1]:g}); only square cells are supported")
+    if np.abs(z).max() > 3.4e38:
+        raise TerrainFormatError(path, "heights beyond ±3.4e38 m do not fit a float32 heightfield")
     x0, y0 = float(x.min()), float(y.min())
     i, j = index
     nx, ny = int(i.max()) + 1, int(j.max()) + 1

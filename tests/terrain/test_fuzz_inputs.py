@@ -218,3 +218,56 @@ def test_mutated_ter_files_get_one_verdict_from_every_reader(tmp_path):
                 verdicts.append(exc.message)
             assert time.perf_counter() - t < 1.0
         assert len(set(verdicts)) == 1, (bytes(data[:80]), verdicts)
+
+
+def test_mutated_heightfield_files_and_sidecars_are_terrain_errors(tmp_path):
+    """Every format's reader, info and validation probe, on truncated, bit-flipped and odd-number files and on
+    malformed sidecars: a TerrainFormatError or a heightfield, nothing else, and never slowly."""
+    import json
+
+    from terrain import Heightfield, TerrainError, read_heightfield, read_info, write_heightfield
+    from terrain.formats import probe_heightfield
+
+    rng = random.Random(11)
+    z = np.add.outer(np.arange(20.0), np.arange(30.0) * 0.5).astype(np.float32)
+    small = Heightfield(z, 30.0, (100.0, 200.0))
+    seeds = {}
+    for ext in ("asc", "r16", "png", "tif", "exr", "xyz"):
+        p = tmp_path / f"seed.{ext}"
+        write_heightfield(p, small)
+        side = tmp_path / f"seed.{ext}.json"
+        seeds[ext] = (p.read_bytes(), side.read_bytes() if side.exists() else None)
+    sidecars = [{"shape": [1e308, 2]}, {"shape": "x"}, {"shape": [20]}, {"spacing": "a"}, {"spacing": -1},
+                {"origin": [1]}, {"height_min": "a", "height_max": 5}, {"height_min": 9, "height_max": 1},
+                {"nodata": 0}, [1, 2], {"shape": [-20, -30]}]
+    numbers = ["1e308", "nan", "inf", "-1", "0", "1e400", "99999999999", "2.5"]
+    for _ in range(300):
+        ext = rng.choice(sorted(seeds))
+        data, side = seeds[ext]
+        data = bytearray(data)
+        kind = rng.randrange(4)
+        if kind == 0:
+            data = data[:rng.randrange(len(data))]
+        elif kind == 1:
+            for _ in range(rng.randrange(1, 8)):
+                data[rng.randrange(len(data))] = rng.randrange(256)
+        elif kind == 2 and ext in ("asc", "xyz"):
+            text = data.decode("latin1")
+            m = rng.choice(list(re.finditer(r"-?\d+(\.\d+)?", text)))
+            data = bytearray((text[:m.start()] + rng.choice(numbers) + text[m.end():]).encode("latin1"))
+        else:
+            side = json.dumps(rng.choice(sidecars)).encode()
+        p = tmp_path / f"m.{ext}"
+        p.write_bytes(bytes(data))
+        sp = tmp_path / f"m.{ext}.json"
+        if side is not None:
+            sp.write_bytes(side)
+        elif sp.exists():
+            sp.unlink()
+        for fn in (read_heightfield, read_info, probe_heightfield):
+            t = time.perf_counter()
+            try:
+                fn(p)
+            except TerrainError:
+                pass
+            assert time.perf_counter() - t < 2.0, (ext, fn.__name__)
