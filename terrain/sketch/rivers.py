@@ -22,7 +22,7 @@ from ..heightfield import Heightfield
 from .errors import SketchError
 from .mountains import _bilinear, _smoothstep
 from .raycast import ground_points
-from .strokes import Stroke, _count_resampled, resample_polyline
+from .strokes import Stroke, count_resampled, resample_polyline
 
 __all__ = ["terrain_path", "river_delta", "smooth_delta", "MIN_RIVER_SLOPE"]
 
@@ -37,7 +37,7 @@ MAX_PATH_POINTS = 50_000_000
 
 def terrain_path(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, index: int = 0) -> np.ndarray:
     """The stroke projected onto the terrain, seen from above: (n, 2) world x, y about spacing/4 apart."""
-    n = _count_resampled(stroke.xy, 1.0)
+    n = count_resampled(stroke.xy, 1.0)
     if n > MAX_STROKE_PIXELS:
         raise SketchError(f"{stroke.mode}: the stroke is {n:,} pixels long; at most {MAX_STROKE_PIXELS:,} are "
                           "followed (simplify it)", stroke=index)
@@ -52,7 +52,7 @@ def terrain_path(hf: Heightfield, heights: np.ndarray, camera, stroke: Stroke, i
     ground = ground[keep]
     if len(ground) < 2:
         raise SketchError(f"{stroke.mode}: the stroke lands on a single point of the terrain", stroke=index)
-    n = _count_resampled(ground, hf.spacing / 4.0)
+    n = count_resampled(ground, hf.spacing / 4.0)
     if n > MAX_PATH_POINTS:
         raise SketchError(f"{stroke.mode}: the stroke runs {n:,} quarter cells over the ground; at most "
                           f"{MAX_PATH_POINTS:,} are followed (simplify it)", stroke=index)

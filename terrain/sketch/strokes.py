@@ -31,7 +31,7 @@ import yaml
 from .errors import SketchError
 
 __all__ = ["MODES", "Stroke", "StrokeSet", "load_strokes", "parse_strokes_yaml", "resample_polyline",
-           "MAX_COORDINATE", "MAX_SIZE_M", "MAX_POINTS", "MAX_STROKES"]
+           "count_resampled", "MAX_COORDINATE", "MAX_SIZE_M", "MAX_POINTS", "MAX_STROKES"]
 
 MODES = ("mountain", "river", "valley", "smooth")
 
@@ -135,7 +135,7 @@ def resample_polyline(xy: np.ndarray, step: float) -> np.ndarray:
     return np.concatenate([xy[:1], xy[owner] + t * seg[owner]])
 
 
-def _count_resampled(xy: np.ndarray, step: float) -> int:
+def count_resampled(xy: np.ndarray, step: float) -> int:
     """How many points :func:`resample_polyline` would make (to refuse a huge stroke before making them)."""
     seg = np.diff(np.asarray(xy, dtype=np.float64).reshape(-1, 2), axis=0)
     return 1 + int(np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step - 1e-9)).sum())
