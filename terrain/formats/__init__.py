@@ -50,16 +50,17 @@ __all__ = [
 @dataclass(frozen=True)
 class Format:
     """One file format: its name, extensions, where its reader, writer, optional cheap info and header check
-    live (``"module:function"``, imported on first use), and what it can keep (a georeferenced origin, a
-    no-data mask, a CRS; ``quantisation`` its precision)."""
+    live (``"module:function"``, relative to this package or absolute, imported on first use; or the
+    functions themselves), and what it can keep (a georeferenced origin, a no-data mask, a CRS;
+    ``quantisation`` its precision)."""
 
     name: str
     extensions: tuple[str, ...]
-    reader: str
-    writer: str
-    info_reader: str | None = None
+    reader: str | Callable[..., Heightfield]
+    writer: str | Callable[..., None]
+    info_reader: str | Callable[[str], HeightfieldInfo] | None = None
     quantisation: str = "exact"
-    prober: str | None = None
+    prober: str | Callable[[str], None] | None = None
     keeps_origin: bool = True
     keeps_nodata: bool = True
     keeps_crs: bool = False
@@ -81,7 +82,9 @@ class Format:
         return _load(self.prober) if self.prober else None
 
 
-def _load(target: str) -> Callable:
+def _load(target: str | Callable) -> Callable:
+    if callable(target):
+        return target
     module, _, name = target.partition(":")
     return getattr(importlib.import_module(module, __name__), name)
 
