@@ -590,3 +590,15 @@ def test_reading_stroke_files_does_not_import_the_numba_kernels():
             "from terrain.sketch import load_strokes, Stroke; print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "False", out.stderr
+
+
+def test_an_entity_bomb_in_an_svg_is_refused_quickly():
+    import time
+
+    ents = '<!ENTITY a0 "xxxxxxxxxx">' + "".join(f'<!ENTITY a{i} "' + f"&a{i - 1};" * 10 + '">' for i in range(1, 10))
+    svg = (f'<?xml version="1.0"?><!DOCTYPE svg [{ents}]><svg xmlns="http://www.w3.org/2000/svg">'
+           '<path class="&a9;" d="M0 0 L1 1"/></svg>')
+    t = time.perf_counter()
+    with pytest.raises(SketchError, match=r"b.svg:1: not valid SVG/XML: limit on input amplification"):
+        parse_svg(svg, "b.svg")
+    assert time.perf_counter() - t < 1.0
