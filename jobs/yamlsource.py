@@ -104,8 +104,19 @@ class _SpecLoader(yaml.SafeLoader):
             self._depth -= 1
 
 
+def _loader(text: str) -> yaml.SafeLoader:
+    """libyaml's safe loader when PyYAML has it (five times faster on a long keyframe list), else ours.
+
+    libyaml refuses nesting deeper than 1000 levels itself; the pure-Python composer recurses,
+    so _SpecLoader stops it at MAX_DEPTH. _check_size applies MAX_DEPTH to both.
+    """
+    c_loader = getattr(yaml, "CSafeLoader", None)
+    return c_loader(text) if c_loader is not None else _SpecLoader(text)
+
+
 def _check_size(root: yaml.Node) -> None:
-    """Refuse recursive aliases and alias expansion past MAX_ALIAS_VALUES, without expanding anything.
+    """Refuse nesting past MAX_DEPTH, recursive aliases and alias expansion past MAX_ALIAS_VALUES,
+    without expanding anything.
 
     Aliased nodes are shared in the composed graph, so the expanded size of
     every node is computed once (memoised) from its children's sizes.
@@ -115,8 +126,10 @@ def _check_size(root: yaml.Node) -> None:
     open_nodes: set[int] = set()
     biggest: tuple[int, yaml.Node | None] = (0, None)  # the largest node used more than once
 
-    def size(n: yaml.Node) -> int:
+    def size(n: yaml.Node, depth: int = 1) -> int:
         nonlocal distinct, biggest
+        if depth > MAX_DEPTH:
+            raise _Refused(f"nested deeper than {MAX_DEPTH} levels of lists and mappings", n.start_mark.line + 1)
         key = id(n)
         if key in open_nodes:
             raise _Refused("an alias refers to a list or mapping that contains it (a recursive alias)",
@@ -129,9 +142,9 @@ def _check_size(root: yaml.Node) -> None:
         open_nodes.add(key)
         total = 1
         if isinstance(n, yaml.MappingNode):
-            total += sum(size(k) + size(v) for k, v in n.value)
+            total += sum(size(k, depth + 1) + size(v, depth + 1) for k, v in n.value)
         elif isinstance(n, yaml.SequenceNode):
-            total += sum(size(v) for v in n.value)
+            total += sum(size(v, depth + 1) for v in n.value)
         open_nodes.discard(key)
         sizes[key] = total
         return total
@@ -150,8 +163,13 @@ def _join(path: str, key: object) -> str:
     return f"{path}.{key}" if path else str(key)
 
 
-def _reader_line(text: str, exc: yaml.reader.ReaderError) -> int:
-    return text[: max(exc.position, 0)].count("\n") + 1
+def _reader_error(text: str, exc: yaml.reader.ReaderError) -> tuple[yaml.reader.ReaderError, int]:
+    """The pure-Python reader's view of a bad character (libyaml counts bytes), and its line."""
+    try:
+        yaml.reader.Reader(text)
+    except yaml.reader.ReaderError as exact:
+        exc = exact
+    return exc, text[: max(exc.position, 0)].count("\n") + 1
 
 
 def load_located(text: str, file: str) -> Located:
@@ -159,7 +177,7 @@ def load_located(text: str, file: str) -> Located:
     problems: list[Problem] = []
     loader = None
     try:
-        loader = _SpecLoader(text)  # the reader checks for control characters here
+        loader = _loader(text)  # the reader checks for control characters here
         node = loader.get_single_node()
         if node is not None:
             _check_size(node)
@@ -204,13 +222,17 @@ def load_located(text: str, file: str) -> Located:
     except _Refused as exc:
         raise SpecValidationError([Problem("", f"refused: {exc.message}", file, exc.line)]) from None
     except yaml.reader.ReaderError as exc:
+        exc, line = _reader_error(text, exc)
         what = f"the character {chr(exc.character)!r} (U+{exc.character:04X})" if isinstance(exc.character, int) \
             else f"the byte {exc.character!r}"
         raise SpecValidationError([Problem("", f"not valid YAML: {what} is not allowed in YAML text "
-                                               f"({exc.reason})", file, _reader_line(text, exc))]) from None
+                                               f"({exc.reason})", file, line)]) from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark else None
+        if exc.problem == "exceeded maximum nesting depth":  # libyaml's own limit (1000), past ours
+            raise SpecValidationError([Problem("", f"refused: nested deeper than {MAX_DEPTH} levels of lists and "
+                                                   "mappings", file, line)]) from None
         raise SpecValidationError([Problem("", f"not valid YAML: {exc.problem or exc}", file, line)]) from None
     except yaml.YAMLError as exc:
         raise SpecValidationError([Problem("", f"not valid YAML: {exc}", file)]) from None

@@ -239,3 +239,22 @@ def test_merge_keys_are_named(tmp_path):
 def test_a_long_bad_value_is_not_echoed_whole(tmp_path):
     got, _ = load_problems(tmp_path, GOOD.replace("heading: 45", "heading: " + "n" * 100_000).encode())
     assert len(got) == 1 and len(got[0]) < 300 and "got 'nnnn" in got[0] and " ...'" in got[0]
+
+
+@pytest.mark.parametrize("text,start", [
+    (BOMB, "<spec>: refused: aliases expand this document to "),
+    ("a: &a [*a]\n", "<spec>: refused: an alias refers to a list or mapping that contains it"),
+    ("x: " + "[" * 5000 + "]" * 5000, f"<spec>: refused: nested deeper than {MAX_DEPTH} levels"),
+    ("x: " + "[" * 100 + "]" * 100, f"<spec>: refused: nested deeper than {MAX_DEPTH} levels"),
+    ("name: \x07\n", "<spec>: not valid YAML: the character '\\x07' (U+0007) is not allowed in YAML text"),
+])
+@pytest.mark.parametrize("c_loader", [True, False], ids=["libyaml", "pure-python"])
+def test_both_yaml_loaders_refuse_alike(tmp_path, monkeypatch, text, start, c_loader):
+    import yaml
+
+    if not c_loader:
+        monkeypatch.setattr(yaml, "CSafeLoader", None)
+    elif getattr(yaml, "CSafeLoader", None) is None:
+        pytest.skip("PyYAML without libyaml")
+    got, f = load_problems(tmp_path, text.encode())
+    assert len(got) == 1 and got[0].startswith(start) and f"({f}:" in got[0], got
