@@ -1,6 +1,11 @@
 """Gridding of spot heights, measured on analytic surfaces and on real terrain."""
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
@@ -187,28 +192,41 @@ def test_spot_heights_source_from_a_job_spec_mapping(tmp_path):
     assert registry == {"points": SpotHeightsSource}
 
 
-def test_gridding_runs_on_one_blas_thread_and_restores_the_pool(monkeypatch):
-    """450,000 points took 200 s on the busy 2-core machine with OpenBLAS's threads, 21 s on one."""
-    from threadpoolctl import threadpool_info
+def test_gridding_runs_on_one_blas_thread_and_restores_the_pool():
+    """450,000 points took 200 s on the busy 2-core machine with OpenBLAS's threads, 21 s on one.
 
-    from terrain import gridding
+    In a fresh process, so that SciPy's OpenBLAS is first loaded by the gridding itself (a limit set
+    before a library is loaded does not reach it)."""
+    code = """
+import json, numpy as np
+from threadpoolctl import threadpool_info
+from terrain import gridding
+from terrain.points import SpotHeights
 
-    def blas_threads() -> list[int]:
-        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+def blas_threads():
+    return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
 
-    before = blas_threads()
-    seen: list[list[int]] = []
+seen = []
+def linear_watching_threads(tri, z):  # a gridding method of our own, through the public registry
+    seen.append(blas_threads())
+    return gridding.GRIDDING_METHODS["linear"](tri, z)
 
-    def linear_watching_threads(tri, z):  # a gridding method of our own, through the public registry
-        seen.append(blas_threads())
-        return gridding.GRIDDING_METHODS["linear"](tri, z)
-
-    monkeypatch.setitem(gridding.GRIDDING_METHODS, "watched", linear_watching_threads)
-    rng = np.random.default_rng(3)
-    xy = rng.uniform(0, 100, (2000, 2))
-    pts = SpotHeights.from_arrays(xy[:, 0], xy[:, 1], wave(xy[:, 0], xy[:, 1]))
-    watched = grid_spot_heights(pts, 5.0, method="watched")
-    assert seen and all(n == 1 for n in seen[0]), f"BLAS threads while gridding: {seen[0]}"
-    assert blas_threads() == before  # restored afterwards
-    plain = grid_spot_heights(pts, 5.0)
-    np.testing.assert_array_equal(watched.heights, plain.heights)
+gridding.GRIDDING_METHODS["watched"] = linear_watching_threads
+xy = np.random.default_rng(3).uniform(0, 100, (2000, 2))
+pts = SpotHeights.from_arrays(xy[:, 0], xy[:, 1], np.sin(xy[:, 0] / 9) * xy[:, 1])
+watched = gridding.grid_spot_heights(pts, 5.0, method="watched")
+after = blas_threads()
+plain = gridding.grid_spot_heights(pts, 5.0)
+print(json.dumps({"seen": seen, "after": after, "same": bool(np.array_equal(watched.heights, plain.heights,
+                                                                            equal_nan=True))}))
+"""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=root,
+                         env={**env, "PYTHONPATH": root})
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout.splitlines()[-1])
+    assert got["seen"] and got["seen"][0] and all(n == 1 for n in got["seen"][0]), got
+    assert got["same"]
+    if os.cpu_count() > 1:
+        assert max(got["after"]) > 1, got  # the pool is given back afterwards
