@@ -111,6 +111,10 @@ def _loader(text: str) -> yaml.SafeLoader:
     so _SpecLoader stops it at MAX_DEPTH. _check_size applies MAX_DEPTH to both.
     """
     c_loader = getattr(yaml, "CSafeLoader", None)
+    try:
+        text.encode("utf-8")  # libyaml takes UTF-8; a lone surrogate is the pure reader's to name
+    except UnicodeEncodeError:
+        c_loader = None
     return c_loader(text) if c_loader is not None else _SpecLoader(text)
 
 

@@ -191,7 +191,7 @@ def test_validate_and_plan_never_crash_on_a_mutated_camera_script(workdir, tmp_p
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])  # time: asserted above
-@given(st.one_of(st.binary(max_size=400), st.text(max_size=400),
+@given(st.one_of(st.binary(max_size=400), st.text(st.characters(blacklist_categories=()), max_size=400),
                  st.sampled_from([p.read_text() for p in SEEDS]).flatmap(
                      lambda t: st.integers(0, len(t)).flatmap(lambda i: st.text(max_size=20).map(lambda x: t[:i] + x + t[i:])))))
 def test_parse_spec_raises_only_spec_errors(data):

@@ -258,3 +258,8 @@ def test_both_yaml_loaders_refuse_alike(tmp_path, monkeypatch, text, start, c_lo
         pytest.skip("PyYAML without libyaml")
     got, f = load_problems(tmp_path, text.encode())
     assert len(got) == 1 and got[0].startswith(start) and f"({f}:" in got[0], got
+
+
+def test_a_lone_surrogate_in_text_is_a_problem(tmp_path):
+    with pytest.raises(SpecValidationError, match="U\\+D800"):
+        parse_spec("name: a\ud800b\n", str(tmp_path / "job.yaml"), RENDERERS)
