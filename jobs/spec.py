@@ -517,9 +517,9 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     elif cam is not None:
         parts["camera_span"] = cam.span()
         parts["camera_fovs"] = cam.fovs()
+    fovs, span = parts.pop("camera_fovs", ()), parts.pop("camera_span", None)  # checks' inputs, not Spec fields
     if "view" in parts:
-        _check_views(b, parts["view"], parts.pop("camera_fovs", ()), parts.get("frames"))
-    span = parts.pop("camera_span", None)
+        _check_views(b, parts["view"], fovs, parts.get("frames"))
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
     if b.problems:
