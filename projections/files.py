@@ -94,9 +94,35 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
 
 
 def overlapping_paths(outputs: Iterable[str | os.PathLike], inputs: Iterable[str | os.PathLike]) -> list[tuple[str, str]]:
-    """The (output, input) pairs that name the same file: a command must refuse to run on any of them."""
-    inputs = [os.fspath(i) for i in inputs]
-    return [(os.fspath(o), i) for o in outputs for i in inputs if same_file(o, i)]
+    """The (output, input) pairs that name the same file: a command must refuse to run on any of them.
+
+    Inputs are indexed once by inode and by real path, so checking 100,000 outputs is linear.
+    """
+    by_key: dict[object, list[str]] = {}
+    for i in inputs:
+        i = os.fspath(i)
+        for key in _file_keys(i):
+            by_key.setdefault(key, []).append(i)
+    out = []
+    for o in outputs:
+        o = os.fspath(o)
+        seen: set[str] = set()
+        for key in _file_keys(o):
+            for i in by_key.get(key, ()):
+                if i not in seen:
+                    seen.add(i)
+                    out.append((o, i))
+    return out
+
+
+def _file_keys(path: str) -> list[object]:
+    keys: list[object] = [os.path.realpath(path)]
+    try:
+        st = os.stat(path)
+        keys.append((st.st_dev, st.st_ino))
+    except OSError:
+        pass
+    return keys
 
 
 def is_temporary(name: str) -> bool:
