@@ -29,18 +29,23 @@ _TEMP = re.compile(r"^\..*\.farmtmp-(?P<host>[A-Za-z0-9_-]+)-(?P<pid>\d+)-[A-Za-
 
 
 def _read_umask() -> int:
+    # Linux tells the umask without changing it; elsewhere it can only be read by setting it,
+    # which races with other threads creating files, so that is the fallback.
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return mask
 
 
-# Read once: os.umask can only be read by setting it, which races with threads creating files.
-_MODE = 0o666 & ~_read_umask()
-
-
 def file_mode() -> int:
-    """The mode a finished file gets: 0666 less the umask at start-up (mkstemp alone would leave 0600)."""
-    return _MODE
+    """The mode a finished file gets: 0666 less the umask (mkstemp alone would leave 0600)."""
+    return 0o666 & ~_read_umask()
 
 
 @contextmanager
