@@ -475,7 +475,12 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
             ok = False
         if not ok and not (isinstance(engine, str) and engine in renderers):
             raise _Invalid  # the settings cannot be checked without knowing the engine
-        settings = b.build(renderers[engine], {k: x for k, x in v.items() if k not in ("engine", "format", "passes")},
+        try:  # a lazy registry imports the renderer's settings module only now
+            settings_cls = renderers[engine]
+        except (ImportError, AttributeError) as exc:  # its module, or a library it needs, is missing
+            b.fail("render.engine", f"the renderer '{engine}' cannot be loaded: {exc}")
+            raise _Invalid from None
+        settings = b.build(settings_cls, {k: x for k, x in v.items() if k not in ("engine", "format", "passes")},
                            "render")
         passes = v.get("passes", ["rgb", "alpha"])
         if not isinstance(passes, list) or not all(isinstance(p, str) for p in passes):

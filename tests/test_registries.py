@@ -371,3 +371,15 @@ def test_the_extending_doc_runs_as_written(tmp_path):
     for kind in ("renderer", "terrain source", "eroder", "projection", "frame image format", "heightfield file format",
                  "task kind"):
         assert f"## A {kind}" in doc or f"## An {kind}" in doc, kind
+
+
+def test_a_renderer_that_cannot_be_imported_is_a_spec_problem(tmp_path):
+    from jobs import SpecValidationError
+    from jobs.spec import parse_spec
+
+    renderers = Registry("renderer", {"builtin": "no_such_renderer_module_for_this_test:Settings"})
+    with pytest.raises(SpecValidationError) as info:
+        parse_spec(GOOD, str(tmp_path / "job.yaml"), renderers)
+    assert [p.path for p in info.value.problems] == ["render.engine"]
+    assert "the renderer 'builtin' cannot be loaded: No module named 'no_such_renderer_module_for_this_test'" in str(
+        info.value.problems[0])
