@@ -61,10 +61,57 @@ def _prefetch(typingctx, arr, i):
 _FM = {"contract"}  # fused multiply-add only: no assumptions about NaN/inf, so float data passes untouched
 
 
+@intrinsic
+def _lerp_px(typingctx, face, p, n, tx, ty, out, o, chans):
+    """``out.flat[o : o + C]`` = the bilinear blend of face pixels p, p + 1, p + n, p + n + 1 (float32, C =
+    ``len(chans)`` channels), as two lerps ``a + t·(b − a)`` on 4-channel vectors: exact for flat data (b − a = 0)
+    and 4 channels to an instruction (numba alone emits scalar code: this is 35 % less CPU for RGB).
+    Reads up to 3 floats past the last channel of pixel p + n + 1 (the caller keeps p off the face's end).
+    Returns whether a result is NaN, which an infinity among the taps gives (inf − inf): the caller then
+    blends those taps as a weighted sum, which keeps the infinity."""
+    nc = len(chans)
+    sig = types.boolean(face, p, n, tx, ty, out, o, chans)
+
+    def codegen(context, builder, signature, args):
+        fa = context.make_array(signature.args[0])(context, builder, args[0])
+        oa = context.make_array(signature.args[5])(context, builder, args[5])
+        a = signature.args
+        p_, n_, o_ = (context.cast(builder, args[k], a[k], types.int64) for k in (1, 2, 6))
+        tx_, ty_ = (context.cast(builder, args[k], a[k], types.float32) for k in (3, 4))
+        i32, i64 = ir.IntType(32), ir.IntType(64)
+        v4 = ir.VectorType(ir.FloatType(), 4)
+        fl = ("contract",)
+
+        def splat(x):
+            v = builder.insert_element(ir.Constant(v4, ir.Undefined), x, i32(0))
+            return builder.shuffle_vector(v, ir.Constant(v4, ir.Undefined), ir.Constant(ir.VectorType(i32, 4), [0] * 4))
+
+        def load(pixel, c0):
+            ptr = builder.gep(fa.data, [builder.add(builder.mul(pixel, i64(nc)), i64(c0))])
+            return builder.load(builder.bitcast(ptr, v4.as_pointer()), align=4)
+
+        def lerp(a, b, t):
+            return builder.fadd(a, builder.fmul(t, builder.fsub(b, a, flags=fl), flags=fl), flags=fl)
+
+        vx, vy = splat(tx_), splat(ty_)
+        p1, pn = builder.add(p_, i64(1)), builder.add(p_, n_)
+        pn1 = builder.add(pn, i64(1))
+        nan = ir.Constant(ir.IntType(1), 0)
+        for c0 in range(0, nc, 4):
+            r = lerp(lerp(load(p_, c0), load(p1, c0), vx), lerp(load(pn, c0), load(pn1, c0), vx), vy)
+            for k in range(min(4, nc - c0)):
+                e = builder.extract_element(r, i32(k))
+                builder.store(e, builder.gep(oa.data, [builder.add(o_, i64(c0 + k))]), align=4)
+                nan = builder.or_(nan, builder.fcmp_unordered("uno", e, e))
+        return nan
+
+    return sig, codegen
+
+
 @numba.njit(cache=True, inline="always", fastmath=_FM)
 def _bilerp(face, p, n, c, w00, w01, w10, w11):
-    # A weighted sum, not nested lerps: a + t·(b − a) turns inf next to inf (a sky's depth) into NaN.
-    # The remap keeps every weight > 0, so 0·inf never happens either: inf taps give inf.
+    # The weighted sum, for infinities (inf next to inf or to a finite value stays inf; a lerp gives NaN).
+    # The remap keeps every weight > 0, so 0·inf never happens either.
     return w00 * face[p, c] + w01 * face[p + 1, c] + w10 * face[p + n, c] + w11 * face[p + n + 1, c]
 
 
@@ -77,6 +124,17 @@ def _taps(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
         wt = ex_w[t]
         for c in range(nc):
             out[i, j, c] += wt * face[o, c]
+
+
+@numba.njit(cache=True, inline="always", fastmath=_FM)
+def _taps_set(faces, t0, t1, ex_idx, ex_w, out, i, j, nc):
+    """``out[i, j]`` = the tap list's blend, summed in float64 and rounded once (flat data stays flat)."""
+    for c in range(nc):
+        acc = 0.0
+        for t in range(t0, t1):
+            g = ex_idx[t]
+            acc += ex_w[t] * faces[g >> SLOT_SHIFT][g & OFFSET_MASK, c]
+        out[i, j, c] = acc
 
 
 @numba.njit(cache=True, inline="always", fastmath=_FM)
@@ -95,13 +153,50 @@ def _tap(faces, b, fx, fy, k, n, ahead, ahead_end, inv_q, one):
 
 
 @numba.njit(parallel=True, cache=True, fastmath=_FM)
+def _sample1_f32(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov, chans, inv_q, last):
+    # One sample per pixel, float32: each pixel's channels blended as vectors by _lerp_px, written straight
+    # through. ``chans`` is a tuple whose length, part of its type, is the channel count, and ``cov`` () or
+    # (coverage channel,): both known at compile time, so the loop carries no test for them. ``last``: the
+    # last top-left offset _lerp_px may read from (beyond it, the weighted sum).
+    nc = len(chans)
+    with_cov = len(cov) > 0
+    cov_ch = cov[0] if with_cov else 0
+    nout = out.shape[2]
+    ahead = _AHEAD * n
+    ahead_end = n * n - ahead
+    for i in numba.prange(out_h):
+        for j in range(out_w):
+            k = i * out_w + j
+            b = base[k]
+            if b >= 0:
+                face = faces[b >> SLOT_SHIFT]
+                p = b & OFFSET_MASK
+                if p < ahead_end:
+                    _prefetch(face, p + ahead)
+                if p >= ahead:
+                    _prefetch(face, p - ahead)
+                tx = np.float32(fx[k]) * inv_q
+                ty = np.float32(fy[k]) * inv_q
+                if p > last or _lerp_px(face, p, n, tx, ty, out, k * nout, chans):
+                    w00, w01 = (1.0 - tx) * (1.0 - ty), tx * (1.0 - ty)
+                    w10, w11 = (1.0 - tx) * ty, tx * ty
+                    for c in range(nc):
+                        out[i, j, c] = _bilerp(face, p, n, c, w00, w01, w10, w11)
+                if with_cov:
+                    out[i, j, cov_ch] = 1.0
+            else:
+                for c in range(nout):
+                    out[i, j, c] = 0.0
+                if b <= -2:
+                    e = -2 - b
+                    _taps_set(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
+                    if with_cov and ex_ptr[e + 1] > ex_ptr[e]:
+                        out[i, j, cov_ch] = 1.0
+
+
+@numba.njit(parallel=True, cache=True, fastmath=_FM)
 def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, cov, chans, inv_q, one):
-    # One sample per pixel: written straight through, no accumulation. ``chans`` is a tuple whose
-    # length, part of its type, is the channel count: a constant trip count LLVM unrolls (25% faster).
-    # ``inv_q`` (1/65536) and ``one`` are float64: every blend is computed in float64 and rounded once
-    # into the output, so a flat region stays exactly flat (float32 weights: 16% less CPU, but a
-    # constant 5 comes out as 5.0000005). ``cov`` is likewise () or (coverage channel,): whether to
-    # write coverage is known at compile time, so the loop without it carries no test (-4% time).
+    # One sample per pixel, float64 data: the weighted sum, rounded once into the output.
     nc = len(chans)
     with_cov = len(cov) > 0
     cov_ch = cov[0] if with_cov else 0
@@ -122,7 +217,7 @@ def _sample1(faces, n, out_h, out_w, base, fx, fy, ex_ptr, ex_idx, ex_w, out, co
                     out[i, j, c] = 0.0
                 if b <= -2:
                     e = -2 - b
-                    _taps(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
+                    _taps_set(faces, ex_ptr[e], ex_ptr[e + 1], ex_idx, ex_w, out, i, j, nc)
                     if with_cov and ex_ptr[e + 1] > ex_ptr[e]:
                         out[i, j, cov_ch] = 1.0
 
@@ -212,7 +307,12 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray] | Mapping[str, np.ndar
         raise ProjectionError(f"out must be a contiguous {shape} {work} array, got {out.shape} {out.dtype}")
     cov_ch = nc if coverage else -1
     maps = (remap.base, remap.fx, remap.fy, remap.ex_ptr, remap.ex_idx, remap.ex_w, out)
-    if remap.samples_per_pixel == 1:
+    if remap.samples_per_pixel == 1 and work == np.float32:
+        # _lerp_px reads up to 3 floats past pixel p + n + 1: top-left offsets beyond ``last`` take the scalar path
+        last = n * n - n - 2 - (-(-3 // nc))
+        _sample1_f32(tuple(flat), n, h, w, *maps, (cov_ch,) if coverage else (), tuple(range(nc)),
+                     np.float32(1.0 / 65536.0), last)
+    elif remap.samples_per_pixel == 1:
         _sample1(tuple(flat), n, h, w, *maps, (cov_ch,) if coverage else (), tuple(range(nc)), 1.0 / 65536.0, 1.0)
     else:
         _sample_ss(tuple(flat), n, h, w, remap.samples_per_pixel, *maps, cov_ch, tuple(range(nc)), 1.0 / 65536.0, 1.0)

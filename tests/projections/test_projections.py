@@ -251,10 +251,49 @@ def test_a_new_projection_is_one_registration():
     try:
         a = Assembly.make("mirrored_test", width=64, face_size=16, faces=tuple("frbltd"))
         img = cube_to_projection(scene(16), a)
-        want = truth_equirect({"width": 64})
+        want, _ = truth_equirect({"width": 64})
         want[..., 0] *= -1
         assert error_px(img, want, 16).max() < 0.05
     finally:
         PROJECTIONS._targets.pop("mirrored_test")
         PROJECTIONS._loaded.pop("mirrored_test")
     build_remap.cache_clear()
+
+
+@pytest.mark.parametrize("channels", [1, 2, 3, 4, 5, 8])
+def test_float32_vector_blend_matches_float64_for_any_channel_count(channels):
+    """The float32 sampler blends 4 channels at a time and reads past a pixel's last channel: any channel count
+    must give the float64 result (to float32 rounding), up to the faces' last pixels."""
+    rng = np.random.default_rng(channels)
+    n = 12
+    faces64 = {f: rng.uniform(-3, 7, (n, n, channels)) for f in "frbltd"}
+    faces32 = {f: a.astype(np.float32) for f, a in faces64.items()}
+    for a in (Assembly.make("equirect", width=96, face_size=n, faces=tuple("frbltd")),
+              Assembly.make("fisheye", size=70, aperture=250.0, tilt=20.0, face_size=n, faces=tuple("frbltd"))):
+        got = cube_to_projection(faces32, a, alpha="add")
+        want = cube_to_projection({f: v.astype(np.float32).astype(np.float64) for f, v in faces64.items()}, a,
+                                  alpha="add")
+        assert got.dtype == np.float32 and got.shape == want.shape
+        np.testing.assert_allclose(got, want, rtol=2e-6, atol=2e-6)
+
+
+def test_flat_float32_stays_exactly_flat_across_face_edges():
+    """A constant stays that constant everywhere, at face edges (tap lists) and cube corners too."""
+    for value in (5.0, 0.1, -3.7e5):
+        faces = {f: np.full((16, 16, 3), value, np.float32) for f in "frbltd"}
+        assert np.all(cube_to_projection(faces, Assembly.make("equirect", width=128)) == np.float32(value))
+        dome = cube_to_fisheye(faces, 90, 300.0, 30.0, alpha=None)
+        assert set(np.unique(dome)) <= {np.float32(value), np.float32(0.0)}
+
+
+def test_infinities_and_nan_in_the_vector_blend():
+    n = 8
+    faces = {f: np.full((n, n, 3), 2.0, np.float32) for f in "frbltd"}
+    faces["f"][2:6, 2:6, 0] = np.inf   # a sky's depth, next to finite values
+    faces["f"][3, 3, 1] = np.nan
+    faces["f"][2:6, 2:6, 2] = -np.inf
+    out = cube_to_projection(faces, Assembly.make("equirect", width=64))
+    r, g, b = out[..., 0], out[..., 1], out[..., 2]
+    assert np.isinf(r).any() and np.all(np.isinf(r) == np.isinf(b)) and np.all(r[np.isinf(r)] > 0)
+    assert np.all(b[np.isinf(b)] < 0) and not np.isnan(r).any() and not np.isnan(b).any()
+    assert np.isnan(g).sum() >= 1 and np.all(np.isfinite(g) | np.isnan(g))
