@@ -77,9 +77,10 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     try:
         # A task whose worker dies comes back to the driver at once and dask never runs it again
         # behind the driver's back: the farm's retry policy is the only one (it counts the attempt
-        # only if the task had started). Queuing on the scheduler keeps workers from hoarding tasks.
+        # only if the task had started). The driver's window bounds what is submitted, so the scheduler
+        # need not hold tasks back (its queuing would cost a round trip before each next task).
         with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                              "distributed.scheduler.worker-saturation": 1.0}):
+                              "distributed.scheduler.worker-saturation": "inf"}):
             lc = LocalCluster(**kwargs)
     except Exception as exc:  # dask raises many kinds here; the user needs the message
         raise ClusterError(f"cannot start a local dask cluster: {exc}") from None
@@ -102,14 +103,19 @@ def _close_local(client, lc) -> None:
                 procs.append(psutil.Process(pid))
             except psutil.Error:
                 pass
+    import time
+    t0 = time.monotonic()
     try:
         client.close(timeout=2)
     except Exception:  # closing anyway
         pass
+    t1 = time.monotonic()
     try:
         lc.close(timeout=4)
     except Exception:  # a worker busy in compiled code holds up a polite close: end it
         pass
+    if os.environ.get("TGS_FARM_DEBUG"):
+        print(f"close: client {t1 - t0:.2f} s, cluster {time.monotonic() - t1:.2f} s", flush=True)
     for p in procs:
         try:
             p.kill()

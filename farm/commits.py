@@ -1,8 +1,9 @@
 """Completion recorded where the work is done: each worker process's own append-only commit file.
 
-A worker appends one line when it starts a task (``start``, flushed) and one
-when the task's outputs are verified and in place (``done``, flushed and
-fsynced) to ``state_dir/commits/<host>-<pid>.jsonl``. One process writes each
+A worker appends one line when it starts a task (``start``) and one when the
+task's outputs are verified and in place (``done``) to
+``state_dir/commits/<host>-<pid>.jsonl``, each written at once (fsynced at
+most every :data:`SYNC_INTERVAL` seconds, as the journal is). One process writes each
 file, every line in a single ``write`` on an ``O_APPEND`` descriptor, so
 threads of one worker never interleave and a killed writer leaves at worst a
 half line at the end (skipped on reading). The driver tails these files
@@ -24,6 +25,7 @@ import json
 import os
 import re
 import socket
+import threading
 import time
 from dataclasses import dataclass
 
@@ -53,6 +55,33 @@ def commit_file(state_dir: str, pid: int | None = None) -> str:
     return os.path.join(state_dir, COMMITS_DIR, f"{_HOST}-{os.getpid() if pid is None else pid}.jsonl")
 
 
+_sync = getattr(os, "fdatasync", os.fsync)  # the appended data and the file's new size; not its times
+
+#: Seconds between fsyncs of a commit file, as for the journal (0: every record). Every record is
+#: written at once, so a killed worker or driver loses nothing; only a crash of the machine itself
+#: can lose the last fraction of a second — and then the outputs' own data, which no writer fsyncs,
+#: is as much at risk, so adoption verifies the outputs (size, checksum, decode) and the lost task is
+#: redone. Measured here, an fsync per record cost 2–5 ms, more than a trivial task itself.
+SYNC_INTERVAL = 0.5
+_synced: dict[str, float] = {}
+_pending: set[str] = set()
+_sync_lock = threading.Lock()
+
+
+def _sync_path(path: str) -> None:
+    with _sync_lock:
+        _pending.discard(path)
+        _synced[path] = time.monotonic()
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND)
+    except FileNotFoundError:
+        return
+    try:
+        _sync(fd)
+    finally:
+        os.close(fd)
+
+
 def _append(state_dir: str, line: dict, sync: bool) -> None:
     path = commit_file(state_dir)
     data = (json.dumps(line, separators=(",", ":"), default=_jsonable) + "\n").encode("utf-8")
@@ -63,10 +92,21 @@ def _append(state_dir: str, line: dict, sync: bool) -> None:
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
     try:
         os.write(fd, data)  # one write per line: threads of this worker never interleave
-        if sync:
-            os.fsync(fd)
     finally:
         os.close(fd)
+    if not sync:
+        return
+    with _sync_lock:
+        due = time.monotonic() - _synced.get(path, 0.0) >= SYNC_INTERVAL
+        later = not due and path not in _pending
+        if later:
+            _pending.add(path)
+    if due:
+        _sync_path(path)
+    elif later:  # the last records of a burst are synced shortly after it, by a timer
+        timer = threading.Timer(SYNC_INTERVAL, _sync_path, (path,))
+        timer.daemon = True
+        timer.start()
 
 
 def _jsonable(value):
@@ -84,7 +124,7 @@ def append_start(state_dir: str, task: str, attempt: int, worker: str | None, ru
 
 
 def append_commit(state_dir: str, record: Done, run: str | None = None) -> None:
-    """Record a finished, verified task (flushed and fsynced before the task returns)."""
+    """Record a finished, verified task (written before the task returns; fsynced within ``SYNC_INTERVAL``)."""
     _append(state_dir, {**record.to_json(), "run": run}, sync=True)
 
 

@@ -409,6 +409,7 @@ class _Driver:
         self.errors: dict[str, str] = {}
         self.keys: dict[tuple[str, int], str] = {}  # (task id, attempt) → key, while live
         self._window = 0
+        self._slots = 1
         self._sized = 0.0
         self._mean = 1.0  # seconds per task, learnt from the commit records
         self.local = local
@@ -427,7 +428,10 @@ class _Driver:
                 self._handle(batch)
             self.lock.refresh()
             self.bar.update(len(self.done), len(self.sched.failed), len(self.live))
+        t0 = time.monotonic()
         self._drain()
+        if os.environ.get("TGS_FARM_DEBUG"):
+            _say(f"drain {time.monotonic() - t0:.2f} s")
         return True
 
     def _wait(self, seconds: float) -> list:
@@ -453,6 +457,7 @@ class _Driver:
             except Exception:  # the scheduler is busy or going away: keep the last size
                 slots = 0
             if slots:
+                self._slots = slots
                 per_slot = max(2, min(32, int(0.25 / max(self._mean, 1e-3)) + 1))
                 self._window = slots * per_slot
                 self._no_workers = None
@@ -472,9 +477,10 @@ class _Driver:
             _say(f"waiting for workers: the scheduler has had none for {NO_WORKERS_SECONDS:.0f} s")
 
     def _top_up(self) -> None:
-        room = self._window_size() - len(self.live)
-        if room <= 0:
-            return
+        window = self._window_size()
+        room = window - len(self.live)
+        if room <= 0 or (room < window // 4 and len(self.live) > self._slots):
+            return  # every worker thread still has work queued: submit a bigger batch later, in one message
         ready = self.sched.pop_ready(room)
         if not ready:
             return
@@ -503,8 +509,9 @@ class _Driver:
                 fut.add_done_callback(self.finished.put)
 
     # -- collecting -----------------------------------------------------------------------------------
-    def _read_tail(self) -> None:
-        for run, r in self.tail.read():
+    def _read_tail(self, rescan: bool = False) -> None:
+        """New start and commit lines of this run (``rescan``: look for commit files of new workers too)."""
+        for run, r in self.tail.read(rescan):
             if run != self.token:
                 continue  # another run's (a worker left over from a driver that died): adopted by the next run
             if isinstance(r, Started):
@@ -537,7 +544,7 @@ class _Driver:
         if record is None and fut.status == "finished":
             record = self._record_of(fut, tid, attempt)
         if record is None and (tid, attempt) not in self.started:
-            self._read_tail()  # a start line written just before the worker died
+            self._read_tail(rescan=True)  # a start line written just before the worker died
             record = self.committed.pop((tid, attempt), None)
         started = (tid, attempt) in self.started
         self.started.discard((tid, attempt))
@@ -562,19 +569,19 @@ class _Driver:
 
     def _record_of(self, fut, tid: str, attempt: int) -> Done | None:
         """The commit record of a finished future: from the commit files (a file system slow to show it
-        is given a moment), else from the future itself, with a short timeout."""
+        is given a moment; the future itself carries nothing)."""
         for delay in (0.0, 0.05, 0.2):
             time.sleep(delay)
-            self._read_tail()
+            self._read_tail(rescan=True)
             rec = self.committed.pop((tid, attempt), None)
             if rec is not None:
                 return rec
         try:
             data = fut.result(timeout=5)
-            rec = Done.from_json(data)
-            return rec if isinstance(rec, Done) else None
         except Exception:  # the worker holding it died: it is lost
             return None
+        rec = Done.from_json(data) if isinstance(data, dict) else None
+        return rec if isinstance(rec, Done) else None
 
     def _exception(self, fut) -> BaseException:
         try:
@@ -638,7 +645,7 @@ class _Driver:
     def _drain(self) -> None:
         """Stop submitting; give the running tasks a few seconds; journal whatever finished."""
         deadline = time.monotonic() + DRAIN_SECONDS
-        self._read_tail()
+        self._read_tail(rescan=True)
         waiting = [(k, fut) for k, (tid, a, fut) in self.live.items() if (tid, a) not in self.started]
         if waiting:  # not started anywhere yet: nothing to wait for
             try:
@@ -657,7 +664,7 @@ class _Driver:
                     self.keys.pop((tid, a), None)
                     self._finished(tid, self.committed.pop((tid, a)))
                     fut.release()
-        self._read_tail()
+        self._read_tail(rescan=True)
         for k, (tid, a, fut) in list(self.live.items()):
             rec = self.committed.pop((tid, a), None)
             if rec is not None:

@@ -102,10 +102,14 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
 
 
 def run_attempt(task, attempt: int, fingerprint: str | None, root: str, state_dir: str | None,
-                allow_constant: bool = False, timeout: float | None = None, run: str | None = None) -> dict:
-    """``run_task`` with the per-submission values first, as the driver maps it over a batch."""
-    return run_task(task, root, allow_constant, timeout, state_dir=state_dir, attempt=attempt, fingerprint=fingerprint,
-                    run=run)
+                allow_constant: bool = False, timeout: float | None = None, run: str | None = None) -> dict | None:
+    """``run_task`` with the per-submission values first, as the driver maps it over a batch.
+
+    With a ``state_dir`` the record travels through the commit file, not through dask: nothing is
+    returned, so nothing is held on the worker (or lost with it)."""
+    record = run_task(task, root, allow_constant, timeout, state_dir=state_dir, attempt=attempt,
+                      fingerprint=fingerprint, run=run)
+    return None if state_dir is not None else record
 
 
 def is_retryable(exc: BaseException) -> bool:
