@@ -75,6 +75,23 @@ def _default_channels(n: int) -> tuple[str, ...]:
     )
 
 
+
+def _undecodable_is_corrupt(fn):
+    """OpenImageIO hands a corrupt file's header text and error messages to Python as str, which
+    raises UnicodeDecodeError on garbage bytes: that is a corrupt image, said as such."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(path, *args, **kwargs):
+        try:
+            return fn(path, *args, **kwargs)
+        except UnicodeDecodeError:
+            raise ImageIOError(str(path), "cannot decode image (its header holds undecodable text: corrupt)") from None
+
+    return wrapper
+
+
+@_undecodable_is_corrupt
 def image_spec(path: str | os.PathLike) -> tuple[int, int, tuple[str, ...]]:
     """(width, height, channel names) of an image file without reading its pixels."""
     inp = oiio.ImageInput.open(str(path))
@@ -87,6 +104,7 @@ def image_spec(path: str | os.PathLike) -> tuple[int, int, tuple[str, ...]]:
         inp.close()
 
 
+@_undecodable_is_corrupt
 def image_format(path: str | os.PathLike) -> str:
     """The stored pixel type of an image file ('half', 'float', 'uint8', 'uint16', ...) without reading pixels."""
     inp = oiio.ImageInput.open(str(path))
@@ -98,6 +116,7 @@ def image_format(path: str | os.PathLike) -> str:
         inp.close()
 
 
+@_undecodable_is_corrupt
 def read_image(path: str | os.PathLike, dtype=np.float32) -> Image:
     """Read an image as (H, W, C) ``dtype`` (float: integer formats scaled to 0..1)."""
     path = str(path)

@@ -46,8 +46,11 @@ def command(points_in, out, spacing, size, origin, method):
     from terrain.gridding import grid_spot_heights
     from terrain.points import read_spot_heights
 
+    from .terrain import refuse_overlap
+
     if spacing is None and size is None:
         raise click.UsageError("give --spacing or --size")
+    refuse_overlap([out], [points_in])
     hf = grid_spot_heights(read_spot_heights(points_in), spacing, shape=size, origin=origin, method=method)
     write_heightfield(out, hf)
     ny, nx = hf.shape
