@@ -383,3 +383,11 @@ def test_a_renderer_that_cannot_be_imported_is_a_spec_problem(tmp_path):
     assert [p.path for p in info.value.problems] == ["render.engine"]
     assert "the renderer 'builtin' cannot be loaded: No module named 'no_such_renderer_module_for_this_test'" in str(
         info.value.problems[0])
+
+
+@pytest.mark.xfail(strict=True, reason="projections/registry.py: UnknownName is a LookupError, not a KeyError, so "
+                                       "Mapping.get() raises it instead of returning the default")
+def test_a_registry_get_gives_the_default_for_an_unknown_name():
+    from terrain.manifest import SOURCES
+
+    assert SOURCES.get("no such source") is None
