@@ -6,7 +6,9 @@ Each pair runs twice, alternating, and the best of each is shown (the machine is
    (window, commit records, journal, verification, checksums) against ``client.map`` of the same
    function (goal: farm ≤ 1.2× bare).
 2. Parallel efficiency: 200 tasks of 0.2 s on 2 workers: ideal time / measured time (goal ≥ 95%).
-3. Scale: ``farm run`` of a 20,000-frame × 6-face cube job at 4×4 pixels (120,001 tasks, builtin
+3. Sharing: two jobs of 100 × 0.2 s on one scheduler, the second started 2 s after the first:
+   when its first task finishes and how long each takes, against one alone.
+4. Scale: ``farm run`` of a 20,000-frame × 6-face cube job at 4×4 pixels (120,001 tasks, builtin
    renderer) in a subprocess for ``--big-seconds``: planning and start-up time, tasks finished, the
    driver's peak memory, then Ctrl-C: the exit status and how long it took.
 
@@ -99,6 +101,43 @@ def overhead(quick: bool) -> None:
           f"bare dask {ideal / t['bare dask']:.1%} (ideal {ideal:.1f} s)")
 
 
+def fair(n: int = 100, seconds: float = 0.2) -> None:
+    """Two jobs on one scheduler: the second starts while the first has most of its work left."""
+    import threading
+
+    with open_client(None, workers=2, threads=1) as client:
+        address = client.scheduler.address
+        times: dict[str, tuple[float, float, float]] = {}  # job → (start, first completion, end)
+
+        def job(name: str, delay: float, alone: bool = False) -> None:
+            time.sleep(delay)
+            root = tempfile.mkdtemp(prefix=f"bench-fair-{name}-")
+            g = TaskGraph(graph(n, seconds).tasks, name=name)
+            t0 = time.time()
+            try:
+                result = execute(g, root, scheduler=address, progress=False, notice=lambda m: None)
+                assert result.ok
+                from farm.journal import Journal
+                from farm.layout import state_dir
+
+                first = min(e.time for e in Journal(state_dir(root, name)).events() if e.name == "done")
+                times[name] = (t0, first, time.time())
+            finally:
+                shutil.rmtree(root, ignore_errors=True)
+
+        job("alone", 0.0)
+        a = threading.Thread(target=job, args=("first", 0.0))
+        b = threading.Thread(target=job, args=("second", 2.0))
+        a.start(), b.start()
+        a.join(), b.join()
+    alone = times["alone"][2] - times["alone"][0]
+    s0, s1, s2 = times["second"]
+    f0, _, f2 = times["first"]
+    print(f"two jobs of {n} × {seconds} s on one scheduler (2 workers), the second started 2 s after the first:")
+    print(f"  alone {alone:.1f} s; together: first {f2 - f0:.1f} s, second {s2 - s0:.1f} s, "
+          f"its first task done after {s1 - s0:.1f} s")
+
+
 def big(seconds: float) -> None:
     import psutil
 
@@ -152,6 +191,7 @@ def main() -> None:
     ap.add_argument("--big-seconds", type=float, default=40.0, help="how long the 120,000-task job runs before Ctrl-C")
     args = ap.parse_args()
     overhead(args.quick)
+    fair(40 if args.quick else 100)
     if not args.no_big:
         big(args.big_seconds)
 

@@ -103,19 +103,14 @@ def _close_local(client, lc) -> None:
                 procs.append(psutil.Process(pid))
             except psutil.Error:
                 pass
-    import time
-    t0 = time.monotonic()
     try:
         client.close(timeout=2)
     except Exception:  # closing anyway
         pass
-    t1 = time.monotonic()
     try:
         lc.close(timeout=4)
     except Exception:  # a worker busy in compiled code holds up a polite close: end it
         pass
-    if os.environ.get("TGS_FARM_DEBUG"):
-        print(f"close: client {t1 - t0:.2f} s, cluster {time.monotonic() - t1:.2f} s", flush=True)
     for p in procs:
         try:
             p.kill()

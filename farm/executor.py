@@ -428,10 +428,7 @@ class _Driver:
                 self._handle(batch)
             self.lock.refresh()
             self.bar.update(len(self.done), len(self.sched.failed), len(self.live))
-        t0 = time.monotonic()
         self._drain()
-        if os.environ.get("TGS_FARM_DEBUG"):
-            _say(f"drain {time.monotonic() - t0:.2f} s")
         return True
 
     def _wait(self, seconds: float) -> list:
