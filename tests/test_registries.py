@@ -166,6 +166,18 @@ def test_a_lookup_imports_that_entry_alone():
     assert json.loads(got.stdout) == [[], [], True]
 
 
+def test_every_terrain_source_class_imports_without_numba_scipy_or_openimageio():
+    # validating a spec loads its source's class; the kernels load when the terrain is built
+    got = _python("""
+        import json, sys
+        from terrain.manifest import SOURCES
+        classes = [SOURCES[name] for name in SOURCES]
+        print(json.dumps([m for m in ("numba", "scipy", "OpenImageIO") if m in sys.modules]))
+    """)
+    assert got.returncode == 0, got.stderr
+    assert json.loads(got.stdout) == []
+
+
 def test_sources_and_morph_sources_import_each_other_no_more():
     # terrain/sources.py used to end by importing morph_sources and gridding to register them,
     # and morph_sources imported sources back; now neither needs the other to be a spec entry.
