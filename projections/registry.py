@@ -26,11 +26,14 @@ import importlib
 from collections.abc import Mapping
 from typing import Any, Iterator
 
-__all__ = ["Registry", "UnknownName"]
+__all__ = ["Registry", "UnknownName", "DuplicateName"]
 
 
-class UnknownName(LookupError):
-    """A name that is not in a registry; ``known`` lists the names that are."""
+class UnknownName(KeyError):
+    """A name that is not in a registry; ``known`` lists the names that are.
+
+    A KeyError, so ``registry.get(name, default)`` and ``name in registry`` behave as for a dict.
+    """
 
     retryable = False
 
@@ -45,6 +48,19 @@ class UnknownName(LookupError):
 
     def __reduce__(self):
         return (type(self), (self.kind, self.name, self.known))
+
+
+class DuplicateName(ValueError):
+    """Two extensions registered under one name (a programming error, found at import)."""
+
+    retryable = False
+
+    def __init__(self, kind: str, name: str):
+        self.kind, self.name = kind, name
+        super().__init__(f"{kind} '{name}' is registered twice")
+
+    def __reduce__(self):
+        return (type(self), (self.kind, self.name))
 
 
 class Registry(Mapping):
@@ -63,7 +79,7 @@ class Registry(Mapping):
     def add(self, name: str, target: str | Any) -> None:
         """Register ``name`` as ``"module:attribute"`` (or an object, for extensions built at run time)."""
         if name in self._targets:
-            raise ValueError(f"{self.kind} '{name}' is registered twice")
+            raise DuplicateName(self.kind, name)
         self._targets[name] = target
         if not isinstance(target, str):
             self._loaded[name] = target
@@ -74,7 +90,10 @@ class Registry(Mapping):
     def target(self, name: str) -> str:
         """Where ``name`` lives, as ``"module:attribute"``, without importing it."""
         t = self._lookup(name)
-        return t if isinstance(t, str) else f"{type(t).__module__}:{getattr(t, '__qualname__', t)}"
+        if isinstance(t, str):
+            return t
+        owner = t if hasattr(t, "__qualname__") else type(t)  # a class or function, else an instance
+        return f"{owner.__module__}:{owner.__qualname__}"
 
     def _lookup(self, name: str):
         try:

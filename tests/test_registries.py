@@ -72,11 +72,7 @@ def test_old_names_are_the_same_tables():
     assert projections.imageio.OUTPUT_FORMATS is _registry("projections.image_formats", "OUTPUT_FORMATS")
 
 
-@pytest.mark.parametrize("module,attribute", [
-    pytest.param(m, a, marks=pytest.mark.xfail(
-        strict=True, reason="projections/registry.py Registry.target() names type(obj).__module__ for an entry given "
-                            "as a class ('builtins:MonoRig'); it should use obj.__module__"))
-    if a == "RIGS" else (m, a) for m, a in REGISTRIES])
+@pytest.mark.parametrize("module,attribute", REGISTRIES)
 def test_every_entry_loads_and_lives_where_its_target_says(module, attribute):
     reg = _registry(module, attribute)
     for name in reg:
@@ -397,8 +393,6 @@ def test_a_renderer_that_cannot_be_imported_is_a_spec_problem(tmp_path):
         info.value.problems[0])
 
 
-@pytest.mark.xfail(strict=True, reason="projections/registry.py: UnknownName is a LookupError, not a KeyError, so "
-                                       "Mapping.get() raises it instead of returning the default")
 def test_a_registry_get_gives_the_default_for_an_unknown_name():
     from terrain.manifest import SOURCES
 
