@@ -87,8 +87,12 @@ DIRECTION = types.FunctionType(types.UniTuple(types.float64, 4)(types.float64, t
 
 @functools.lru_cache(maxsize=None)
 def compile_direction(fn):
-    """``fn`` (a projection's plain ``direction`` function) compiled by numba to :data:`DIRECTION`'s signature."""
-    return numba.njit(DIRECTION.signature, cache=True)(fn)
+    """``fn`` (a projection's plain ``direction`` function) compiled by numba to :data:`DIRECTION`'s signature,
+    cached on disk beside its module (not for one typed at a prompt, which has no file)."""
+    try:
+        return numba.njit(DIRECTION.signature, cache=True)(fn)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return numba.njit(DIRECTION.signature)(fn)
 
 
 @numba.njit(cache=True, inline="always")

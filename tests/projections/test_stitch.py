@@ -109,8 +109,9 @@ def test_fisheye_analytic_directions(n, size, aperture, tilt, faces):
     assert edge.sum() > 100
     assert err.mean() < 0.05 and err.max() < 0.5, (err.mean(), err.max())
     assert err[edge].mean() < 0.05 and err[edge].max() < 0.5, (err[edge].mean(), err[edge].max())
-    # what the implementation reaches (clamping at face edges instead of sampling the neighbour gives 0.5)
-    assert err.max() < 0.15
+    # what the implementation reaches (clamping at face edges instead of sampling the neighbour gives 0.5;
+    # clamping only where three faces meet gave 0.10)
+    assert err.max() < 0.01
     assert not img[~inside].any()
 
 
