@@ -84,7 +84,7 @@ def task_fingerprints(graph: TaskGraph) -> dict[str, str]:
 
 # -- resume -------------------------------------------------------------------------------------
 def resume_state(graph: TaskGraph, records: Mapping, root: str, *, allow_constant: bool = False,
-                 journal: Journal | None = None) -> set[str]:
+                 journal: Journal | None = None, check: Callable[[], None] | None = None) -> set[str]:
     """Ids of tasks that need not run: journaled done, same fingerprint, outputs present and verified.
 
     ``records`` maps task ids to their last completion (``farm.events.Done``
@@ -92,12 +92,15 @@ def resume_state(graph: TaskGraph, records: Mapping, root: str, *, allow_constan
     must have the journaled size and still pass the checks it passed when
     written (decodes, expected size, not constant). An intermediate output (a
     cube face) may be gone once everything that needs it is done; it is redone
-    only when something downstream is not.
+    only when something downstream is not. ``check`` is called now and then
+    (it may raise to stop: an interrupt while thousands of outputs are checked).
     """
     dependents = graph.dependents()
     fps = fingerprints(graph)
     done: set[str] = set()
-    for task in reversed(graph.tasks):
+    for n, task in enumerate(reversed(graph.tasks)):
+        if check is not None and n % 256 == 0:
+            check()
         r = records.get(task.id)
         if r is None or getattr(r, "state", "done") != "done":
             continue
@@ -322,7 +325,7 @@ def _run(graph, root, sd, ns, journal, lock, stop, say, t0, *, cluster, schedule
             state = fold(journal.events(), graph)
         stop.check()
         records = {tid: t.last_done for tid, t in state.tasks.items() if t.state == "done" and t.last_done is not None}
-        already = resume_state(graph, records, root, allow_constant=allow_constant, journal=journal)
+        already = resume_state(graph, records, root, allow_constant=allow_constant, journal=journal, check=stop.check)
         remove_dead_writers(sd)
         write_graph(graph, os.path.join(sd, GRAPH_NAME))
         stop.check()

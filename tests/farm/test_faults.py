@@ -332,3 +332,26 @@ def test_a_legacy_journal_moves_into_its_namespace(tmp_path, client):
     result = execute(graph, str(tmp_path), client=client, progress=False)
     assert result.done == () and result.skipped == 2
     assert not legacy.exists() and (tmp_path / ".farm" / "probes" / "journal.jsonl").exists()
+
+
+def test_farm_run_of_a_job_that_is_running_exits_2_naming_the_holder(tmp_path):
+    spec = tmp_path / "held.yaml"
+    spec.write_text("""\
+name: held
+output: out
+frames: 0-1
+terrain:
+  fbm: {seed: 2, size: 33, cell: 30, height: 500}
+camera:
+  keyframes:
+    - {frame: 0, position: [200, 200, 900], heading: 45, pitch: -20}
+view:
+  mono: {width: 16, height: 12}
+render: {engine: builtin, format: png}
+""")
+    with JobLock(state_dir(str(tmp_path / "out"), "held")):  # this process is the live driver
+        run = subprocess.run([sys.executable, "-m", "farm.cli", "run", "--no-progress", str(spec)], cwd=tmp_path,
+                             capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2, run.stderr
+    assert f"another farm run of this job is running (pid {os.getpid()} on {os.uname().nodename}" in run.stderr
+    assert "Traceback" not in run.stderr and not glob.glob(str(tmp_path / "out" / "*.png"))

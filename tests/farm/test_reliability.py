@@ -12,6 +12,7 @@ import pytest
 from farm import Journal, execute
 from farm.layout import state_dir
 from farm.state import fold
+from farm.verify import verify_job
 from jobs.graph import Task, TaskGraph
 
 
@@ -96,11 +97,14 @@ def test_resume_after_damage_redoes_only_that_output(tmp_path):
     graph = probes(6)
     assert execute(graph, str(tmp_path), workers=1, progress=False).ok
     (tmp_path / "out/p004.txt").write_text("")  # truncated
+    checked, findings = verify_job(str(tmp_path))
+    assert checked == 6 and [f.path for f in findings] == ["out/p004.txt"]
     again = execute(graph, str(tmp_path), workers=1, progress=False)
     assert again.done == ("probe.004",)
     assert (tmp_path / "out/p004.txt").read_text().startswith("probe.004")
     assert [e.reason for e in journal_of(tmp_path).events() if e.name == "invalid"] == [
         "out/p004.txt: size 0 differs from the record's 11"]
+    assert verify_job(str(tmp_path))[1] == []
 
 
 SPEC = """\
