@@ -1,6 +1,6 @@
 """Draws docs/images/conventions.png: the axes, the cube-face layout and the dome-master orientation.
 
-Run ``python docs/make_figures.py``; the figure follows ../shared/CONVENTIONS.md.
+Run ``python docs/make_figures.py``; the figure follows docs/conventions.md.
 """
 from __future__ import annotations
 

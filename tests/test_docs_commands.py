@@ -635,3 +635,127 @@ def test_the_sketch_command_runs(shown, tmp_path):
         assert out.returncode == 0, f"{command}: {out.stderr}"
         hf = read_heightfield(str(tmp_path / "out.ter"))
         assert hf.heights.max() > hf.heights.min(), command  # a mountain was raised
+
+
+# --- names and files the docs cite ----------------------------------------------------------------
+
+_PACKAGES = ("farm", "jobs", "projections", "terrain", "tgs")
+
+
+def _resolves(dotted: str) -> bool:
+    import importlib
+
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[cut:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+@pytest.mark.parametrize("doc", ["docs/architecture.md", "docs/farm.md", "docs/renderers.md", "README.md"])
+def test_every_python_name_the_doc_cites_exists(doc):
+    """`farm.state.fold`, `jobs.graph.write_graph(...)`, `farm.renderers.RENDERERS`: each imports."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    names = {m.group(1) for m in re.finditer(r"(?<![\w./-])((?:%s)(?:\.[A-Za-z_]\w*)+)" % "|".join(_PACKAGES), text)}
+    names = {n for n in names if not re.search(r"\.(md|py|yaml|exr|png|tgs|ter|jsonl|json|html)$", n)}
+    assert len(names) > (10 if doc == "docs/architecture.md" else 0) or doc != "docs/architecture.md", names
+    missing = sorted(n for n in names if not _resolves(n))
+    assert not missing, f"{doc} cites names that do not exist: {missing}"
+
+
+#: Modules a worked example tells the reader to create (they do not exist until then).
+_TO_BE_WRITTEN = {"terrain/tilt.py", "terrain/formats/npy.py"}
+_REPO_DIRS = ("farm/", "jobs/", "projections/", "terrain/", "tgs/", "tests/", "benchmarks/", "examples/", "docs/")
+
+
+@pytest.mark.parametrize("doc", DOCS + ["docs/make_figures.py"])
+def test_the_docs_cite_only_files_a_clone_has(doc):
+    """No ``../shared/`` (a clone has none of it); links and repository paths name files that exist."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    assert "../shared" not in text and "/work/" not in text, f"{doc} cites files outside the repository"
+    base = (ROOT / doc).parent
+    links = [t for t in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text) if "://" not in t]
+    missing = [t for t in links if not (base / t).exists()]
+    paths = {p for p in re.findall(r"`([\w./*-]+\.(?:py|md|yaml|ter|tgs|jsonl|json|html))`", text)
+             if p.startswith(_REPO_DIRS) and p not in _TO_BE_WRITTEN}
+    missing += [p for p in paths if not list(ROOT.glob(p))]
+    assert not missing, f"{doc} names files the repository does not have: {missing}"
+
+
+# --- docs/renderers.md's examples -----------------------------------------------------------------
+
+def _blocks(doc: str, lang: str) -> list[str]:
+    """The fenced blocks of `doc` in language `lang` ("" for plain ones), in order."""
+    out, current, inside = [], [], None
+    for line in (ROOT / doc).read_text(encoding="utf-8").splitlines():
+        if line.startswith("```"):
+            if inside is None:
+                inside, current = line[3:].strip(), []
+            else:
+                if inside == lang:
+                    out.append("\n".join(current) + "\n")
+                inside = None
+        elif inside is not None:
+            current.append(line)
+    return out
+
+
+def test_renderers_python_example_lists_the_names_without_importing_them():
+    block = _blocks("docs/renderers.md", "python")[0]
+    code = ("import sys\n" + block.replace("list(RENDERERS)", "names = list(RENDERERS)")
+            + "\nprint(names, 'farm.renderers.builtin.settings' in sys.modules, 'farm.renderers.terragen' in sys.modules)")
+    out = _run([sys.executable, "-c", code], ROOT)
+    assert out.returncode == 0, out.stderr
+    shown = re.search(r"#\s*(\[[^\]]*\])", block).group(1)
+    assert out.stdout.split() == [*shown.split(), "False", "False"], (out.stdout, shown)
+
+
+def _dome_spec(render: str) -> str:
+    return f"""name: job
+output: out
+frames: 0-1
+terrain:
+  fbm: {{seed: 1, size: 33, cell: 30, height: 300}}
+camera:
+  keyframes:
+    - {{frame: 0, position: [400, 400, 900], heading: 0, pitch: 0}}
+    - {{frame: 1, position: [500, 400, 900], heading: 0, pitch: 0}}
+view:
+  fisheye: {{size: 64, face_size: 32}}
+{render}"""
+
+
+def test_renderers_passes_example_validates_and_its_refusal_reads_as_shown(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    spec = tmp_path / "job.yaml"
+    spec.write_text(_dome_spec(_blocks("docs/renderers.md", "yaml")[0]), encoding="utf-8")
+    res = CliRunner().invoke(cli, ["validate", str(spec)])
+    assert res.exit_code == 0, res.output
+    shown = next(b for b in _blocks("docs/renderers.md", "") if b.startswith("render.passes:")).strip()
+    bad = _dome_spec("render:\n  format: png\n  passes: [rgb, depth]\n")
+    assert bad.splitlines()[13] == "  passes: [rgb, depth]"  # line 14, as the doc shows
+    spec.write_text(bad, encoding="utf-8")
+    res = CliRunner().invoke(cli, ["validate", str(spec)])
+    assert res.exit_code == 2
+    assert shown.replace("(job.yaml:14)", f"({spec}:14)") in res.output.splitlines(), res.output
+
+
+def test_make_figures_draws_the_conventions_figure(tmp_path):
+    (tmp_path / "docs").mkdir()
+    shutil.copy(ROOT / "docs" / "make_figures.py", tmp_path / "docs")
+    out = _run([sys.executable, "docs/make_figures.py"], tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr
+    from projections import read_image
+
+    assert read_image(str(tmp_path / "docs" / "images" / "conventions.png")).pixels.shape[0] > 100
