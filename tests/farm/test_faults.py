@@ -339,7 +339,7 @@ def test_farm_run_of_a_job_that_is_running_exits_2_naming_the_holder(tmp_path):
     spec.write_text("""\
 name: held
 output: out
-frames: 0-1
+frames: 0-0
 terrain:
   fbm: {seed: 2, size: 33, cell: 30, height: 500}
 camera:
