@@ -309,6 +309,7 @@ def test_the_readme_test_command_is_what_ci_runs():
     assert "pytest" in readme and ci[-1] == "pytest", (readme, ci[-1])
     assert "pip install -e '.[test]'" in readme
     assert any(line.endswith("-e '.[test]'") for line in ci), ci
+    assert '-m "not slow"' in PYPROJECT["tool"]["pytest"]["ini_options"]["addopts"]  # "the slow ones are left out"
 
 
 @pytest.mark.parametrize("shown", [s for s in of_kind("pytest") if s.doc != "README.md"], ids=_ids)
@@ -759,3 +760,82 @@ def test_make_figures_draws_the_conventions_figure(tmp_path):
     from projections import read_image
 
     assert read_image(str(tmp_path / "docs" / "images" / "conventions.png")).pixels.shape[0] > 100
+
+
+def _spec_reference() -> dict[tuple[str, str], str]:
+    """(section, key) → default, from docs/spec.md (generated from the spec dataclasses, tested equal to them)."""
+    table: dict[tuple[str, str], str] = {}
+    section = ""
+    for line in (ROOT / "docs" / "spec.md").read_text(encoding="utf-8").splitlines():
+        m = re.match(r"#{2,3} `([^`]+)`", line)
+        if m:
+            section = m.group(1)
+        m = re.match(r"\| `(\w+)` \| [^|]* \| `([^`]*)` \|", line)
+        if m:
+            table[(section, m.group(1))] = m.group(2)
+        elif section == "render" and not line.startswith(("#", "|")):  # engine, format, passes: in its prose
+            table.update({("render", k): "" for k in re.findall(r"`(\w+)` (?:picks|is one of|lists)", line)})
+    return table
+
+
+@pytest.mark.parametrize("doc", ["README.md", "docs/farm.md", "docs/renderers.md"])
+def test_spec_keys_the_doc_names_exist_with_the_defaults_it_says(doc):
+    """`execution.retries` (default 2), `cluster.local.workers`, `render.engine`: keys of the spec reference."""
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    table = _spec_reference()
+    cited = re.findall(r"`((?:execution|cluster|render)(?:\.\w+)+)`(?: \(default ([^)]+)\))?", text)
+    for path, default in cited:
+        section, key = path.rsplit(".", 1)
+        assert (section, key) in table, f"{doc}: `{path}` is not a key of the spec (docs/spec.md)"
+        if default:
+            assert table[(section, key)] == default, f"{doc}: `{path}` defaults to {table[(section, key)]}"
+
+
+# --- the README's other promises ------------------------------------------------------------------
+
+def test_the_readme_spec_comments_name_what_exists(tmp_path):
+    """The alternatives its comments offer: frame-range forms, a terrain file, rigs, engines, formats, clusters."""
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+    from farm.renderers import RENDERERS
+    from projections import RIGS
+    from projections.image_formats import OUTPUT_FORMATS
+
+    text = _readme_spec()
+    comment = {m.group(1): m.group(2) for m in re.finditer(r"^\s*#?\s*(\w+):.*?#\s*(.*)$", text, re.M)}
+    assert [len(_frames(f.strip())) for f in comment["frames"].split(", ", 2)] == [48, 26, 6]
+    assert set(re.findall(r"\w+", comment["mono"])) <= set(RIGS)
+    assert re.fullmatch(r"or (\w+)", comment["engine"])[1] in RENDERERS
+    assert set(re.findall(r"\w+", comment["format"])) <= set(OUTPUT_FORMATS)
+    table = _spec_reference()
+    assert ("cluster", "address") in table and ("cluster", "jobqueue") in table
+    systems = next(line for line in (ROOT / "docs" / "spec.md").read_text(encoding="utf-8").splitlines()
+                   if line.startswith("| `system` |"))
+    assert "'slurm'" in systems, systems
+    # `# or file: {path: sunset.ter}`, with the shipped sunset.ter beside the spec
+    file_terrain = re.search(r"or (file: \{path: sunset\.ter\})", comment["fbm"])[1]
+    shutil.copy(ROOT / "tests" / "data" / "sunset.ter", tmp_path / "sunset.ter")
+    spec = tmp_path / "flight.yaml"
+    spec.write_text(re.sub(r"fbm: \{[^}]*\}", file_terrain, text, count=1), encoding="utf-8")
+    res = CliRunner().invoke(cli, ["validate", str(spec)])
+    assert res.exit_code == 0, res.output
+
+
+def test_the_examples_are_what_the_readme_says():
+    """dome: five cube faces per frame into a 1024² fisheye; stereo: off-axis pairs; panorama: equirect from a
+    Terragen script; drift: a terrain morph; flight: a short animation."""
+    from farm import plan_spec
+
+    def spec_graph(name):
+        return plan_spec(ROOT / "examples" / f"{name}.yaml")
+
+    spec, graph = spec_graph("dome")
+    assert graph.counts()["render"] == 5 * len(spec.frames) and graph.counts()["assemble"] == len(spec.frames)
+    assert type(spec.view.rig).__name__ == "FisheyeRig" and spec.view.rig.size == 1024
+    spec, _ = spec_graph("stereo")
+    assert type(spec.view.rig).__name__ == "StereoRig" and spec.view.rig.method == "offaxis"
+    spec, _ = spec_graph("panorama")
+    assert type(spec.view.rig).__name__ == "EquirectRig" and str(spec.camera.tgs).endswith(".tgs")
+    spec, _ = spec_graph("drift")
+    assert type(spec.terrain.source).__name__.lower().startswith("morph")
