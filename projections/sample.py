@@ -1,9 +1,12 @@
 """Apply a :class:`~projections.remap.Remap` to one frame's faces (numba, parallel over rows).
 
 Data stays in its own type: float32 in, float32 out (float64 likewise), never
-clamped; blends are computed in float64 and rounded once into the output, so
-flat regions stay exactly flat; integer data is blended the same way and
-rounded back to its type.
+clamped. Float32 frames (and 8/16-bit integers, converted to float32 first) are
+blended as two lerps ``a + t·(b − a)`` on 4-channel vectors: exact for flat
+data (b − a = 0), so flat regions stay exactly flat without float64; float64
+frames as a float64 weighted sum. Samples whose taps cross face edges (tap
+lists) are summed in float64 and rounded once. Integer data is rounded back to
+its type (16-bit: within 1 of the exactly rounded blend).
 Infinities propagate (a sky's infinite depth stays infinite, and never turns
 into NaN at its edge); NaN in a tap with weight > 0 gives NaN.
 
@@ -297,6 +300,7 @@ def apply_remap(remap: Remap, faces: Sequence[np.ndarray] | Mapping[str, np.ndar
             raise ProjectionError(f"face '{letter}' is {f.shape}, expected ({n}, {n}, C) like the others")
         if f.dtype != dtype:
             raise ProjectionError(f"face '{letter}' is {f.dtype}, the others {dtype}")
+        # (reading 8/16-bit faces directly, converting in registers, was measured 10 % slower than this copy)
         flat.append(np.ascontiguousarray(f, dtype=work).reshape(n * n, f.shape[2]))
     nc = flat[0].shape[1]
     h, w = remap.shape

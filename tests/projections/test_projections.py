@@ -297,3 +297,22 @@ def test_infinities_and_nan_in_the_vector_blend():
     assert np.isinf(r).any() and np.all(np.isinf(r) == np.isinf(b)) and np.all(r[np.isinf(r)] > 0)
     assert np.all(b[np.isinf(b)] < 0) and not np.isnan(r).any() and not np.isnan(b).any()
     assert np.isnan(g).sum() >= 1 and np.all(np.isfinite(g) | np.isnan(g))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.int16, np.int8])
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_small_integers_match_their_float_blend(dtype, channels):
+    """8/16-bit faces are blended in float32 (lerps) and rounded back: the float64 blend, rounded (16-bit: to
+    within 1, float32 carrying 24 bits)."""
+    info = np.iinfo(dtype)
+    rng = np.random.default_rng(channels)
+    n = 10
+    faces = {f: rng.integers(info.min, info.max, (n, n, channels), endpoint=True).astype(dtype) for f in "frbltd"}
+    a = Assembly.make("truncated_fisheye", width=60, height=40, circle=70, aperture=230.0, projector=(0.0, 0.2, -0.3),
+                      face_size=n, faces=tuple("frbltd"))
+    got = cube_to_projection(faces, a, alpha="add")
+    ref = cube_to_projection({f: v.astype(np.float64) for f, v in faces.items()}, a, alpha="add")
+    assert got.dtype == dtype
+    diff = got[..., :channels].astype(np.int64) - np.clip(np.rint(ref[..., :channels]), info.min, info.max)
+    assert np.abs(diff).max() <= (0 if info.bits == 8 else 1) and (diff != 0).mean() < 0.01
+    assert set(np.unique(got[..., -1])) <= {0, info.max} or dtype in (np.int8, np.int16)
