@@ -1,11 +1,17 @@
-"""Remap tables from cube faces to fisheye and equirectangular images, apart from sampling.
+"""Remap tables from cube faces to any registered projection, apart from sampling.
 
 A :class:`Remap` says, for every sample of every output pixel, which face
-pixels to blend and with what weights. It depends only on the geometry (output
-kind and size, aperture, tilt, supersampling, face size, which faces exist), is
-built once per geometry by :func:`fisheye_remap` / :func:`equirect_remap`
-(cached per process with ``functools.lru_cache``) and applied to every frame by
-:func:`projections.sample.apply_remap`.
+pixels to blend and with what weights. It depends only on the geometry (the
+projection and its parameters, supersampling, face size, which faces exist), is
+built once per geometry by :func:`build_remap` (:func:`remap_for` for an
+assembly; :func:`fisheye_remap` / :func:`equirect_remap` for those two; cached
+per process with ``functools.lru_cache``, its arrays read-only) and applied to
+every frame by :func:`projections.sample.apply_remap`.
+
+One builder serves every projection: a projection's ``direction`` function
+(``projections.proj``) is compiled to the one first-class function type
+:data:`DIRECTION` and passed in, so the builders are compiled (and cached on
+disk) once, whatever projections exist.
 
 Layout: faces are numbered in CONVENTIONS.md's order (f r b l t d, absent faces
 skipped) and a face pixel is addressed by ``slot << 28 | (row·N + column)``
@@ -15,8 +21,8 @@ index of its top-left tap (``base ≥ 0``) and two 16-bit fractions. A sample
 near a face edge (``base ≤ −2``) has a short list of (index, weight) taps: taps
 that fall off the face are "ghost" pixels on the face's extended plane,
 themselves sampled bilinearly from the neighbouring face, so filtering crosses
-edges without a seam and without clamping. ``base == −1`` is outside the image
-(beyond the fisheye circle): no taps.
+edges without a seam and without clamping (at a cube corner, from the third face too).
+``base == −1`` is outside the image (beyond the fisheye circle): no taps.
 
 Example
 -------
