@@ -16,9 +16,10 @@ How each kind is checked:
 
 Reductions (applied in one place each, named where they are applied):
 
-- ``farm run examples/flight.yaml`` (48 frames at 480x270, about a minute on a busy two-core machine)
-  and ``farm run examples/dome.yaml`` run as written in the ``slow`` tests; the default suite runs the
-  same command lines on copies of those specs with fewer frames and smaller images (`REDUCED`).
+- ``farm run examples/flight.yaml`` (48 frames at 480x270) runs as written (20-60 s on a busy two-core
+  machine). ``farm run examples/dome.yaml`` (12 dome masters of 1024², about 45 s) runs as written in
+  the ``slow`` tests; the default suite runs the same command line on a copy of the spec with two
+  frames and smaller images (`REDUCED`).
 - ``python benchmarks/bench_*.py`` runs for minutes: each benchmark is started with ``--help`` (it
   imports what it needs and parses its options, and every option the docs name must be listed).
 - Paths in the sample sessions of docs/farm-visibility.md (``/renders/flight``) are mapped to a real
@@ -26,6 +27,7 @@ Reductions (applied in one place each, named where they are applied):
 """
 from __future__ import annotations
 
+import functools
 import importlib.util
 import os
 import re
@@ -279,7 +281,7 @@ def test_every_synopsis_names_a_real_command_and_its_options(shown):
         known, helptext = set(parser._option_string_actions), parser.format_help()
     else:  # python benchmarks/…: options from its --help
         assert words[0] == "python" and (ROOT / words[1]).is_file(), shown
-        helptext = _run([sys.executable, words[1], "--help"], ROOT).stdout
+        helptext = _benchmark_help(Path(words[1]).name)[1]
         known = set(re.findall(r"-{1,2}[A-Za-z][\w-]*", helptext))
     unknown = [o for o in options if o not in known]
     assert not unknown, f"{shown}: {words[0]} does not take {unknown}"
@@ -359,18 +361,23 @@ def test_every_benchmark_named_starts(shown):
     scripts = sorted(ROOT.glob(words[1]))
     assert scripts, shown
     for script in scripts:
-        out = _run([sys.executable, str(script), "--help"], ROOT, timeout=120)
-        assert out.returncode == 0 and "usage:" in out.stdout, f"{script}: {out.stderr}"
+        code, helptext, err = _benchmark_help(script.name)
+        assert code == 0 and "usage:" in helptext, f"{script}: {err}"
         for option in words[2:]:
             if option.startswith("-"):
-                assert option in out.stdout, f"{shown}: {script.name} has no {option}"
+                assert option in helptext, f"{shown}: {script.name} has no {option}"
+
+
+@functools.cache
+def _benchmark_help(name: str) -> tuple[int, str, str]:
+    out = _run([sys.executable, str(ROOT / "benchmarks" / name), "--help"], ROOT, timeout=120)
+    return out.returncode, out.stdout, out.stderr
 
 
 # --- farm run on the shipped examples -------------------------------------------------------------
 
 #: The one reduction of the examples for the default suite: fewer frames, smaller images.
 REDUCED = {
-    "flight": {"frames": "0-3", "view": {"mono": {"width": 96, "height": 54}}},
     "dome": {"frames": "0-1", "view": {"fisheye": {"size": 96, "face_size": 48, "aperture": 180, "tilt": 60,
                                                    "keep_faces": False}}},
 }
@@ -401,9 +408,8 @@ def _check_frames(work: Path, name: str, frames: range, size: tuple[int, int]) -
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory):
-    """`farm run examples/flight.yaml` as the README shows it, on the REDUCED copy of the spec."""
+    """`farm run examples/flight.yaml` as the README shows it, in a folder laid out as a clone."""
     work = _workdir(tmp_path_factory.mktemp("flight"))
-    _reduce(work / "examples" / "flight.yaml")
     out = _shell(_example("flight").command, work)
     assert out.returncode == 0, out.stdout + out.stderr
     return work, out
@@ -411,7 +417,7 @@ def flight(tmp_path_factory):
 
 def test_readme_first_command_renders_into_renders_flight(flight):
     work, out = flight
-    _check_frames(work, "flight", range(4), (54, 96))
+    _check_frames(work, "flight", range(48), (270, 480))
     assert f"→ {work / 'renders' / 'flight'}" in out.stdout
     again = _shell(_example("flight").command, work)  # "running it again only does what is missing"
     assert again.returncode == 0 and "nothing to do" in again.stdout, again.stdout + again.stderr
@@ -432,14 +438,29 @@ def test_farm_verify_lists_a_missing_frame_and_exits_1(flight):
     assert _shell("farm verify renders/flight", work).returncode == 0
 
 
+def test_the_output_directory_holds_what_farm_md_lists(flight):
+    """docs/farm.md's table of the output directory, against the flight job's (NAME = flight)."""
+    work, _ = flight
+    out = work / "renders" / "flight"
+    text = (ROOT / "docs" / "farm.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `([^`]+)`", text, re.M)
+    # not in a finished mono job: faces (dome, stereo only), the lock (while a run drives it), thumbnails
+    # (once `farm report` ran); failed tasks' logs are named in the logs/ row's text
+    elsewhere = {"views/", ".farm/NAME/lock", ".farm/NAME/thumbs/"}
+    assert len(rows) >= 7 and elsewhere <= set(rows), rows
+    for row in set(rows) - elsewhere:
+        path = out / row.replace("NAME.FFFF.ext", "flight.0000.png").replace("NAME", "flight")
+        assert path.exists(), f"docs/farm.md lists {row}; {path} is missing"
+    assert (out / "logs" / "render.0000.main.render.log").exists()  # TASK.render.log
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name, frames, size", [("flight", range(48), (270, 480)), ("dome", range(12), (1024, 1024))])
-def test_the_readme_examples_run_as_written(tmp_path, name, frames, size):
-    """The full specs, unreduced (about a minute each on a busy two-core machine)."""
+def test_the_dome_example_runs_as_written(tmp_path):
+    """The full spec, unreduced: 12 dome masters of 1024² from 60 faces."""
     work = _workdir(tmp_path)
-    out = _shell(_example(name).command, work)
+    out = _shell(_example("dome").command, work)
     assert out.returncode == 0, out.stdout + out.stderr
-    _check_frames(work, name, frames, size)
+    _check_frames(work, "dome", range(12), (1024, 1024))
 
 
 def test_the_dome_example_reduced_assembles_masters_and_deletes_the_faces(tmp_path):
@@ -839,3 +860,14 @@ def test_the_examples_are_what_the_readme_says():
     assert type(spec.view.rig).__name__ == "EquirectRig" and str(spec.camera.tgs).endswith(".tgs")
     spec, _ = spec_graph("drift")
     assert type(spec.terrain.source).__name__.lower().startswith("morph")
+
+
+def test_farm_visibility_python_examples_run_on_a_real_job(flight):
+    """Its two Python examples, in the folder holding renders/flight (which stands in for "tiny" as above)."""
+    work, _ = flight
+    blocks = _blocks("docs/farm-visibility.md", "python")
+    assert len(blocks) == 2
+    for block in blocks:
+        out = _run([sys.executable, "-c", block.replace("tiny", "flight")], work)
+        assert out.returncode == 0, f"{block}\n{out.stderr}"
+        assert out.stdout.strip(), block
