@@ -11,6 +11,8 @@ How each kind is checked:
   shipped fixtures (`tests/data/sunset.ter`), and their promised outputs are checked;
 - synopses (``farm validate SPEC``, ``farm run SPEC [--workers N]``, ``farm terrain info FILE...``) name a
   command and options: the command must exist and its ``--help`` must list every option named;
+- Terragen's own command lines (Terragen.exe, tgdcli; not installed here) must be the adapter's templates
+  (`farm.renderers.terragen.TEMPLATES`) with the placeholders filled in;
 - ``pip install`` lines: the extras they name exist in pyproject.toml (pip is not run);
 - ``pytest`` lines: the README's is the command `.ci/run` runs, others collect the tests they name.
 
@@ -44,7 +46,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ["README.md"] + sorted(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md"))
-PROGRAMS = ("farm", "tgs_interp", "python", "pip", "pytest")
+PROGRAMS = ("farm", "tgs_interp", "python", "pip", "pytest", "Terragen.exe", "tgdcli")
 
 
 @dataclass(frozen=True)
@@ -180,6 +182,8 @@ def classify(shown: Shown) -> str:
     c = shown.command
     if c.startswith("pip install"):
         return "pip"
+    if c.split()[0] in ("Terragen.exe", "tgdcli"):
+        return "terragen"
     if c.startswith("pytest"):
         return "pytest"
     if shown.doc == "docs/tgs.md" and c.startswith("tgs_interp ") and not is_synopsis(c):
@@ -286,6 +290,19 @@ def test_every_synopsis_names_a_real_command_and_its_options(shown):
     unknown = [o for o in options if o not in known]
     assert not unknown, f"{shown}: {words[0]} does not take {unknown}"
     assert all(c in helptext for c in choices), f"{shown}: {choices} not all in the help"
+
+
+# --- Terragen's command lines ----------------------------------------------------------------------
+
+@pytest.mark.parametrize("shown", of_kind("terragen"), ids=_ids)
+def test_terragen_command_lines_are_the_adapters_templates(shown):
+    from farm.renderers.terragen import TEMPLATES
+
+    words = shown.command.split()
+    template = next(t for t in TEMPLATES.values() if t[0] == words[0])
+    assert len(words) == len(template), (words, template)
+    for word, expected in zip(words, template):
+        assert word == expected or re.fullmatch(r"\{\w+\}", expected), f"{shown}: {word!r} where the adapter passes {expected!r}"
 
 
 # --- pip and pytest lines -------------------------------------------------------------------------
@@ -871,3 +888,37 @@ def test_farm_visibility_python_examples_run_on_a_real_job(flight):
         out = _run([sys.executable, "-c", block.replace("tiny", "flight")], work)
         assert out.returncode == 0, f"{block}\n{out.stderr}"
         assert out.stdout.strip(), block
+
+
+def test_renderers_md_states_the_interfaces_as_they_are():
+    """The request's signature, the error tree, the Terragen templates and the settings the text names."""
+    import dataclasses
+    import inspect
+
+    from farm.renderers import RENDERERS, RendererNotFound, RenderError, RenderRequest, RenderTimeout
+    from farm.renderers.terragen import TEMPLATES
+
+    text = (ROOT / "docs" / "renderers.md").read_text(encoding="utf-8")
+    shown = re.search(r"`RenderRequest\(([^)]*)\)`", text).group(1)
+    actual = ", ".join(p.name if p.default is inspect.Parameter.empty else f"{p.name}={p.default}"
+                       for p in inspect.signature(RenderRequest).parameters.values())
+    assert shown == actual
+    assert issubclass(RenderTimeout, RenderError) and issubclass(RendererNotFound, RenderError)
+    assert RenderTimeout("t").retryable
+    for name, command in re.findall(r"^\| `(\w+)` \| `([^`]+)` \|$", text, re.M):
+        assert tuple(command.split()) == TEMPLATES[name], name
+    assert len(re.findall(r"^\| `(\w+)` \| `([^`]+)` \|$", text, re.M)) == len(TEMPLATES)
+    settings = {f.name for engine in RENDERERS for f in dataclasses.fields(RENDERERS[engine])}
+    named = set(re.findall(r"`(\w+)`(?::| \(| setting|, )", text)) & settings
+    cited = set(re.findall(r"`(\w+(?:_\w+)+)`", text))  # snake_case words in code: settings or functions
+    unknown = sorted(c for c in cited - settings if not any(hasattr(m, c) for m in _renderer_modules()))
+    assert named and not unknown, f"renderers.md names settings or functions that do not exist: {unknown}"
+
+
+def _renderer_modules():
+    import importlib
+
+    names = ("farm.renderers", "farm.renderers.terragen", "farm.renderers.builtin", "farm.renderers.builtin.settings",
+             "farm.renderers.builtin.sunmap", "projections", "projections.imageio", "projections.image_formats",
+             "farm.verify", "tgs", "terrain")
+    return [importlib.import_module(n) for n in names]
