@@ -922,3 +922,35 @@ def _renderer_modules():
              "farm.renderers.builtin.sunmap", "projections", "projections.imageio", "projections.image_formats",
              "farm.verify", "tgs", "terrain")
     return [importlib.import_module(n) for n in names]
+
+
+def _imports(package: str) -> dict[str, set[str]]:
+    """module path → the top-level names it imports (absolute imports only; relative ones stay inside)."""
+    import ast
+
+    out = {}
+    for path in (ROOT / package).rglob("*.py"):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module)
+        out[str(path.relative_to(ROOT))] = names
+    return out
+
+
+def test_architecture_md_rooms_import_as_it_says():
+    """"Nothing below `farm` imports `farm`"; `projections.imageio` is the only module that opens images."""
+    below = {m: names for p in ("jobs", "projections", "terrain", "tgs") for m, names in _imports(p).items()}
+    offenders = sorted(m for m, names in below.items() if any(n == "farm" or n.startswith("farm.") for n in names))
+    assert not offenders, f"import farm from below it: {offenders}"
+    table = re.findall(r"^\| `(\w+)` \|[^|]*\|([^|]*)\|$", (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8"), re.M)
+    allowed = {pkg: set(re.findall(r"`(\w+)`", may)) & set(_PACKAGES) | {pkg} for pkg, may in table}
+    assert set(allowed) == set(_PACKAGES), allowed
+    wrong = sorted(f"{m} imports {n}" for m, names in below.items() for n in names
+                   if n.split(".")[0] in _PACKAGES and n.split(".")[0] not in allowed[m.split("/")[0]])
+    assert not wrong, wrong
+    everything = {**below, **_imports("farm")}
+    images = sorted(m for m, names in everything.items() if {"OpenImageIO", "OpenEXR", "PIL"} & {n.split(".")[0] for n in names})
+    assert images == ["projections/imageio.py"], images
