@@ -88,33 +88,40 @@ def _local(section: LocalClusterSection | None, workers: int | None, threads: in
     try:
         yield client
     finally:
-        _close_local(client, lc)
+        _close_local(client, lc, quiet)
 
 
-def _close_local(client, lc) -> None:
-    """Close a local cluster within a few seconds, even with tasks still running (after an interrupt)."""
+def _close_local(client, lc, quiet: bool = True) -> None:
+    """Close a local cluster within a few seconds, even with tasks still running (after an interrupt,
+    once the driver has waited what it waits for them): their workers are ended first, without restarts."""
     import psutil
 
     procs = []
     for nanny in list(getattr(lc, "workers", {}).values()):
+        if hasattr(nanny, "auto_restart"):
+            nanny.auto_restart = False
         pid = getattr(getattr(nanny, "process", None), "pid", None)
         if pid:
             try:
                 procs.append(psutil.Process(pid))
             except psutil.Error:
                 pass
-    try:
-        client.close(timeout=2)
-    except Exception:  # closing anyway
-        pass
-    try:
-        lc.close(timeout=4)
-    except Exception:  # a worker busy in compiled code holds up a polite close: end it
-        pass
+    if quiet:  # the scheduler logs its comms to the ended workers closing, with tracebacks: not news
+        for name in list(logging.root.manager.loggerDict):
+            if name == "distributed" or name.startswith("distributed."):
+                logging.getLogger(name).setLevel(logging.CRITICAL)
+    # Workers of an interrupted run may still be in a task (compiled code does not stop on request):
+    # a polite close would wait for them, and distributed would wait again at exit. The farm owns
+    # these processes and every finished task is already committed, so they are ended first.
     for p in procs:
         try:
             p.kill()
         except psutil.Error:
+            pass
+    for step in (lambda: client.close(timeout=2), lambda: lc.close(timeout=3)):
+        try:
+            step()
+        except Exception:  # closing anyway
             pass
 
 

@@ -227,6 +227,18 @@ def test_interrupt_while_a_batch_is_handled_loses_nothing(tmp_path, stage):
         assert all(mtimes(tmp_path)[p] == m for p, m in before.items() if "probe." + os.path.basename(p)[1:4] in done)
 
 
+def test_ctrl_c_with_long_tasks_running_exits_130_within_10_s(tmp_path):
+    proc = start_driver(tmp_path, 6, 60.0)
+    assert wait_for(lambda: sum(starts(tmp_path).values()) >= 2, 60)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    sent = time.time()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.time() - sent < 10, err
+    assert "Traceback" not in err
+    assert fold(Journal(state_dir(str(tmp_path), "chaos")).events()).done() == set()  # nothing finished
+    assert not [p for p in psutil.process_iter(["cmdline"]) if str(tmp_path) in " ".join(p.info["cmdline"] or [])]
+
+
 # -- in one process, on one shared cluster ---------------------------------------------------------------
 def test_deterministic_error_is_not_retried(tmp_path, client):
     graph = probes(3, special={1: {"error": "ValueError"}})
