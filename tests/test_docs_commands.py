@@ -435,7 +435,7 @@ def flight(tmp_path_factory):
 def test_readme_first_command_renders_into_renders_flight(flight):
     work, out = flight
     _check_frames(work, "flight", range(48), (270, 480))
-    assert re.search(r"48 done of 49 tasks in [\d.]+ s → \S*/renders/flight$", out.stdout.strip()), out.stdout
+    assert re.search(r"49 done of 49 tasks in [\d.]+ s → \S*/renders/flight$", out.stdout.strip()), out.stdout
     again = _shell(_example("flight").command, work)  # "running it again only does what is missing"
     assert again.returncode == 0 and "nothing to do" in again.stdout, again.stdout + again.stderr
 
