@@ -450,6 +450,7 @@ def test_farm_verify_lists_a_missing_frame_and_exits_1(flight):
     try:
         out = _shell("farm verify renders/flight", work)
         assert out.returncode == 1 and "flight.0002.png" in out.stdout + out.stderr, out.stdout + out.stderr
+        assert "(frames 2)" in out.stdout + out.stderr  # "with their frames"
     finally:
         frame.write_bytes(kept)
     assert _shell("farm verify renders/flight", work).returncode == 0
@@ -954,3 +955,19 @@ def test_architecture_md_rooms_import_as_it_says():
     everything = {**below, **_imports("farm")}
     images = sorted(m for m, names in everything.items() if {"OpenImageIO", "OpenEXR", "PIL"} & {n.split(".")[0] for n in names})
     assert images == ["projections/imageio.py"], images
+
+
+def test_status_json_has_the_keys_farm_visibility_lists(renders):
+    import json
+
+    text = (ROOT / "docs" / "farm-visibility.md").read_text(encoding="utf-8")
+    para = text[text.index("`farm status OUTPUT --json` prints"):text.index("`--tasks` adds")]
+    listed = set(re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", para)))
+    assert len(listed) > 20, listed
+    out = _shell(f"farm status {renders}/flight --json", renders)
+    assert out.returncode == 0, out.stderr
+    missing = listed - set(json.loads(out.stdout))
+    assert not missing, f"farm status --json has no {sorted(missing)}"
+    with_tasks = json.loads(_shell(f"farm status {renders}/flight --json --tasks", renders).stdout)
+    assert {"tasks", "executions"} <= set(with_tasks)
+    assert _shell(f"farm status {renders}/nothing-here", renders).returncode == 2  # "2 when OUTPUT does not exist"
