@@ -139,49 +139,59 @@ def fair(n: int = 100, seconds: float = 0.2) -> None:
 
 
 def big(seconds: float) -> None:
+    """The 120,001-task job, run for ``seconds`` and interrupted, then resumed for as long and interrupted."""
+    d = tempfile.mkdtemp(prefix="bench-big-")
+    try:
+        with open(os.path.join(d, "big.yaml"), "w") as fh:
+            fh.write(BIG_SPEC)
+        print("120,001-task job (20,000 frames × 6 faces at 4×4, builtin renderer, 2 workers), "
+              f"run {seconds:.0f} s then Ctrl-C, twice:")
+        for label in ("first run", "resumed"):
+            _big_run(d, seconds, label)
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def _big_run(d: str, seconds: float, label: str) -> None:
     import psutil
 
     from farm.journal import Journal
     from farm.layout import state_dir
 
-    d = tempfile.mkdtemp(prefix="bench-big-")
-    try:
-        with open(os.path.join(d, "big.yaml"), "w") as fh:
-            fh.write(BIG_SPEC)
-        t0 = time.time()
-        proc = subprocess.Popen([sys.executable, "-m", "farm.cli", "run", "--no-progress", "big.yaml"], cwd=d,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        ps = psutil.Process(proc.pid)
-        journal = os.path.join(state_dir(os.path.join(d, "out"), "big"), "journal.jsonl")
-        peak, first_submit = 0, None
-        while time.time() - t0 < seconds and proc.poll() is None:
-            try:
-                peak = max(peak, ps.memory_info().rss)
-            except psutil.Error:
-                break
-            if first_submit is None and os.path.exists(journal):
-                with open(journal) as fh:
-                    if '"submit"' in fh.read(1 << 16):
-                        first_submit = time.time() - t0
-            time.sleep(0.1)
-        proc.send_signal(signal.SIGINT)
-        sent = time.time()
-        out, err = proc.communicate(timeout=120)
-        took = time.time() - sent
-        events = list(Journal(state_dir(os.path.join(d, "out"), "big")).events())
-        done = [e for e in events if e.name == "done"]
-        span = (done[-1].time - done[0].time) if len(done) > 1 else 0.0
-        print(f"120,001-task job (20,000 frames × 6 faces at 4×4, builtin renderer, 2 workers):")
-        print(f"  start-up (plan, fingerprints, resume, graph file, cluster) until the first submission: "
-              f"{first_submit:.1f} s" if first_submit else "  no submission seen")
-        print(f"  finished in the run: {len(done)} tasks, {len(done) / span:.0f} tasks/s once running"
-              if span else f"  finished in the run: {len(done)} tasks")
-        print(f"  driver peak RSS while running: {peak / 2**20:.0f} MB")
-        print(f"  Ctrl-C: exit {proc.returncode} after {took:.1f} s")
-        if proc.returncode != 130:
-            print(err[-2000:])
-    finally:
-        shutil.rmtree(d, ignore_errors=True)
+    sd = state_dir(os.path.join(d, "out"), "big")
+    journal = os.path.join(sd, "journal.jsonl")
+    skip = os.path.getsize(journal) if os.path.exists(journal) else 0
+    t0 = time.time()
+    proc = subprocess.Popen([sys.executable, "-m", "farm.cli", "run", "--no-progress", "big.yaml"], cwd=d,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ps = psutil.Process(proc.pid)
+    peak, first_submit = 0, None
+    while time.time() - t0 < seconds and proc.poll() is None:
+        try:
+            peak = max(peak, ps.memory_info().rss)
+        except psutil.Error:
+            break
+        if first_submit is None and os.path.exists(journal):
+            with open(journal) as fh:
+                fh.seek(skip)
+                if '"submit"' in fh.read(1 << 16):
+                    first_submit = time.time() - t0
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    sent = time.time()
+    out, err = proc.communicate(timeout=120)
+    took = time.time() - sent
+    runs = [i for i, e in enumerate(Journal(sd).events()) if e.name == "run"]
+    events = list(Journal(sd).events())[runs[-1]:] if runs else []
+    done = [e for e in events if e.name == "done"]
+    span = (done[-1].time - done[0].time) if len(done) > 1 else 0.0
+    start = f"{first_submit:.1f} s" if first_submit else "none seen"
+    rate = f", {len(done) / span:.0f} tasks/s once running" if span else ""
+    print(f"  {label}: start-up until the first submission {start}; {len(done)} tasks finished{rate}; "
+          f"driver peak RSS {peak / 2**20:.0f} MB; Ctrl-C: exit {proc.returncode} after {took:.1f} s")
+    print(f"    {out.strip().splitlines()[-1] if out.strip() else ''}")
+    if proc.returncode != 130:
+        print(err[-2000:])
 
 
 def main() -> None:

@@ -317,12 +317,12 @@ def _run(graph, root, sd, ns, journal, lock, stop, say, t0, *, cluster, schedule
          allow_constant, preview_every, timeout, progress, client) -> RunResult:
     try:
         fps = fingerprints(graph)
-        state = fold(journal.events(), graph)
+        state = fold(journal.events(), graph, keep_events=False)
         known = {tid: t.last_done for tid, t in state.tasks.items() if t.last_done is not None}
         adopted = _adopt(graph, sd, journal, known, root, allow_constant)
         if adopted:
             say(f"adopted {len(adopted)} finished task(s) that workers had recorded but the journal had not")
-            state = fold(journal.events(), graph)
+            state = fold(journal.events(), graph, keep_events=False)
         stop.check()
         records = {tid: t.last_done for tid, t in state.tasks.items() if t.state == "done" and t.last_done is not None}
         already = resume_state(graph, records, root, allow_constant=allow_constant, journal=journal, check=stop.check)
