@@ -27,10 +27,6 @@ def direction(row, col, p):
     return 1.0, math.sin(lam), v, math.cos(lam)
 
 
-def _side(width, height):
-    return max(width, height) if isinstance(width, int) and isinstance(height, int) else width
-
-
 def cylindrical_faces(width: int, height: int, hfov: float) -> tuple[str, ...]:
     """The cube faces a cylindrical panorama looks into (the outer pixel edges decide, to be safe)."""
     half = math.radians(hfov) / 2
@@ -63,8 +59,9 @@ class CylindricalRig:
         problems: list[tuple[str, str]] = []
         _check_size(problems, "width", self.width)
         _check_size(problems, "height", self.height)
+        sizes_ok = not problems  # the sampled grid is bounded only for sizes that are themselves in range
         _check_size(problems, "face_size", self.face_size, MAX_FACE_SIZE)
-        _check_supersample(problems, _side(self.width, self.height), self.supersample)
+        _check_supersample(problems, max(self.width, self.height) if sizes_ok else 1, self.supersample)
         if not (0.0 < self.hfov <= 360.0):
             problems.append(("hfov", f"must be in (0, 360] degrees, got {self.hfov!r}"))
         return problems

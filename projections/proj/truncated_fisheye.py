@@ -75,11 +75,11 @@ class TruncatedFisheyeRig:
         problems: list[tuple[str, str]] = []
         _check_size(problems, "width", self.width)
         _check_size(problems, "height", self.height)
+        sizes_ok = not problems  # the sampled grid is bounded only for sizes that are themselves in range
         if self.circle is not None:
             _check_size(problems, "circle", self.circle)
         _check_size(problems, "face_size", self.face_size, MAX_FACE_SIZE)
-        if isinstance(self.width, int) and isinstance(self.height, int):
-            _check_supersample(problems, max(self.width, self.height), self.supersample)
+        _check_supersample(problems, max(self.width, self.height) if sizes_ok else 1, self.supersample)
         for name in ("offset_x", "offset_y"):
             v = getattr(self, name)
             if not (math.isfinite(v) and abs(v) <= MAX_IMAGE_SIDE):

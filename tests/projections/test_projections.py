@@ -316,3 +316,17 @@ def test_small_integers_match_their_float_blend(dtype, channels):
     diff = got[..., :channels].astype(np.int64) - np.clip(np.rint(ref[..., :channels]), info.min, info.max)
     assert np.abs(diff).max() <= (0 if info.bits == 8 else 1) and (diff != 0).mean() < 0.01
     assert set(np.unique(got[..., -1])) <= {0, info.max} or dtype in (np.int8, np.int16)
+
+
+def test_bad_geometries_name_their_field():
+    assert [p[0] for p in CylindricalRig(hfov=0.0).validate()] == ["hfov"]
+    assert [p[0] for p in CylindricalRig(width=0, height=40000).validate()] == ["width", "height"]
+    assert [p[0] for p in CylindricalRig(width=4000, supersample=9).validate()] == ["supersample"]
+    with pytest.raises(ProjectionParameterError, match="hfov: must be in"):
+        remap_for(Assembly.make("cylindrical", width=8, height=8, hfov=400.0, face_size=4))
+    with pytest.raises(ProjectionParameterError, match="aperture"):
+        remap_for(Assembly.make("truncated_fisheye", width=8, height=8, aperture=0.0, face_size=4))
+    with pytest.raises(ProjectionParameterError, match="width: equirect width must be even"):
+        equirect_remap(33, 8)
+    err = pickle.loads(pickle.dumps(ProjectionParameterError("hfov", "x")))
+    assert err.name == "hfov" and not err.retryable
