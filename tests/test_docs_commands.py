@@ -1,9 +1,12 @@
 """Every shell command README.md and docs/*.md show runs as written, or is checked for what it names.
 
 The docs are read here, not copied: every command line in a code block (``$ `` prompts, or lines that
-start with ``farm``, ``tgs_interp``, ``python``, ``pip`` or ``pytest``) and every such inline code span
-is found, and `test_every_shown_command_is_checked` fails when one is neither run by a test in this file
-nor by the test that already runs it (named in ``COVERED``, whose own command list must hold it).
+start with ``farm``, ``tgs_interp``, ``python``, ``pip``, ``pytest``, ``Terragen.exe`` or ``tgdcli``) and
+every such inline code span is found, and `test_the_docs_show_commands_and_each_is_checked` fails when
+one is checked by nothing: neither by a test here (`RUNS`, synopses, pip/pytest lines) nor by the tests
+beside the code that already run a doc's commands (tests/tgs/test_docs.py for docs/tgs.md,
+tests/farm/test_stitch_cli.py for ``farm stitch`` lines, tests/terrain/test_package.py for the
+terrain docs' command block), whose own command lists must hold it.
 
 How each kind is checked:
 
@@ -25,7 +28,11 @@ Reductions (applied in one place each, named where they are applied):
 - ``python benchmarks/bench_*.py`` runs for minutes: each benchmark is started with ``--help`` (it
   imports what it needs and parses its options, and every option the docs name must be listed).
 - Paths in the sample sessions of docs/farm-visibility.md (``/renders/flight``) are mapped to a real
-  job run here; the printed lines are compared by their labels, not their numbers.
+  job run here (the flight job also stands in for the sessions' ``tiny``, whose failure is not staged);
+  the printed lines are compared by their shape and labels, not their numbers.
+
+Beside the commands: the Python names, spec keys and repository files the docs cite exist, no doc cites
+``../shared/`` (a clone has none of it), and the examples, spec comments and interfaces are as described.
 """
 from __future__ import annotations
 
