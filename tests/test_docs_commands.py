@@ -978,3 +978,17 @@ def test_status_json_has_the_keys_farm_visibility_lists(renders):
     with_tasks = json.loads(_shell(f"farm status {renders}/flight --json --tasks", renders).stdout)
     assert {"tasks", "executions"} <= set(with_tasks)
     assert _shell(f"farm status {renders}/nothing-here", renders).returncode == 2  # "2 when OUTPUT does not exist"
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.yaml")), ids=lambda p: p.name)
+def test_each_example_names_the_files_it_renders(path):
+    """The header comment of every example (`farm run examples/X.yaml → renders/X/X.0000.png …`) is its plan."""
+    from farm import plan_spec
+
+    m = re.search(r"^#\s+(farm run examples/\S+)\s+→ renders/(\w+)/(.*)$", path.read_text(encoding="utf-8"), re.M)
+    assert m and m.group(1) == f"farm run examples/{path.name}", path
+    spec, graph = plan_spec(path)
+    assert Path(spec.output) == (ROOT / "renders" / m.group(2)).resolve() and m.group(2) == spec.name
+    finals = {o for t in graph.tasks if not t.intermediate for o in t.outputs}
+    named = re.findall(r"[\w.]+\.(?:png|exr|tif)", m.group(3))
+    assert named and set(named) <= finals, (named, sorted(finals)[:4])
