@@ -362,6 +362,25 @@ def _shell(command: str, cwd: Path, timeout: float = 600) -> subprocess.Complete
                           env=env, executable="/bin/bash")
 
 
+def _farm(command: str, cwd: Path) -> subprocess.CompletedProcess:
+    """A shown ``farm`` command in this process (click's CliRunner), for the quick read-only ones."""
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    words = shlex.split(command)
+    assert words[0] == "farm", command
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        res = CliRunner().invoke(cli, words[1:])
+    finally:
+        os.chdir(here)
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        raise res.exception
+    return subprocess.CompletedProcess(words, res.exit_code, res.stdout, res.stderr)
+
+
 def _workdir(tmp: Path) -> Path:
     """A folder laid out as a clone for the commands: examples/ copied, the shipped terrain fixture."""
     shutil.copytree(ROOT / "examples", tmp / "examples")
@@ -451,16 +470,16 @@ def test_farm_verify_lists_a_missing_frame_and_exits_1(flight):
     """docs/farm.md: `farm verify OUTPUT` lists the bad or missing outputs with their frames and exits 1."""
     work, _ = flight
     frame = work / "renders" / "flight" / "flight.0002.png"
-    assert _shell("farm verify renders/flight", work).returncode == 0
+    assert _farm("farm verify renders/flight", work).returncode == 0
     kept = frame.read_bytes()
     frame.unlink()
     try:
-        out = _shell("farm verify renders/flight", work)
+        out = _farm("farm verify renders/flight", work)
         assert out.returncode == 1 and "flight.0002.png" in out.stdout + out.stderr, out.stdout + out.stderr
         assert "(frames 2)" in out.stdout + out.stderr  # "with their frames"
     finally:
         frame.write_bytes(kept)
-    assert _shell("farm verify renders/flight", work).returncode == 0
+    assert _farm("farm verify renders/flight", work).returncode == 0
 
 
 def test_the_output_directory_holds_what_farm_md_lists(flight):
@@ -616,7 +635,7 @@ def renders(flight, tmp_path_factory):
 @pytest.mark.parametrize("shown", of_kind("session"), ids=_ids)
 def test_the_sample_sessions_run_and_print_what_the_doc_shows(shown, renders):
     command = shown.command.replace("/renders/", f"{renders}/")
-    out = _shell(command, renders)
+    out = _farm(command, renders)
     printed = (out.stdout + out.stderr).splitlines()
     doc = [line.replace("/renders/", f"{renders}/") for line in shown.output if line.strip()]
     if not doc:  # the doc shows no output: the command succeeds
@@ -971,13 +990,13 @@ def test_status_json_has_the_keys_farm_visibility_lists(renders):
     para = text[text.index("`farm status OUTPUT --json` prints"):text.index("`--tasks` adds")]
     listed = set(re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", para)))
     assert len(listed) > 20, listed
-    out = _shell(f"farm status {renders}/flight --json", renders)
+    out = _farm(f"farm status {renders}/flight --json", renders)
     assert out.returncode == 0, out.stderr
     missing = listed - set(json.loads(out.stdout))
     assert not missing, f"farm status --json has no {sorted(missing)}"
-    with_tasks = json.loads(_shell(f"farm status {renders}/flight --json --tasks", renders).stdout)
+    with_tasks = json.loads(_farm(f"farm status {renders}/flight --json --tasks", renders).stdout)
     assert {"tasks", "executions"} <= set(with_tasks)
-    assert _shell(f"farm status {renders}/nothing-here", renders).returncode == 2  # "2 when OUTPUT does not exist"
+    assert _farm(f"farm status {renders}/nothing-here", renders).returncode == 2  # "2 when OUTPUT does not exist"
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "examples").glob("*.yaml")), ids=lambda p: p.name)
