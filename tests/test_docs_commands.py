@@ -1011,3 +1011,17 @@ def test_each_example_names_the_files_it_renders(path):
     finals = {o for t in graph.tasks if not t.intermediate for o in t.outputs}
     named = re.findall(r"[\w.]+\.(?:png|exr|tif)", m.group(3))
     assert named and set(named) <= finals, (named, sorted(finals)[:4])
+
+
+def test_architecture_md_picture_names_registered_entries():
+    """"terrain.SOURCES: fbm, file, morph, sketch …": each name listed after a registry is one of its entries."""
+    import importlib
+
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    found = re.findall(r"\(((?:\w+\.)+[A-Z_]+): ([\w, ]+)", text)
+    assert len(found) >= 3, found
+    for registry, names in found:
+        module, attr = registry.rsplit(".", 1)
+        table = getattr(importlib.import_module(module), attr)
+        listed = [n for n in re.split(r",\s*", names.strip()) if n and " " not in n]
+        assert listed and set(listed) <= set(table), (registry, listed, list(table))
