@@ -90,7 +90,8 @@ def resume_state(graph: TaskGraph, records: Mapping, root: str, *, allow_constan
     ``records`` maps task ids to their last completion (``farm.events.Done``
     or ``Adopted``; the transitional ``TaskRecord`` is read too). Each output
     must have the journaled size and still pass the checks it passed when
-    written (decodes, expected size, not constant). An intermediate output (a
+    written (decodes, expected size, not constant): decoded again only when
+    modified since (``farm verify`` decodes and checksums everything). An intermediate output (a
     cube face) may be gone once everything that needs it is done; it is redone
     only when something downstream is not. ``check`` is called now and then
     (it may raise to stop: an interrupt while thousands of outputs are checked).
@@ -107,7 +108,7 @@ def resume_state(graph: TaskGraph, records: Mapping, root: str, *, allow_constan
         fp = getattr(r, "fingerprint", None) or getattr(r, "meta", {}).get("fingerprint")
         if fp != fps[task.id]:
             continue
-        reason = _output_problem(task, r.outputs, root, allow_constant)
+        reason = _output_problem(task, r.outputs, root, allow_constant, unchanged_since=getattr(r, "end", None))
         if reason is None or (task.intermediate and dependents[task.id] and all(d in done for d in dependents[task.id])):
             done.add(task.id)
         elif journal is not None and reason != "missing intermediate":
@@ -115,22 +116,32 @@ def resume_state(graph: TaskGraph, records: Mapping, root: str, *, allow_constan
     return done
 
 
-def _output_problem(task: Task, outputs, root: str, allow_constant: bool, checksum: bool = False) -> str | None:
+def _output_problem(task: Task, outputs, root: str, allow_constant: bool, checksum: bool = False,
+                    unchanged_since: float | None = None) -> str | None:
+    """Why the recorded outputs of ``task`` are not good now (None: they are).
+
+    Each must exist with the recorded size (and checksum, with ``checksum``)
+    and pass ``check_output``; a file not modified since ``unchanged_since``
+    (the record's end) is the one that passed it then, so a resume of
+    thousands of frames stats them instead of decoding each again.
+    """
     recorded = {o.path: o for o in outputs}
     for rel in task.outputs:
         full = output_path(root, rel)
-        if not os.path.exists(full):
+        try:
+            st = os.stat(full)
+        except FileNotFoundError:
             return "missing intermediate" if task.intermediate else f"{rel}: missing"
         want = recorded.get(rel)
-        size = os.path.getsize(full)
-        if want is None or size != want.size:
-            return f"{rel}: size {size} differs from the record's {want.size if want else None}"
+        if want is None or st.st_size != want.size:
+            return f"{rel}: size {st.st_size} differs from the record's {want.size if want else None}"
         if checksum and file_record(root, rel).sha256 != want.sha256:
             return f"{rel}: checksum differs from the record's"
-        if not task.intermediate:
-            reason = check_output(full, task.expect, allow_constant=allow_constant or task.kind == "terrain")
-            if reason:
-                return f"{rel}: {reason}"
+        if task.intermediate or (unchanged_since is not None and st.st_mtime <= unchanged_since + 1.0):
+            continue
+        reason = check_output(full, task.expect, allow_constant=allow_constant or task.kind == "terrain")
+        if reason:
+            return f"{rel}: {reason}"
     return None
 
 

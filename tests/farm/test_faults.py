@@ -199,6 +199,7 @@ def test_worker_kills_a_driver_kill_and_an_interrupt_in_one_job(tmp_path):
     assert [p for p, m in finished.items() if now[p] != m] == []
     # a fault costs at most the work in flight (2 workers × 1 thread)
     started = sum(starts(tmp_path).values())
+    print(f"chaos: {n} tasks, {faults} faults, {started} task starts, {len(finished)} outputs known finished mid-way")
     assert started <= n + 2 * faults, (started, faults)
     assert not glob.glob(str(tmp_path / "out" / ".*farmtmp*"))
 
@@ -367,3 +368,18 @@ render: {engine: builtin, format: png}
     assert run.returncode == 2, run.stderr
     assert f"another farm run of this job is running (pid {os.getpid()} on {os.uname().nodename}" in run.stderr
     assert "Traceback" not in run.stderr and not glob.glob(str(tmp_path / "out" / "*.png"))
+
+
+def test_resume_decodes_only_outputs_modified_since_they_were_recorded(tmp_path):
+    from farm.events import Done
+    from farm.executor import resume_state
+    from farm.verify import file_record
+
+    graph = TaskGraph((Task("f", "probe", 0, {}, outputs=("frame.0000.png",)),), name="probes")
+    (tmp_path / "frame.0000.png").write_bytes(b"not a png at all")
+    fp = fingerprints(graph)["f"]
+    out = (file_record(str(tmp_path), "frame.0000.png"),)
+    checked_after = Done(time.time(), "f", 1, "w", 0.0, time.time() + 5, out, fp)  # recorded after its last change
+    assert resume_state(graph, {"f": checked_after}, str(tmp_path)) == {"f"}  # trusted: a stat, no decode
+    changed_after = Done(time.time(), "f", 1, "w", 0.0, time.time() - 60, out, fp)  # modified since its record
+    assert resume_state(graph, {"f": changed_after}, str(tmp_path)) == set()  # decoded, and refused
