@@ -78,7 +78,7 @@ def basis_to_angles(right, up, forward) -> tuple[float, float, float]:
     At pitch ±90° heading and bank are one rotation; the heading is then taken
     from the camera's up vector (bank 0) so that the basis is still exact.
     """
-    right, up, forward = (tuple(float(x) for x in v) for v in (right, up, forward))
+    right, up, forward = (v if type(v) is tuple else tuple(float(x) for x in v) for v in (right, up, forward))
     heading, pitch = direction_to_angles(forward)
     if abs(abs(pitch) - 90.0) < 1e-9 or math.hypot(forward[0], forward[1]) < 1e-12:
         pitch = 90.0 if forward[2] > 0 else -90.0

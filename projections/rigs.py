@@ -22,6 +22,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from .camera import Camera, basis_to_angles
+from .camera import _basis as _float_basis
 from .errors import ProjectionError, ProjectionParameterError
 from .proj import PROJECTIONS
 from .registry import Registry
@@ -116,10 +117,30 @@ def face_basis(letter: str, right, up, forward) -> tuple[np.ndarray, np.ndarray,
         raise ProjectionParameterError("face", f"unknown cube face {letter!r} (known: {', '.join(FACES)})") from None
 
 
+def _neg(v):
+    return (-v[0], -v[1], -v[2])
+
+
+# face_basis's table on plain float triples: the planner builds one camera per face per frame.
+_FACE_TABLE = {
+    "f": lambda R, U, F: (R, U, F),
+    "r": lambda R, U, F: (_neg(F), U, R),
+    "b": lambda R, U, F: (_neg(R), U, _neg(F)),
+    "l": lambda R, U, F: (F, U, _neg(R)),
+    "t": lambda R, U, F: (R, _neg(F), U),
+    "d": lambda R, U, F: (R, F, _neg(U)),
+}
+
+
 def face_camera(camera: Camera, letter: str, face_size: int) -> Camera:
     """The 90° square camera of face ``letter`` of a cube rig whose front is ``camera``."""
-    h, p, b = basis_to_angles(*face_basis(letter, *camera.basis()))
-    return camera.replace(heading=h, pitch=p, bank=b, fov=90.0, width=face_size, height=face_size, shift=(0.0, 0.0))
+    try:
+        turn = _FACE_TABLE[letter]
+    except (KeyError, TypeError):
+        face_basis(letter, (1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 1.0, 0.0))  # raises the error naming the faces
+        raise
+    h, p, b = basis_to_angles(*turn(*_float_basis(camera.heading, camera.pitch, camera.bank)))
+    return Camera(position=camera.position, heading=h, pitch=p, bank=b, fov=90.0, width=face_size, height=face_size)
 
 
 def face_views(camera: Camera, letters: tuple[str, ...], face_size: int) -> tuple[View, ...]:
