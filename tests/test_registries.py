@@ -213,11 +213,9 @@ def test_farm_validate_loads_no_numba_and_no_distributed():
         assert heavy not in out["loaded"], (heavy, out)
 
 
-@pytest.mark.xfail(strict=True, reason="farm/__init__.py imports farm.executor eagerly (executor -> commits -> events "
-                                       "-> verify -> projections.imageio -> OpenImageIO); not this test's files")
-def test_farm_validate_loads_no_openimageio():
-    got = _python(_VALIDATE)
-    assert "OpenImageIO" not in json.loads(got.stdout.strip().splitlines()[-1])["loaded"]
+def test_farm_validate_loads_no_openimageio_or_dask():
+    loaded = json.loads(_python(_VALIDATE).stdout.strip().splitlines()[-1])["loaded"]
+    assert "OpenImageIO" not in loaded and "dask" not in loaded
 
 
 # ---------------------------------------------------------------- unknown names
