@@ -13,39 +13,19 @@ from __future__ import annotations
 
 import os
 import re
+import secrets
 import socket
-import tempfile
 import time
 from contextlib import contextmanager
 from typing import Iterable, Iterator
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "file_mode", "same_file",
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "same_file",
            "overlapping_paths", "stale_temporaries", "is_temporary", "TEMP_MARK"]
 
 #: Every temporary name contains this, and nothing else the farm writes does.
 TEMP_MARK = ".farmtmp-"
 _HOST = re.sub(r"[^A-Za-z0-9_-]", "_", socket.gethostname())[:40] or "host"
 _TEMP = re.compile(r"^\..*\.farmtmp-(?P<host>[A-Za-z0-9_-]+)-(?P<pid>\d+)-[A-Za-z0-9_]+(\.[A-Za-z0-9]+)?$")
-
-
-def _read_umask() -> int:
-    # Linux tells the umask without changing it; elsewhere it can only be read by setting it,
-    # which races with other threads creating files, so that is the fallback.
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def file_mode() -> int:
-    """The mode a finished file gets: 0666 less the umask (mkstemp alone would leave 0600)."""
-    return 0o666 & ~_read_umask()
 
 
 @contextmanager
@@ -55,21 +35,29 @@ def atomic_path(path: str | os.PathLike, *, keep_extension: bool = True) -> Iter
     On any exception (KeyboardInterrupt included) the temporary file is removed
     and ``path`` is left as it was. With ``keep_extension`` the temporary name
     ends in the target's extension, for writers that choose a format by it.
+    The file is created 0666 less the umask, as ``open`` would make it.
     Raises ``OSError`` (with ``filename`` set to ``path``) when the folder cannot be written.
     """
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
     ext = os.path.splitext(path)[1] if keep_extension else ""
+    prefix = os.path.join(directory, f".{os.path.basename(path)}{TEMP_MARK}{_HOST}-{os.getpid()}-")
     os.makedirs(directory, exist_ok=True)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}{TEMP_MARK}{_HOST}-{os.getpid()}-",
-                                   suffix=ext, dir=directory)
-    except OSError as exc:
-        raise OSError(exc.errno, exc.strerror, path) from None
+    for _ in range(100):
+        tmp = f"{prefix}{secrets.token_hex(4)}{ext}"
+        try:
+            # Not mkstemp: it makes 0600 files, and reading the umask to fix that races with threads.
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, path) from None
+    else:
+        raise OSError(17, "cannot find a free temporary name", path)
     os.close(fd)
     try:
         yield tmp
-        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         try:
