@@ -35,7 +35,7 @@ from jobs.graph import Task, TaskGraph
 from projections import FACES, Assembly, image_spec
 from projections.errors import ProjectionError
 from projections.files import atomic_path, overlapping_paths, same_file
-from projections.remap import MissingFaceError, equirect_remap, fisheye_remap
+from projections.remap import MissingFaceError, remap_for
 
 from .errors import TaskInputError
 
@@ -427,11 +427,7 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
 
 def _check_geometry(assembly: Assembly, n: int, path: str, pattern: str, frame: int) -> None:
     try:
-        if assembly.kind == "fisheye":
-            fisheye_remap(assembly["size"], n, assembly["aperture"], assembly["tilt"], assembly["supersample"],
-                          assembly["faces"])
-        else:
-            equirect_remap(assembly["width"], n, assembly["supersample"], assembly["faces"])
+        remap_for(assembly, n)  # the projection's map, built once per process (the task reuses it)
     except MissingFaceError as exc:
         raise TaskInputError(os.path.abspath(expand_pattern(pattern, frame, face=exc.face)), f"missing: {exc}") from None
     except ProjectionError as exc:

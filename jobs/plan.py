@@ -2,7 +2,7 @@
 
 Per frame: the frame's terrain task (one for the whole job, or one per frame
 for per-frame sources such as morphs), one render task per view of the rig,
-and, for rigs that assemble (fisheye, equirect, stereo crop), one assembly
+and, for rigs that assemble (every projection of ``projections.PROJECTIONS``, stereo crop), one assembly
 task that depends only on that frame's views — so finished frames appear
 while others are still rendering.
 """
@@ -136,9 +136,9 @@ def _assembly_outputs(assembly, name: str, frame: int, ext: str) -> tuple[str, .
 
 
 def _assembly_size(assembly) -> tuple[int, int] | None:
-    if assembly.kind == "fisheye":
-        return (assembly["size"], assembly["size"])
-    if assembly.kind == "equirect":
-        return (assembly["width"], assembly["width"] // 2)
+    from projections.proj import PROJECTIONS
+
+    if assembly.kind in PROJECTIONS:  # each projection says its output's (width, height)
+        return PROJECTIONS[assembly.kind].geometry(assembly).size
     width, height = assembly.get("width"), assembly.get("height")
     return (width, height) if width and height else None

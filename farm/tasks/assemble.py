@@ -24,7 +24,7 @@ from typing import Mapping
 
 import numpy as np
 
-from projections import Assembly, cube_to_equirect, cube_to_fisheye, image_format, read_image, stereo_crop
+from projections import PROJECTIONS, Assembly, cube_to_projection, image_format, read_image, stereo_crop
 from projections.errors import ImageIOError, ProjectionError
 from projections.imageio import (
     DEFAULT_PASSES, FLOAT_EXTENSIONS, PASSES, Image, layers_of, output_format, write_frame,
@@ -117,18 +117,15 @@ def assemble_images(assembly: Assembly, images: Mapping[str, Image], paths: Mapp
     _check_faces(images, paths, assembly.get("face_size"))
     layers = _layers(images, paths, wanted)
     faces = {v: _stack(ls, wanted, images[v].pixels.shape[:2]) for v, ls in layers.items()}
-    ss = int(assembly.get("supersample", 1))
-    if assembly.kind == "fisheye":
-        circle = "alpha" in passes
-        pixels = cube_to_fisheye(faces, int(assembly["size"]), float(assembly.get("aperture", 180.0)),
-                                 float(assembly.get("tilt", 0.0)), ss, alpha="add" if circle else None)
-        out = _split(pixels, wanted)
-        if circle:
-            out["alpha"] = pixels[..., -1:]  # the fraction of each pixel inside the dome's circle
-        return [out]
-    if assembly.kind == "equirect":
-        return [_split(cube_to_equirect(faces, int(assembly["width"]), ss), wanted)]
-    raise TaskInputError("<params>", f"unknown assembly kind {assembly.kind!r}")
+    if assembly.kind not in PROJECTIONS:
+        raise TaskInputError("<params>", f"unknown assembly kind {assembly.kind!r}")
+    # a projection with pixels outside its image (a dome's circle) gets that circle as its alpha
+    circle = "alpha" in passes and PROJECTIONS[assembly.kind].outside
+    pixels = cube_to_projection(faces, assembly, alpha="add" if circle else None)
+    out = _split(pixels, wanted)
+    if circle:
+        out["alpha"] = pixels[..., -1:]  # the fraction of each pixel inside the dome's circle
+    return [out]
 
 
 def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str], wanted: list[str]):
@@ -206,7 +203,7 @@ def run_assemble(task, root: str) -> dict:
         for out, layers in zip(outs, results):
             # float views are linear light; integer views (stitched from elsewhere) are display colour already
             write_frame(out, layers, passes, meta, linear=source_ext in _FLOAT_EXTS,
-                        premultiplied=assembly.kind == "fisheye", half=half)
+                        premultiplied=_outside(assembly), half=half)
             written.append(out)
     except ImageIOError as exc:
         _remove(written)
@@ -226,7 +223,12 @@ def _own_passes(assembly: Assembly, outs: list[str]) -> tuple[str, ...]:
         mattes = min(output_format(o).mattes for o in outs) if outs else 0
     except ImageIOError as exc:
         raise TaskInputError(exc.path, exc.message) from None
-    return DEFAULT_PASSES if assembly.kind == "fisheye" and mattes else ("rgb",)
+    return DEFAULT_PASSES if _outside(assembly) and mattes else ("rgb",)
+
+
+def _outside(assembly: Assembly) -> bool:
+    """Whether the assembly's projection leaves pixels outside its image (a dome's circle)."""
+    return assembly.kind in PROJECTIONS and PROJECTIONS[assembly.kind].outside
 
 
 def _remove(paths: list[str]) -> None:
