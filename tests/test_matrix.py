@@ -231,8 +231,12 @@ def check_frame(path: str, fmt: str, passes: tuple[str, ...], expect, rig: str) 
     assert np.isfinite(img.pixels[..., :3]).all() if "rgb" in passes else True
     if "alpha" in passes:
         a = img.channel("A")
+        from projections.proj import PROJECTIONS
+
         if rig == "fisheye":  # the dome's circle: out in the corners, in at the centre
             assert a[0, 0] == 0.0 and a[h // 2, w // 2] == 1.0 and 0.6 < a.mean() < 0.9, path
+        elif rig in PROJECTIONS and PROJECTIONS[rig].outside:  # a circle that may overfill the frame
+            assert np.all((a >= 0.0) & (a <= 1.0)) and (a == 1.0).any(), path
         else:
             assert np.all(a == 1.0), f"{path}: a {rig} frame fills its frame"
     if "coverage" in passes and f.bits is None:
