@@ -5,7 +5,7 @@ planning a spec loads neither dask nor OpenImageIO.
 """
 from __future__ import annotations
 
-import importlib
+from projections.registry import lazy_exports
 
 _EXPORTS = {
     "errors": ("ClusterError", "FarmError", "OutputCheckError", "TaskInputError"),
@@ -16,22 +16,8 @@ _EXPORTS = {
     "report": ("write_report",),
     "status": ("JobStatus", "NoJobError", "format_status", "job_status"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-
-__all__ = [name for names in _EXPORTS.values() for name in names] + ["load_spec", "plan_spec"]
-
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'farm' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+__all__ += ["load_spec", "plan_spec"]
 
 
 def load_spec(path):

@@ -22,6 +22,8 @@ import time
 import uuid
 from dataclasses import dataclass
 
+from projections.files import pid_alive
+
 from .errors import FarmError
 from .layout import LOCK_NAME
 
@@ -31,19 +33,6 @@ __all__ = ["JobLock", "LockHeld", "LockInfo", "pid_alive", "STALE_SECONDS", "REF
 STALE_SECONDS = 300.0
 #: How often a running driver touches its lock.
 REFRESH_SECONDS = 30.0
-
-
-def pid_alive(pid: int) -> bool:
-    """Whether a process ``pid`` exists on this host."""
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 @dataclass(frozen=True)

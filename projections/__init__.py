@@ -5,7 +5,7 @@ job or validating a spec does not load OpenImageIO or compile numba kernels.
 """
 from __future__ import annotations
 
-import importlib
+from .registry import lazy_exports
 
 _EXPORTS = {
     "camera": ("Camera", "camera_basis", "basis_to_angles", "direction_to_angles", "fov_to_zoom", "zoom_to_fov"),
@@ -22,19 +22,4 @@ _EXPORTS = {
     "sample": ("apply_remap",),
     "stereo": ("StereoWiden", "stereo_widen", "stereo_crop", "exact_zero_parallax"),
 }
-_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
-
-__all__ = [name for names in _EXPORTS.values() for name in names]
-
-
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'projections' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

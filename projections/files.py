@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from typing import Iterable, Iterator
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "same_file",
-           "overlapping_paths", "stale_temporaries", "is_temporary", "TEMP_MARK"]
+           "overlapping_paths", "stale_temporaries", "is_temporary", "pid_alive", "TEMP_MARK"]
 
 #: Every temporary name contains this, and nothing else the farm writes does.
 TEMP_MARK = ".farmtmp-"
@@ -139,14 +139,15 @@ def stale_temporaries(root: str | os.PathLike, *, older_than: float = 3600.0) ->
             except OSError:
                 continue
             if m["host"] == _HOST:
-                if not _alive(int(m["pid"])) or age > older_than * 24:
+                if not pid_alive(int(m["pid"])) or age > older_than * 24:
                     out.append(full)
             elif age > older_than:
                 out.append(full)
     return sorted(out)
 
 
-def _alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this host."""
     if pid == os.getpid():
         return True
     try:

@@ -26,7 +26,7 @@ import importlib
 from collections.abc import Mapping
 from typing import Any, Iterator
 
-__all__ = ["Registry", "UnknownName", "DuplicateName"]
+__all__ = ["Registry", "UnknownName", "DuplicateName", "lazy_exports"]
 
 
 class UnknownName(KeyError):
@@ -126,3 +126,26 @@ class Registry(Mapping):
 
     def __repr__(self) -> str:
         return f"Registry({self.kind!r}, {', '.join(self._targets)})"
+
+
+def lazy_exports(package: str, exports: Mapping[str, tuple[str, ...]], namespace: dict):
+    """PEP 562 for a package's ``__init__``: ``exports`` maps a submodule to the names it gives the
+    package, each imported on first use. Returns ``(__all__, __getattr__, __dir__)``.
+
+    A package whose public API spans heavy modules (numba kernels, OpenImageIO, dask) stays cheap
+    to import for the commands that need none of them (``farm validate``, planning).
+    """
+    where = {name: module for module, names in exports.items() for name in names}
+
+    def __getattr__(name: str):
+        module = where.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f".{module}", package), name)
+        namespace[name] = value
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted(set(namespace) | set(where))
+
+    return [name for names in exports.values() for name in names], __getattr__, __dir__

@@ -18,29 +18,16 @@ True
 """
 from __future__ import annotations
 
-import importlib
+from projections.registry import lazy_exports
 
 # Names load with their module on first use: reading a stroke file (terrain.sketch.strokes, for
 # `farm validate`) need not import the numba ray-march the resolvers use.
-_WHERE = {
-    "SketchError": "errors", "MODES": "strokes", "Stroke": "strokes", "StrokeSet": "strokes",
-    "load_strokes": "strokes", "parse_strokes_yaml": "strokes", "resample_polyline": "strokes",
-    "parse_svg": "svg", "parse_path_data": "svg", "Edit": "edits", "Sketch": "edits",
-    "resolve_stroke": "edits", "sketch_terrain": "edits", "add_noise": "noise", "noise_map": "noise",
-    "neighbour_average": "noise", "pixel_rays": "raycast", "raycast": "raycast",
-    "ground_points": "raycast", "silhouette": "raycast",
+_EXPORTS = {
+    "errors": ("SketchError",),
+    "strokes": ("MODES", "Stroke", "StrokeSet", "load_strokes", "parse_strokes_yaml", "resample_polyline"),
+    "svg": ("parse_svg", "parse_path_data"),
+    "edits": ("Edit", "Sketch", "resolve_stroke", "sketch_terrain"),
+    "noise": ("add_noise", "noise_map", "neighbour_average"),
+    "raycast": ("pixel_rays", "raycast", "ground_points", "silhouette"),
 }
-
-__all__ = list(_WHERE)
-
-
-def __getattr__(name: str):
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_WHERE))
+__all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
