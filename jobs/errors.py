@@ -61,3 +61,14 @@ class FrameCountError(FrameRangeError):
 
     def __reduce__(self):
         return (type(self), (self.text, self.count, self.limit, self.at_least))
+
+
+class GraphFileError(SpecError):
+    """A planned-graph file (``.farm/<job>/graph.jsonl``) is missing, foreign or damaged; ``path`` names it."""
+
+    def __init__(self, path: str, message: str):
+        super().__init__(f"{path}: {message}")
+        self.path, self.message = path, message
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.message))

@@ -9,6 +9,8 @@ from dataclasses import dataclass, field, fields, is_dataclass
 from functools import cached_property
 from typing import Any, Iterator, Mapping
 
+from .errors import GraphFileError
+
 __all__ = ["Task", "TaskGraph", "to_jsonable", "fingerprints", "write_graph", "read_graph", "GraphFileError",
            "GRAPH_FORMAT"]
 
@@ -188,19 +190,6 @@ def _fingerprints(graph: TaskGraph) -> dict[str, str]:
                                 repr([out[d] for d in t.deps]))) + ")"
         out[t.id] = hashlib.sha1(text.encode()).hexdigest()[:16]
     return out
-
-
-class GraphFileError(Exception):
-    """A graph file is missing, foreign or damaged; ``path`` names it."""
-
-    retryable = False
-
-    def __init__(self, path: str, message: str):
-        super().__init__(f"{path}: {message}")
-        self.path, self.message = path, message
-
-    def __reduce__(self):
-        return (type(self), (self.path, self.message))
 
 
 _ROW = ("id", "kind", "frame", "inputs", "outputs", "deps", "intermediate", "expect", "priority")
