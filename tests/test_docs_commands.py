@@ -654,8 +654,10 @@ def test_the_sample_sessions_run_and_print_what_the_doc_shows(shown, renders):
         assert re.fullmatch(head, printed[0]) and all(re.fullmatch(story, line) for line in printed[1:]), printed
     else:  # farm status: the same labelled lines (a failure adds "failed" and its "log:" line)
         assert out.returncode == 0
-        job = _shape(doc[0]).replace(Path(command.split()[2]).name, r"\S+", 1)
-        assert re.match(job, printed[0]), (printed[0], doc[0])
+        # "job NAME  PATH  (.farm/NAME)", NAME being the job that stands in for the doc's
+        shown_name, actual_name = doc[0].split()[1], printed[0].split()[1]
+        assert printed[0] == doc[0].replace(f"job {shown_name} ", f"job {actual_name} ").replace(
+            f"(.farm/{shown_name})", f"(.farm/{actual_name})"), (printed[0], doc[0])
         labels, shown_labels = [_label(line) for line in printed], [_label(line) for line in doc]
         assert [lb for lb in shown_labels if lb in labels] == labels, (labels, shown_labels)
         assert set(shown_labels) - set(labels) <= {"failed", "log:"}, (labels, shown_labels)
