@@ -377,8 +377,11 @@ def _check_size(to: str, size: int, supersample: int) -> tuple[int, int]:
 
 
 def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, *, aperture: float = 180.0,
-               tilt: float = 0.0, supersample: int = 1, keep_faces: bool = True) -> StitchPlan:
-    """Plan cube faces → fisheye (``to="fisheye"``, ``size`` its side) or equirect (``size`` its width).
+               tilt: float = 0.0, supersample: int = 1, keep_faces: bool = True,
+               settings: dict[str, str] | None = None) -> StitchPlan:
+    """Plan cube faces → fisheye (``to="fisheye"``, ``size`` its side), equirect (``size`` its width), or any
+    other registered projection (``projections.PROJECTIONS``: ``size`` its width, ``settings`` its rig's
+    other fields by name, as text).
 
     The faces used are those of f r b l t d whose file exists for the first frame; the
     geometry must not need another (a 220° dome tilted 60° needs ``d``, say).
@@ -388,7 +391,10 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
         raise TaskInputError(faces, "no frames to stitch")
     _check_frames(frames, "--frames")
     if to not in ("fisheye", "equirect"):
-        raise TaskInputError(to, "expected 'fisheye' or 'equirect'")
+        return _plan_any(faces, frames, to, size, out, aperture=aperture, tilt=tilt, supersample=supersample,
+                         keep_faces=keep_faces, settings=settings)
+    if settings:
+        raise TaskInputError("--set", f"{to} takes its settings from --size, --aperture and --tilt")
     expect = _check_size(to, int(size), int(supersample))
     if not (math.isfinite(aperture) and 0 < aperture <= 360):
         raise TaskInputError("--aperture", f"{aperture}: expected degrees in (0, 360]")
@@ -423,6 +429,87 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
         entries.append((frame, assembly, letters, paths, [os.path.abspath(expand_pattern(out, frame))], expect,
                         keep_faces))
     return _graph(entries, f"stitch-{to}")
+
+
+def _plan_any(faces: str, frames: tuple[int, ...], to: str, size: int | None, out: str, *, aperture: float,
+              tilt: float, supersample: int, keep_faces: bool, settings: dict[str, str] | None) -> StitchPlan:
+    """Any registered projection: its rig from ``--size`` (the width), ``--aperture``/``--tilt`` where it has
+    them, and ``--set KEY=VALUE`` for its other fields; its assembly from the rig, on the faces found."""
+    import dataclasses
+
+    from projections.proj import PROJECTIONS
+    from projections.registry import UnknownName
+
+    try:
+        projection = PROJECTIONS[to]
+    except UnknownName as exc:
+        raise TaskInputError("--to", str(exc)) from None
+    names = {f.name: f for f in dataclasses.fields(projection.rig)}
+    given: dict[str, Any] = {}
+    for key, text in (settings or {}).items():
+        if key not in names or key in ("face_size", "faces", "keep_faces", "supersample"):
+            usable = ", ".join(n for n in names if n not in ("face_size", "faces", "keep_faces", "supersample"))
+            raise TaskInputError(f"--set {key}", f"{to} has no setting {key!r} (its settings: {usable})")
+        given[key] = _setting(to, key, text, names[key].type)
+    if size is not None and "width" in names:
+        given.setdefault("width", int(size))
+    for key, value in (("aperture", aperture), ("tilt", tilt)):
+        if key in names:
+            given.setdefault(key, float(value))
+    if not 1 <= supersample <= MAX_SUPERSAMPLE:
+        raise TaskInputError("--supersample", f"{supersample}: expected 1 to {MAX_SUPERSAMPLE} samples per pixel "
+                                              "along each axis")
+    _check_pattern(faces, "the faces", frames, "face")
+    _check_pattern(out, "the output", frames, None)
+    first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
+    letters = tuple(f for f in FACES if os.path.exists(first[f]))
+    if not letters:
+        raise TaskInputError(first["f"], f"no cube face found for frame {frames[0]} (looked for {', '.join(first.values())})")
+    entries = []
+    checked: dict[Assembly, tuple[int, int]] = {}
+    for frame in frames:
+        paths = [os.path.abspath(expand_pattern(faces, frame, face=f)) for f in letters]
+        sizes = [_spec(p) for p in paths]
+        w0, h0, _ = sizes[0]
+        for p, (w, h, _) in zip(paths, sizes):
+            if (w, h) != (w0, w0):
+                raise TaskInputError(p, f"cube face is {w}x{h}, expected a square {w0}x{w0} image like {paths[0]}")
+        try:
+            rig = projection.rig(**given, face_size=w0, supersample=int(supersample), keep_faces=keep_faces)
+        except TypeError as exc:
+            raise TaskInputError("--set", f"{to}: {exc}") from None
+        problems = rig.validate()
+        if problems:
+            field_name, message = problems[0]
+            option = {"width": "--size", "aperture": "--aperture", "tilt": "--tilt", "supersample": "--supersample"}
+            raise TaskInputError(option.get(field_name, f"--set {field_name}"), f"{to}: {message}")
+        assembly = rig.assembly()
+        assembly = Assembly.make(assembly.kind, **{**dict(assembly.params), "faces": letters})
+        if assembly not in checked:  # one geometry check per distinct geometry, not per frame
+            expect = projection.geometry(assembly).size
+            if expect[0] * expect[1] > MAX_PIXELS:
+                raise TaskInputError("--size", f"a {expect[0]}x{expect[1]} {to} is more than {MAX_PIXELS:,} pixels")
+            if expect[0] * expect[1] * supersample * supersample > MAX_SAMPLES:
+                raise TaskInputError("--supersample", f"{supersample}: more than {MAX_SAMPLES:,} samples")
+            _check_geometry(assembly, w0, paths[0], faces, frame)
+            checked[assembly] = expect
+        entries.append((frame, assembly, letters, paths, [os.path.abspath(expand_pattern(out, frame))],
+                        checked[assembly], keep_faces))
+    return _graph(entries, f"stitch-{to}")
+
+
+def _setting(to: str, key: str, text: str, kind) -> Any:
+    """A ``--set`` value as its rig field's type (int, float, or None for 'none')."""
+    kind = str(kind)
+    if text.strip().lower() in ("none", "null", "") and "None" in kind:
+        return None
+    try:
+        value = int(text) if kind.startswith("int") else float(text) if kind.startswith("float") else text
+    except ValueError:
+        raise TaskInputError(f"--set {key}", f"{to}: expected {kind.split(' ')[0]}, got {text!r}") from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise TaskInputError(f"--set {key}", f"{to}: expected a finite number, got {text!r}")
+    return value
 
 
 def _check_geometry(assembly: Assembly, n: int, path: str, pattern: str, frame: int) -> None:

@@ -326,11 +326,7 @@ def _cli_choices() -> list[tuple[str, int, set[str]]]:
     return out
 
 
-@pytest.mark.parametrize("module,attribute", [
-    pytest.param(m, a, marks=pytest.mark.xfail(
-        strict=True, reason="farm/cli/stitch.py:14 --to offers the two projections farm/stitch.py assembles "
-                            "(fisheye, equirect); it should take PROJECTIONS' names once farm.stitch assembles any"))
-    if a in ("RIGS", "PROJECTIONS") else (m, a) for m, a in REGISTRIES])
+@pytest.mark.parametrize("module,attribute", REGISTRIES)
 def test_no_cli_choice_hard_codes_a_registry(module, attribute):
     names = set(_registry(module, attribute).names())
     clashes = [(f, line, sorted(n & names)) for f, line, n in _cli_choices() if n & names]

@@ -11,7 +11,12 @@ from .errors import EXIT_INPUT, exit_for, handle_errors
 @click.command("stitch")
 @click.option("--faces", metavar="PATTERN", help="cube face files, e.g. 'renders/x.%04d.{face}.exr' (face: f r b l t d)")
 @click.option("--frames", metavar="RANGE", help="frames, e.g. 0-99, 1-100x2, 1,5,9-12")
-@click.option("--to", "to", type=click.Choice(["fisheye", "equirect"]), help="what to assemble the faces into")
+@click.option("--to", "to", metavar="PROJECTION", callback=lambda ctx, param, value: _projection(value),
+              help="what to assemble the faces into: fisheye, equirect, or any registered projection "
+                   "(cylindrical, truncated_fisheye, ...)")
+@click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
+              help="with --to other than fisheye/equirect: a setting of that projection (repeatable), "
+                   "e.g. --set height=512 --set hfov=180")
 @click.option("--size", type=click.IntRange(min=2), help="fisheye side, or panorama width, in pixels")
 @click.option("--aperture", type=click.FloatRange(0, 360, min_open=True), default=180.0, show_default=True,
               help="fisheye field of view in degrees")
@@ -37,7 +42,7 @@ from .errors import EXIT_INPUT, exit_for, handle_errors
 @click.option("--scheduler", metavar="ADDRESS", help="an existing dask scheduler instead of a local cluster")
 @click.option("--no-progress", is_flag=True, help="no progress bar")
 @handle_errors
-def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sidecar, images, ext, eyes, width, crop,
+def command(faces, frames, to, settings, size, aperture, tilt, supersample, stereo, sidecar, images, ext, eyes, width, crop,
             fov, eye_separation, zero_parallax, out, delete_inputs, workers, threads, scheduler, no_progress):
     """Assemble frames rendered elsewhere: cube faces into dome masters (--to fisheye) or panoramas
     (--to equirect), or, with --stereo, widened eyes into a cropped pair. Each frame is verified before it
@@ -66,6 +71,8 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     try:
         if stereo:
             _refuse(faces=faces, to=to, size=size)
+            if settings:
+                raise click.UsageError("--set does not go with --stereo")
             numbers = {"fov": fov, "eye_separation": eye_separation, "zero_parallax": zero_parallax}
             if sidecar:
                 _refuse(eyes=eyes, width=width, crop=crop, **numbers)
@@ -84,7 +91,7 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
                     zero_parallax=zero_parallax)
             _require(faces=faces, frames=frames, to=to, size=size)
             plan = plan_faces(faces, frame_list, to, size, out, aperture=aperture, tilt=tilt,
-                              supersample=supersample, keep_faces=keep)
+                              supersample=supersample, keep_faces=keep, settings=_settings(settings))
         result = run_stitch(plan, workers=workers, threads=threads, scheduler=scheduler,
                             progress=not no_progress and sys.stderr.isatty())
     except FarmError as exc:  # a bad input file, or a cluster that cannot be started or reached
@@ -94,6 +101,28 @@ def command(faces, frames, to, size, aperture, tilt, supersample, stereo, sideca
     click.echo(f"{len(result.done)} of {n} frames stitched ({result.skipped} already done) in "
                f"{result.seconds:.1f} s → {plan.root}")
     exit_for(result)
+
+
+def _projection(name: str | None) -> str | None:
+    """``--to``: one of the registered projections (their names come from the registry, nothing is imported)."""
+    if name is None:
+        return None
+    from projections.proj import PROJECTIONS
+
+    if name not in PROJECTIONS:
+        raise click.BadParameter(f"unknown projection {name!r} (known: {', '.join(PROJECTIONS.names())})",
+                                 param_hint="--to")
+    return name
+
+
+def _settings(items: tuple[str, ...]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise click.BadParameter(f"expected KEY=VALUE, got {item!r}", param_hint="--set")
+        out[key.strip()] = value.strip()
+    return out
 
 
 def _require(**options) -> None:

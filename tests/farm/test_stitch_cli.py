@@ -418,3 +418,37 @@ def test_every_documented_stitch_command_runs(tmp_path, where, line):
     assert r.exit_code == 0, f"{where}: {line}\n{r.output}"
     for o in outputs:
         assert read_image(tmp_path / o).pixels.size, o
+
+
+def test_stitch_to_any_registered_projection(tmp_path):
+    """A projection added by one module and one registry line is also a `farm stitch --to` target."""
+    from projections import Assembly, cube_to_projection
+
+    faces = _write_faces(tmp_path, (0, 1), letters="frbl")
+    r = _run(["stitch", "--faces", "renders/x.%04d.{face}.exr", "--frames", "0-1", "--to", "cylindrical",
+              "--size", "64", "--set", "height=16", "--set", "hfov=270", "--out", "out/pano.%04d.exr",
+              "--workers", "1", "--threads", "1", "--no-progress"], tmp_path)
+    assert r.exit_code == 0, r.output
+    assert "2 of 2 frames stitched" in r.output
+    for fr in (0, 1):
+        got = read_image(tmp_path / f"out/pano.{fr:04d}.exr").pixels
+        want = cube_to_projection(faces[fr], Assembly.make("cylindrical", width=64, height=16, hfov=270.0,
+                                                            faces=tuple("frbl"), face_size=16))
+        assert got.shape == (16, 64, want.shape[2])
+        np.testing.assert_array_equal(got[..., :3], want[..., :3])
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--to", "mercator", "--size", "64"], "unknown projection 'mercator'"),
+    (["--to", "cylindrical", "--size", "64", "--set", "colour=red"], "has no setting 'colour'"),
+    (["--to", "cylindrical", "--size", "64", "--set", "height=tall"], "expected int, got 'tall'"),
+    (["--to", "cylindrical", "--size", "64", "--set", "hfov=400"], "hfov"),
+    (["--to", "cylindrical", "--size", "64", "--set", "height"], "expected KEY=VALUE"),
+    (["--to", "fisheye", "--size", "64", "--set", "tilt=3"], "takes its settings from --size"),
+])
+def test_stitch_projection_settings_are_checked(tmp_path, options, message):
+    _write_faces(tmp_path, (0,), letters="frbl")
+    r = _run(["stitch", "--faces", "renders/x.%04d.{face}.exr", "--frames", "0", *options, "--out", "o.%04d.exr",
+              "--no-progress"], tmp_path)
+    assert r.exit_code == 2 and message in r.output and "Traceback" not in r.output, r.output
+    assert not (tmp_path / "o.0000.exr").exists()
