@@ -42,7 +42,7 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 @dataclass(frozen=True)
 class Keyframe:
-    """One camera keyframe, in CONVENTIONS.md's frame (metres; degrees)."""
+    """One camera keyframe, in docs/conventions.md's frame (metres; degrees)."""
 
     frame: int = field(metadata={"doc": "frame number of this keyframe"})
     position: tuple[float, float, float] = field(metadata={"doc": "camera position [x, y, z] in metres (z is the absolute altitude)"})

@@ -1,4 +1,4 @@
-"""The camera model every package shares (../shared/CONVENTIONS.md).
+"""The camera model every package shares (docs/conventions.md).
 
 World axes: x east, y north, z up, metres. Heading h is clockwise from +y seen
 from above, pitch p positive looks up, bank b positive rolls the camera's right
@@ -99,7 +99,7 @@ class Camera:
     ``fov`` is the horizontal field of view in degrees; pixels are square.
     ``shift`` moves the image window off axis, in units of the image
     half-width: local x = tan(fov/2)·(a + shift[0]) and local y =
-    tan(fov/2)·((H/W)·b + shift[1]), where (a, b) are CONVENTIONS.md's pixel
+    tan(fov/2)·((H/W)·b + shift[1]), where (a, b) are docs/conventions.md's pixel
     coordinates. A stereo eye rendered off axis has shift (±D/W, 0).
     """
 

@@ -13,7 +13,7 @@ One builder serves every projection: a projection's ``direction`` function
 :data:`DIRECTION` and passed in, so the builders are compiled (and cached on
 disk) once, whatever projections exist.
 
-Layout: faces are numbered in CONVENTIONS.md's order (f r b l t d, absent faces
+Layout: faces are numbered in docs/conventions.md's order (f r b l t d, absent faces
 skipped) and a face pixel is addressed by ``slot << 28 | (row·N + column)``
 (a shift, not a division, to decode; faces up to 16384²). A
 sample whose four bilinear taps lie in one face is stored compactly as the
@@ -103,7 +103,7 @@ def compile_direction(fn):
 
 @numba.njit(cache=True, inline="always")
 def _to_face(x, y, z):
-    """(face index in FACES order, a, b) of a local direction: the inverse of CONVENTIONS.md's table."""
+    """(face index in FACES order, a, b) of a local direction: the inverse of docs/conventions.md's table."""
     ax, ay, az = abs(x), abs(y), abs(z)
     if az >= ax and az >= ay:
         if z > 0:
@@ -120,7 +120,7 @@ def _to_face(x, y, z):
 
 @numba.njit(cache=True, inline="always")
 def _face_dir(f, a, b):
-    """Local direction of face f at (a, b), CONVENTIONS.md's table (also off the face, on its plane)."""
+    """Local direction of face f at (a, b), docs/conventions.md's table (also off the face, on its plane)."""
     if f == 0:
         return a, b, 1.0
     if f == 1:
@@ -350,7 +350,7 @@ def remap_for(assembly, face_size: int | None = None, faces: tuple[str, ...] | N
 
 def fisheye_remap(size: int, face_size: int, aperture: float = 180.0, tilt: float = 0.0, supersample: int = 1,
                   faces: tuple[str, ...] = FACES) -> Remap:
-    """The map of a ``size``² angular fisheye (CONVENTIONS.md) from cube faces of ``face_size``.
+    """The map of a ``size``² angular fisheye (docs/conventions.md) from cube faces of ``face_size``.
 
     Examples
     --------
@@ -364,7 +364,7 @@ def fisheye_remap(size: int, face_size: int, aperture: float = 180.0, tilt: floa
 
 
 def equirect_remap(width: int, face_size: int, supersample: int = 1, faces: tuple[str, ...] = FACES) -> Remap:
-    """The map of a ``width`` × ``width/2`` equirectangular panorama (CONVENTIONS.md) from cube faces.
+    """The map of a ``width`` × ``width/2`` equirectangular panorama (docs/conventions.md) from cube faces.
 
     Examples
     --------

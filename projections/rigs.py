@@ -33,7 +33,7 @@ __all__ = [
     "FACES", "face_basis", "face_camera", "face_views", "fisheye_faces", "eye_offset",
 ]
 
-#: Face letters in the order rigs render them (CONVENTIONS.md's table).
+#: Face letters in the order rigs render them (docs/conventions.md's table).
 FACES: tuple[str, ...] = ("f", "r", "b", "l", "t", "d")
 
 
@@ -99,7 +99,7 @@ class Assembly:
 def face_basis(letter: str, right, up, forward) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """World (right, up, forward) of cube face ``letter`` for a rig with the given basis.
 
-    From CONVENTIONS.md's table: face r's pixel (a, b) looks along (1, b, −a) in rig-local
+    From docs/conventions.md's table: face r's pixel (a, b) looks along (1, b, −a) in rig-local
     coordinates, so its image right is −forward, its up is up and its axis is right; etc.
     """
     R, U, F = (np.asarray(v, dtype=float) for v in (right, up, forward))
@@ -149,7 +149,7 @@ def face_views(camera: Camera, letters: tuple[str, ...], face_size: int) -> tupl
 
 
 def fisheye_faces(aperture: float, tilt: float, faces: int | None = None) -> tuple[str, ...]:
-    """Faces a dome of ``aperture`` degrees tilted by ``tilt`` needs (CONVENTIONS.md's rule).
+    """Faces a dome of ``aperture`` degrees tilted by ``tilt`` needs (docs/conventions.md's rule).
 
     Five faces drop ``d`` for |tilt| <= 45 and ``b`` for 45 < tilt <= 135; anything wider
     than 180 degrees, or tilted further, needs all six. ``faces=None`` picks the smallest.
@@ -237,7 +237,7 @@ class MonoRig:
 
 @dataclass(frozen=True)
 class StereoRig:
-    """A parallel stereo pair converging at the zero-parallax distance (CONVENTIONS.md, "Stereo pairs")."""
+    """A parallel stereo pair converging at the zero-parallax distance (docs/conventions.md, "Stereo pairs")."""
 
     width: int = field(default=1920, **_doc(f"final width of each eye's image in pixels (1 to {MAX_IMAGE_SIDE})"))
     height: int = field(default=1080, **_doc(f"image height in pixels (1 to {MAX_IMAGE_SIDE})"))
@@ -306,7 +306,7 @@ class StereoRig:
 
 @dataclass(frozen=True)
 class CubeRig:
-    """The faces of a cube (CONVENTIONS.md's table), kept as separate images."""
+    """The faces of a cube (docs/conventions.md's table), kept as separate images."""
 
     face_size: int = field(default=1024, **_doc(f"side of each square face in pixels (1 to {MAX_FACE_SIZE})"))
     faces: int = field(default=6, **_doc("6, or 5 to drop the down face (d)"))

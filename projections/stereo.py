@@ -1,4 +1,4 @@
-"""Stereo pairs by render-wider-then-crop (../shared/CONVENTIONS.md, "Stereo pairs").
+"""Stereo pairs by render-wider-then-crop (docs/conventions.md, "Stereo pairs").
 
 With final width W, horizontal aperture θ, t = tan(θ/2), eye separation e and
 zero-parallax distance f, each eye is rendered D = round(W·e / (2·f·t)) columns

@@ -1,6 +1,6 @@
 """Cube faces → dome master (angular fisheye) or equirectangular panorama.
 
-Both take a mapping face letter → (N, N, C) array (CONVENTIONS.md's letters
+Both take a mapping face letter → (N, N, C) array (docs/conventions.md's letters
 and orientations; float or integer, any channel count) and return the
 assembled image in the same dtype. Float data is never clamped or quantised.
 Filtering is bilinear and crosses face edges without seams (the neighbouring
@@ -81,7 +81,7 @@ def cube_to_fisheye(
     alpha: Literal["auto", "add"] | None = "auto",
     out: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Assemble an angular fisheye dome master (CONVENTIONS.md, "Angular fisheye").
+    """Assemble an angular fisheye dome master (docs/conventions.md, "Angular fisheye").
 
     Parameters
     ----------
@@ -130,7 +130,7 @@ def cube_to_fisheye(
 
 def cube_to_equirect(faces: Mapping[str, np.ndarray], width: int, supersample: int = 1, *,
                      out: np.ndarray | None = None) -> np.ndarray:
-    """Assemble an equirectangular panorama, ``width`` × ``width/2`` (CONVENTIONS.md).
+    """Assemble an equirectangular panorama, ``width`` × ``width/2`` (docs/conventions.md).
 
     Parameters
     ----------

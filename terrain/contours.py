@@ -9,7 +9,7 @@ repeats its first point at its end.
 SVG is drawn north up (SVG's y runs down, so y is flipped) with every
 ``index_every``-th level of the interval drawn heavier, the cartographer's
 index contour. GeoJSON holds one Feature per level, a MultiLineString with
-``properties.level``; coordinates are the local metres of CONVENTIONS.md, not
+``properties.level``; coordinates are the local metres of docs/conventions.md, not
 longitude/latitude (RFC 7946's default), so tell GIS software the CRS.
 
 Example
@@ -185,7 +185,7 @@ def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_eve
                          "coordinates": [np.round(l, 3).tolist() for l in lines]},
         })
     doc = {"type": "FeatureCollection",
-           "properties": {"units": "m", "crs": "local (tgs-farm CONVENTIONS.md)",
+           "properties": {"units": "m", "crs": "local (tgs-farm docs/conventions.md)",
                           "interval": cs.interval, "extent": list(cs.extent)},
            "features": features}
     with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:

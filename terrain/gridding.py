@@ -21,7 +21,7 @@ the same footprint — the convex hull — and no-data outside it:
     interpolation does not).
 
 Grid point (i, j) is at x = origin_x + i·spacing, y = origin_y + j·spacing and
-lands in ``heights[j, i]`` (row 0 south, CONVENTIONS.md).
+lands in ``heights[j, i]`` (row 0 south, docs/conventions.md).
 
 Threads: SciPy's interpolators call LAPACK once per Delaunay triangle (the
 barycentric transforms). On a machine whose cores are busy, OpenBLAS's worker

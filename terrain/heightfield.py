@@ -12,7 +12,7 @@ __all__ = ["Heightfield"]
 
 @dataclass(frozen=True, eq=False)
 class Heightfield:
-    """Heights in metres, ``heights[y, x]`` with row 0 the southern edge (CONVENTIONS.md).
+    """Heights in metres, ``heights[y, x]`` with row 0 the southern edge (docs/conventions.md).
 
     Grid point (i, j) — column i, row j — sits at world
     ``(origin[0] + i·spacing, origin[1] + j·spacing)``. ``nodata`` is an

@@ -7,7 +7,7 @@ result cross-fades: ``h = (1 − mu)·warped_start + mu·warped_stop``.
 
 Lines are ``(n, 2, 2)`` arrays ``[[x0, y0], [x1, y1]]`` in grid coordinates:
 x along columns, y along rows of ``heights[y, x]`` (so a point (x, y) is
-``heights[y, x]``; row 0 is the southern edge, CONVENTIONS.md). Grids need not
+``heights[y, x]``; row 0 is the southern edge, docs/conventions.md). Grids need not
 be square.
 
 Example

@@ -180,7 +180,7 @@ class MorphSource:
 
 @dataclass(frozen=True)
 class SketchCamera:
-    """The camera the strokes were drawn through (CONVENTIONS.md: metres, heading clockwise from north)."""
+    """The camera the strokes were drawn through (docs/conventions.md: metres, heading clockwise from north)."""
 
     position: tuple[float, float, float] = field(metadata={"doc": "x, y, z in metres"})
     heading: float = field(default=0.0, metadata={"doc": "degrees clockwise from +y (north)"})

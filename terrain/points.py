@@ -24,7 +24,7 @@ __all__ = ["SpotHeights", "read_spot_heights", "write_spot_heights"]
 
 @dataclass(frozen=True, eq=False)
 class SpotHeights:
-    """An (n, 3) float64 array of x, y, z in metres (z the altitude, CONVENTIONS.md).
+    """An (n, 3) float64 array of x, y, z in metres (z the altitude, docs/conventions.md).
 
     Every coordinate must be finite. ``metadata`` carries free-form provenance
     (file name, survey, …) and is not used by the algorithms.

@@ -227,7 +227,7 @@ class FileSource:
             options["height_range"] = tuple(self.height_range)
         hf = read_heightfield(self.path, **options)
         if hf.origin != (0.0, 0.0):
-            # Job positions are metres from grid point (0, 0) (CONVENTIONS.md), also for georeferenced
+            # Job positions are metres from grid point (0, 0) (docs/conventions.md), also for georeferenced
             # files; the file's own origin is kept in the metadata.
             hf = Heightfield(hf.heights, hf.spacing, (0.0, 0.0), hf.nodata,
                              {**hf.metadata, "file_origin": list(hf.origin)})

@@ -49,7 +49,7 @@ Vec3 = tuple[float, float, float]
 
 @dataclass(frozen=True)
 class CameraKey:
-    """The camera (and sky) at one frame, positions in world metres (CONVENTIONS.md).
+    """The camera (and sky) at one frame, positions in world metres (docs/conventions.md).
 
     ``fov`` is the horizontal field of view in degrees (Terragen zoom z gives
     fov = 2·atan(1/z)); ``sun`` is (heading, altitude) in degrees,

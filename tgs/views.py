@@ -39,7 +39,7 @@ def cube_faces(count: int, tilt: float = 0.0) -> tuple[str, ...]:
     >>> cube_faces(5), cube_faces(5, tilt=60.0)
     (('f', 'r', 'b', 'l', 't'), ('f', 'r', 'l', 't', 'd'))
     """
-    from projections.rigs import fisheye_faces  # one rule for every package (CONVENTIONS.md)
+    from projections.rigs import fisheye_faces  # one rule for every package (docs/conventions.md)
 
     if count not in (5, 6):
         raise TgsError(None, None, f"cube views must be 5 or 6, got {count}")
@@ -71,7 +71,7 @@ def view_angles(rig: np.ndarray, face: str = "f") -> tuple[float, float, float]:
     """(heading, pitch, bank) of a face of the rig with basis ``rig``."""
     if face not in CUBE_ORDER:
         raise TgsError(None, None, f"unknown cube face {face!r}; expected one of {', '.join(CUBE_ORDER)}")
-    # The face table lives in projections (one copy of CONVENTIONS.md's faces for every package).
+    # The face table lives in projections (one copy of docs/conventions.md's faces for every package).
     h, p, b = basis_to_angles(*face_basis(face, rig[:, 0], rig[:, 1], rig[:, 2]))
     # snap float noise (239.99999999999994, -0.0) so the scripts read cleanly; 1e-9° is far below a pixel
     return (round(h, 9) % 360.0) + 0.0, round(p, 9) + 0.0, round(b, 9) + 0.0

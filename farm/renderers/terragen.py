@@ -113,7 +113,7 @@ def widen_for_terragen(camera: Camera) -> tuple[Camera, int, int]:
     """A symmetric-frustum camera that covers an off-axis one, and the columns to drop (left, right).
 
     Terragen has no lens shift, so an off-axis stereo eye is rendered wider and
-    cropped (CONVENTIONS.md): shift s = D/W drops D columns on the left,
+    cropped (docs/conventions.md): shift s = D/W drops D columns on the left,
     s = −D/W on the right.
     """
     sx, sy = camera.shift

@@ -3,7 +3,7 @@
 A projection is a :class:`~projections.proj.base.Projection`: its name, its rig
 (the dataclass of the job spec's ``view: {NAME: {...}}`` section), a plain
 function from an output pixel (row, column, parameters) to a rig-local
-direction (CONVENTIONS.md's camera-local frame) that ``projections.remap``
+direction (docs/conventions.md's camera-local frame) that ``projections.remap``
 compiles with numba and passes to its one map builder, and ``geometry``, which
 reads the output size and those parameters off an
 :class:`~projections.rigs.Assembly`. Listing the names imports nothing.

@@ -1,4 +1,4 @@
-"""Equirectangular panorama, CONVENTIONS.md's "Equirectangular panorama": W × W/2, the front at the centre.
+"""Equirectangular panorama, docs/conventions.md's "Equirectangular panorama": W × W/2, the front at the centre.
 
 Parameters: (width, height).
 """

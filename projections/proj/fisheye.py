@@ -1,4 +1,4 @@
-"""Angular fisheye (dome master), CONVENTIONS.md's "Angular fisheye": square, the zenith at the centre.
+"""Angular fisheye (dome master), docs/conventions.md's "Angular fisheye": square, the zenith at the centre.
 
 Parameters: (size, aperture / 2 in radians, cos tilt, sin tilt).
 """

@@ -4,7 +4,7 @@ After Bourke's dome geometry notes. The frame is W × H; the fisheye circle (dia
 the width by default) is centred ``offset_x`` pixels right of and ``offset_y`` above the frame's
 centre, so it may be cut by the frame's edges ("truncated": a 16:9 projector filling the dome
 with the circle's top and bottom cut off). Inside the circle the angular fisheye of
-CONVENTIONS.md holds: x = (col − cx)/(D/2), y = (cy − row)/(D/2), θ = r · aperture/2, the view
+docs/conventions.md holds: x = (col − cx)/(D/2), y = (cy − row)/(D/2), θ = r · aperture/2, the view
 axis the zenith tilted by ``tilt`` toward the front.
 
 Off-axis: the projector's lens sits at P (rig-local x right, y up, z front, in dome radii,

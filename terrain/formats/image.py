@@ -1,7 +1,7 @@
 """Heightfields as images: float EXR, 16-bit PNG and TIFF (through ``projections.imageio``).
 
 Images store the north edge first, so rows are flipped on the way in and out
-(CONVENTIONS.md); a round trip returns the same array.
+(docs/conventions.md); a round trip returns the same array.
 
 - **EXR**: one float32 channel ``Y`` in metres, exact; no-data is NaN; spacing
   and origin in the header attributes ``tgsfarm:spacing``, ``tgsfarm:origin_x``,

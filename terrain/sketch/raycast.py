@@ -31,7 +31,7 @@ __all__ = ["pixel_rays", "raycast", "ground_points", "silhouette"]
 
 
 def pixel_rays(camera, xy: np.ndarray) -> np.ndarray:
-    """(n, 3) unit world directions through image points ``xy`` (n, 2) (CONVENTIONS.md camera)."""
+    """(n, 3) unit world directions through image points ``xy`` (n, 2) (docs/conventions.md camera)."""
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
     t = math.tan(math.radians(camera.fov) / 2.0)
     a = 2.0 * xy[:, 0] / camera.width - 1.0

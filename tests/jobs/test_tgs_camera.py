@@ -1,4 +1,4 @@
-"""A job whose camera path is a real Terragen script (../shared/samples)."""
+"""A job whose camera path is a real Terragen script (castle-game's, shipped in tests/tgs/data)."""
 import math
 from pathlib import Path
 
@@ -7,11 +7,9 @@ import pytest
 from farm.renderers import RENDERERS
 from jobs import SpecValidationError, parse_spec, plan
 
-SAMPLES = Path(__file__).resolve().parents[3] / "shared" / "samples"
-TGS = SAMPLES / "tgs" / "castle-game_sunset_background_render_script.tgs"
-TER = SAMPLES / "ter" / "sunset.ter"
-
-pytestmark = pytest.mark.skipif(not TGS.exists(), reason="shared samples not present")
+TESTS = Path(__file__).resolve().parents[1]
+TGS = TESTS / "tgs" / "data" / "castle-game_sunset_background_render_script.tgs"
+TER = TESTS / "data" / "sunset.ter"
 
 
 def spec(tmp_path, extra=""):

@@ -1,6 +1,8 @@
 """``farm terrain`` through click's runner and one real subprocess."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import importlib
 import pkgutil
 import subprocess
@@ -14,7 +16,7 @@ import farm.cli
 from farm.cli import cli
 from terrain import read_heightfield
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 def run(*args):

@@ -1,6 +1,8 @@
 """Contours: circles of known radius from a paraboloid, exact heights on real terrain, SVG/GeoJSON/PNG."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import json
 import os
 import xml.etree.ElementTree as ET
@@ -16,7 +18,7 @@ from terrain.contours import (contour_levels, contour_lines, write_contour_map, 
 from terrain.errors import TerrainError
 from terrain.heightfield import Heightfield
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 def jacksboro() -> Heightfield:

@@ -1,6 +1,8 @@
 """Heightfield formats: the real sunset.ter decoded by hand, round trips, orientation, errors."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import json
 import os
 import pickle
@@ -15,7 +17,7 @@ from terrain.formats import FORMATS, format_for
 from terrain.formats.ter import read_ter, ter_quantisation, write_ter
 from terrain.formats.xyz import read_points, write_points
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 @pytest.fixture(scope="module")

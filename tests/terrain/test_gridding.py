@@ -1,6 +1,8 @@
 """Gridding of spot heights, measured on analytic surfaces and on real terrain."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import json
 import os
 import subprocess
@@ -16,7 +18,7 @@ from terrain.gridding import GRIDDING_METHODS, grid_geometry, grid_spot_heights
 from terrain.heightfield import Heightfield
 from terrain.points import SpotHeights
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 def grid_xy(hf: Heightfield):

@@ -1,6 +1,8 @@
 """Regular-grid meshes, levels of detail and the OBJ / PLY / binary STL writers, read back independently."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import os
 import struct
 
@@ -13,7 +15,7 @@ from terrain.errors import TerrainError
 from terrain.heightfield import Heightfield
 from terrain.mesh import Mesh, grid_mesh, pyramid, write_mesh
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 def jacksboro() -> Heightfield:

@@ -1,6 +1,8 @@
 """CNC milling: gouge-free toolpaths checked by simulating the G-code on a finer grid than it was planned on."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import re
 
 import matplotlib.cbook
@@ -12,7 +14,7 @@ from projections.imageio import read_image
 from terrain import Heightfield, TerrainParameterError, read_heightfield
 from terrain.milling import MillSettings, plan_milling, render_toolpath, simulate_cut, tool_tip_surface, write_gcode
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 _WORD = re.compile(r"([GXYZFMS])(-?\d+(?:\.\d+)?)")
 
 

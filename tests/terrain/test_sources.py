@@ -1,6 +1,8 @@
 """Job-spec terrain sources: registry, documented fields, builds, validation."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import dataclasses
 import typing
 
@@ -10,7 +12,7 @@ import pytest
 import terrain
 from terrain import ERODERS, SOURCES, DiamondSquareSource, FbmSource, FileSource, Heightfield, RidgedSource, fbm, write_heightfield
 
-SUNSET = "/work/shared/samples/ter/sunset.ter"
+SUNSET = str(Path(__file__).resolve().parents[1] / "data" / "sunset.ter")  # a real Terragen file (castle-game data/skies/sunset)
 
 
 def test_registry():
@@ -120,7 +122,7 @@ def test_morph_and_sketch_sources_report_bad_values_instead_of_raising(tmp_path)
     cam = SketchCamera(position=(0.0, 0.0, 50.0), fov=500.0)
     assert fields(SketchSource(camera=cam, size=257)) == ["camera.fov"]
     cut = tmp_path / "cut.ter"
-    cut.write_bytes(open("/work/shared/samples/ter/sunset.ter", "rb").read()[:3000])
+    cut.write_bytes(open(SUNSET, "rb").read()[:3000])
     problems = MorphSource(from_=str(cut), to=2).validate()
     assert [f for f, _ in problems] == ["from_"] and "truncated" in problems[0][1]
     assert [f for f, _ in SketchSource(camera=SketchCamera((0.0, 0.0, 50.0)), base=str(cut)).validate()] == ["base"]

@@ -51,7 +51,7 @@ def prepare(hf: Heightfield) -> Prepared:
 def load_terrain(path: str) -> Heightfield:
     """Read a heightfield file: whatever ``terrain.read_heightfield`` reads, else a one-channel EXR.
 
-    The EXR fallback follows CONVENTIONS.md (north row first on disk) and takes
+    The EXR fallback follows docs/conventions.md (north row first on disk) and takes
     the grid spacing from the ``spacing`` attribute (30 m without one).
     """
     try:
