@@ -73,9 +73,12 @@ def test_start_frame_near_the_limit_is_refused_when_the_frames_run_past_it(tmp_p
 def test_huge_tween_counts_are_refused_at_once_in_little_memory(tmp_path):
     p = tmp_path / "fly.tgs"
     p.write_text(TWO)
-    code = ("import resource, sys, time; from tgs.cli import main; t = time.monotonic()\n"
+    # The peak is read from /proc (VmHWM, in kB), not ru_maxrss: Linux carries ru_maxrss across exec, so a
+    # child of a large pytest process would report the parent's size.
+    code = ("import sys, time; from tgs.cli import main; t = time.monotonic()\n"
             "try:\n    main(sys.argv[1:])\nexcept SystemExit as e:\n    code = e.code\n"
-            "print(code, time.monotonic() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "hwm = next(int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM'))\n"
+            "print(code, time.monotonic() - t, hwm)")
     r = subprocess.run([sys.executable, "-c", code, str(p), "-n", "1000000000", "-o", str(tmp_path / "o")],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
     status, seconds, rss_kb = r.stdout.split()
