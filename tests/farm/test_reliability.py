@@ -62,9 +62,12 @@ def test_sigkill_a_worker_mid_job(tmp_path):
     assert result.ok, result.errors
     for i in range(60):
         assert (tmp_path / f"out/p{i:03d}.txt").read_text().startswith(f"probe.{i:03d}")
-    tasks = state_of(tmp_path).tasks
+    state = state_of(tmp_path)
+    tasks = state.tasks
     assert all(t.state == "done" and t.executions == 1 for t in tasks.values())  # nothing finished ran twice
-    assert any(t.attempts > 1 for t in tasks.values())  # the task on the killed worker ran again
+    # What the killed worker held was journaled lost and run elsewhere: as a new attempt when it had
+    # started, as the same attempt when the worker died before starting it (not counted).
+    assert state.lost or any(t.attempts > 1 for t in tasks.values())
 
 
 def test_a_task_that_always_fails_fails_alone(tmp_path):
