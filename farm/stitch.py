@@ -400,12 +400,7 @@ def plan_faces(faces: str, frames: Sequence[int], to: str, size: int, out: str, 
         raise TaskInputError("--aperture", f"{aperture}: expected degrees in (0, 360]")
     if not (math.isfinite(tilt) and -180 <= tilt <= 180):
         raise TaskInputError("--tilt", f"{tilt}: expected degrees in [-180, 180]")
-    _check_pattern(faces, "the faces", frames, "face")
-    _check_pattern(out, "the output", frames, None)
-    first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
-    letters = tuple(f for f in FACES if os.path.exists(first[f]))
-    if not letters:
-        raise TaskInputError(first["f"], f"no cube face found for frame {frames[0]} (looked for {', '.join(first.values())})")
+    letters = _found_faces(faces, out, frames)
     entries = []
     checked: set[Assembly] = set()
     for frame in frames:
@@ -459,12 +454,7 @@ def _plan_any(faces: str, frames: tuple[int, ...], to: str, size: int | None, ou
     if not 1 <= supersample <= MAX_SUPERSAMPLE:
         raise TaskInputError("--supersample", f"{supersample}: expected 1 to {MAX_SUPERSAMPLE} samples per pixel "
                                               "along each axis")
-    _check_pattern(faces, "the faces", frames, "face")
-    _check_pattern(out, "the output", frames, None)
-    first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
-    letters = tuple(f for f in FACES if os.path.exists(first[f]))
-    if not letters:
-        raise TaskInputError(first["f"], f"no cube face found for frame {frames[0]} (looked for {', '.join(first.values())})")
+    letters = _found_faces(faces, out, frames)
     entries = []
     checked: dict[Assembly, tuple[int, int]] = {}
     for frame in frames:
@@ -496,6 +486,17 @@ def _plan_any(faces: str, frames: tuple[int, ...], to: str, size: int | None, ou
         entries.append((frame, assembly, letters, paths, [os.path.abspath(expand_pattern(out, frame))],
                         checked[assembly], keep_faces))
     return _graph(entries, f"stitch-{to}")
+
+
+def _found_faces(faces: str, out: str, frames: tuple[int, ...]) -> tuple[str, ...]:
+    """The face letters whose files exist for the first frame, after checking both patterns."""
+    _check_pattern(faces, "the faces", frames, "face")
+    _check_pattern(out, "the output", frames, None)
+    first = {f: expand_pattern(faces, frames[0], face=f) for f in FACES}
+    letters = tuple(f for f in FACES if os.path.exists(first[f]))
+    if not letters:
+        raise TaskInputError(first["f"], f"no cube face found for frame {frames[0]} (looked for {', '.join(first.values())})")
+    return letters
 
 
 def _setting(to: str, key: str, text: str, kind) -> Any:
