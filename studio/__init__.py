@@ -1,0 +1,1 @@
+"""The studio: a local web page to sketch terrain and plan flights (issue 16)."""
