@@ -27,7 +27,10 @@ class Task:
     tasks' outputs (relative) or absolute paths of files the spec names.
     ``intermediate`` outputs (cube faces, wide stereo eyes) may be deleted once
     everything that needs them is done. ``expect`` is the (width, height) an
-    image output must have.
+    image output must have. ``order_only`` names deps (listed in ``deps`` too)
+    that this task waits for but that do not make it what it is: their
+    fingerprints stay out of its own (a movie chunk waits for the checks of
+    the whole movie's frames, but only its own frames change it).
     """
 
     id: str
@@ -40,6 +43,7 @@ class Task:
     intermediate: bool = False
     expect: tuple[int, int] | None = None
     priority: int = 0
+    order_only: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,8 @@ class TaskGraph:
             missing = [d for d in t.deps if d not in seen]
             if missing:
                 raise ValueError(f"task {t.id!r} depends on {missing}, which do not come before it")
+            if t.order_only and not set(t.order_only) <= set(t.deps):
+                raise ValueError(f"task {t.id!r}: order_only {sorted(set(t.order_only) - set(t.deps))} not in its deps")
             seen.add(t.id)
 
     def __iter__(self) -> Iterator[Task]:
@@ -153,8 +159,8 @@ def fingerprints(graph: TaskGraph) -> dict[str, str]:
 
     It covers the task's kind, parameters and paths, the size and time of the
     files from outside the job it reads (a .ter edited in place), and the
-    fingerprints of the tasks it depends on — so a new terrain seed also
-    re-renders every frame made from the old terrain.
+    fingerprints of the tasks it depends on (but for ``order_only`` ones) — so
+    a new terrain seed also re-renders every frame made from the old terrain.
     """
     cached = graph.__dict__.get("_fingerprints")
     if cached is None:
@@ -187,7 +193,7 @@ def _fingerprints(graph: TaskGraph) -> dict[str, str]:
         # versions: an upgrade must not make finished work look changed.
         params = "[" + ", ".join(f"({k!r}, {text_of(v)})" for k, v in sorted(t.params.items())) + "]"
         text = "(" + ", ".join((repr(t.kind), params, repr(t.inputs), repr(t.outputs), repr(t.expect), repr(files),
-                                repr([out[d] for d in t.deps]))) + ")"
+                                repr([out[d] for d in t.deps if d not in t.order_only]))) + ")"
         out[t.id] = hashlib.sha1(text.encode()).hexdigest()[:16]
     return out
 

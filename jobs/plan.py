@@ -85,12 +85,14 @@ def plan(spec: Spec) -> TaskGraph:
             inputs=tuple(_source_inputs(spec.terrain.source)), outputs=(out,), intermediate=True, priority=prio,
         )
 
+    finals: dict[int, dict[str, tuple[str, str]]] = {}  # frame → view → (task, path): what deliverables read
     shared = None
     if not spec.terrain.per_frame:
         shared = terrain_task(None, None)
         tasks.append(shared)
 
-    for index, (frame, camera, key) in enumerate(frame_cameras(spec)):
+    cameras = frame_cameras(spec)
+    for index, (frame, camera, key) in enumerate(cameras):
         terrain = terrain_task(index, frame) if spec.terrain.per_frame else shared
         if spec.terrain.per_frame:
             tasks.append(terrain)
@@ -112,6 +114,8 @@ def plan(spec: Spec) -> TaskGraph:
             ))
             render_ids.append(tid)
             render_outs.append(out)
+            if assembly is None and spec.deliver:
+                finals.setdefault(frame, {})[view.name] = (tid, out)
         if assembly is not None:
             outs = _assembly_outputs(assembly, name, frame, ext)
             tasks.append(Task(
@@ -121,6 +125,14 @@ def plan(spec: Spec) -> TaskGraph:
                 inputs=tuple(render_outs), outputs=outs, deps=tuple(render_ids),
                 expect=_assembly_size(assembly), priority=prio + 1,
             ))
+            if spec.deliver:
+                names = ("L", "R") if assembly.kind == "stereo_crop" else ("main",)
+                finals[frame] = {v: (f"assemble.{frame:04d}", o) for v, o in zip(names, outs)}
+    if spec.deliver:
+        from .deliver import frame_images, plan_deliverables
+
+        fovs = [c.fov for _, c, _ in cameras] or [60.0]
+        tasks += plan_deliverables(spec, finals, frame_images(spec.view, spec.render, min(fovs)), prio)
     return TaskGraph(tuple(tasks), name=name, meta={"spec": spec.file, "frames": len(frames)})
 
 

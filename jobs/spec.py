@@ -14,6 +14,7 @@ from typing import Any, Literal, Mapping
 
 from projections.image_formats import OUTPUT_FORMATS, PASSES, pass_problems
 
+from . import deliver
 from .errors import FrameCountError, FrameRangeError, Problem, SpecValidationError
 from .frames import MAX_FRAMES, format_frames, parse_frames
 from .schema import Builder, _Invalid, _show, suggest, unknown_name
@@ -257,6 +258,10 @@ class Spec:
     cluster: ClusterSection = ClusterSection()
     execution: ExecutionSection = ExecutionSection()
     file: str = ""
+    #: ``deliver:``: (kind, deliverable) pairs, kinds of ``delivery.DELIVERABLES`` (jobs/deliver.py).
+    deliver: tuple[tuple[str, Any], ...] = ()
+    #: ``qc:``: a ``delivery.qc.QcSettings`` (None: its defaults).
+    qc: Any = None
 
 
 TOP_LEVEL_KEYS = {
@@ -270,6 +275,9 @@ TOP_LEVEL_KEYS = {
     "render": "renderer engine, image format and engine settings",
     "cluster": "where the tasks run",
     "execution": "retries, timeouts and order",
+    "deliver": "movies and image sequences made from the finished frames: a list of delivery.DELIVERABLES "
+               "(docs/delivery.md)",
+    "qc": "the picture checks run on a deliverable's frames before it is made",
 }
 
 
@@ -511,6 +519,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         parts["render"] = RenderSection("builtin", "exr", renderers["builtin"]())
     section("cluster", lambda v: b.build(ClusterSection, v, "cluster"), required=False)
     section("execution", lambda v: b.build(ExecutionSection, v, "execution"), required=False)
+    section("deliver", lambda v: deliver.build_deliver(b, v), required=False)
+    section("qc", lambda v: deliver.build_qc(b, v), required=False)
 
     if "output" in parts and os.path.exists(parts["output"]) and not os.path.isdir(parts["output"]):
         b.fail("output", f"expected a directory, but {parts['output']} is a file")
@@ -527,6 +537,9 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         _check_views(b, parts["view"], fovs, parts.get("frames"))
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
+    if parts.get("deliver") and "view" in parts and "render" in parts:
+        images = deliver.frame_images(parts["view"], parts["render"], min(fovs) if fovs else 60.0)
+        deliver.check_deliverables(b, parts["deliver"], images, parts.get("frames"))
     if b.problems:
         raise SpecValidationError(sorted(b.problems, key=lambda p: p.line or 0))  # in file order
     return Spec(file=os.path.abspath(path), **parts)

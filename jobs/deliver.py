@@ -1,0 +1,276 @@
+"""The ``deliver:`` and ``qc:`` sections: from finished frames to movies and image sequences.
+
+``deliver:`` is a list; each item names one kind of ``delivery.DELIVERABLES``
+(``movie``, ``sequence``) as its key. Beyond each deliverable's own checks
+(its ``validate()``: codec, level limits, what this FFmpeg build has), the
+job is asked what it can give: the views of each frame's final image (the
+assembled dome master or panorama, the render of a mono frame, the two eyes
+of a stereo pair) and their size — a deliverable that needs a view the job
+does not make is a problem at its YAML path, before anything renders.
+
+Planning (``plan_deliverables``) adds, per deliverable, a ``qc.<name>`` task
+over exactly the frames it needs, then for a movie one ``encode.<name>.<NNN>``
+task per GOP-aligned chunk (``delivery.plan_chunks``) and ``deliver.<name>``
+(join, verify, audio); for a sequence ``deliver.<name>`` writes the folder.
+A chunk's fingerprint comes from its own frames only (it waits for the
+movie's QC as an ``order_only`` dependency), so a resumed job re-encodes only
+the chunks whose frames changed. Deliverables are final outputs under
+``deliver/``; chunks are intermediate, kept under ``deliver/.chunks/`` for
+the next resume.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from .graph import Task
+from .schema import Builder, _Invalid, _show
+
+__all__ = ["FrameImages", "frame_images", "build_deliver", "build_qc", "check_deliverables", "plan_deliverables",
+           "deliverable_outputs", "DELIVER_DIR", "CHUNK_DIR"]
+
+#: Where deliverables go, relative to the job's output directory.
+DELIVER_DIR = "deliver"
+#: Where a movie's encoded chunks wait to be joined (kept for the next resume).
+CHUNK_DIR = "deliver/.chunks"
+
+
+@dataclass(frozen=True)
+class FrameImages:
+    """What the job makes of each frame, as a deliverable sees it.
+
+    ``views``: the names of the frame's final images (``main`` for an
+    assembled projection or a mono frame; ``L`` and ``R`` for a stereo pair;
+    the face letters of a cube rig); ``size``: their (width, height);
+    ``layout``: the projection they are in (``fisheye``, ``equirect``, …;
+    None for a perspective camera), for the seam checks; ``linear``: whether
+    the files hold linear light (EXR) rather than display colour.
+    """
+
+    views: tuple[str, ...]
+    size: tuple[int, int] | None
+    layout: str | None
+    linear: bool
+
+
+def frame_images(view_section, render_section, fov: float = 60.0) -> FrameImages:
+    """The final images of each frame of a job with this ``view:`` and ``render:``."""
+    from projections import Camera
+    from projections.image_formats import OUTPUT_FORMATS
+    from projections.proj import PROJECTIONS
+
+    rig = view_section.rig
+    assembly = rig.assembly()
+    linear = OUTPUT_FORMATS[render_section.format].extension.lower() in (".exr",)
+    if assembly is not None and assembly.kind == "stereo_crop":
+        return FrameImages(("L", "R"), (assembly.get("width"), assembly.get("height")), None, linear)
+    if assembly is not None:
+        size = PROJECTIONS[assembly.kind].geometry(assembly).size if assembly.kind in PROJECTIONS else None
+        return FrameImages(("main",), tuple(size) if size else None, assembly.kind, linear)
+    views = rig.views(Camera(fov=fov))
+    sizes = {(v.camera.width, v.camera.height) for v in views}
+    return FrameImages(tuple(v.name for v in views), sizes.pop() if len(sizes) == 1 else None, None, linear)
+
+
+# -- spec -----------------------------------------------------------------------------------------
+def build_deliver(b: Builder, value: Any) -> tuple[tuple[str, Any], ...]:
+    """``deliver:`` → ((kind, deliverable), …); every item is checked, problems at ``deliver[i]…``."""
+    from delivery import DELIVERABLES
+
+    if isinstance(value, dict):  # one deliverable given without the list
+        value = [value]
+    if not isinstance(value, list):
+        b.fail("deliver", f"expected a list of deliverables ({', '.join(DELIVERABLES)}), such as "
+                          f"[{{movie: {{name: show, codec: hevc}}}}], got {_show(value)}")
+        raise _Invalid
+    out, ok = [], True
+    for i, item in enumerate(value):
+        try:
+            out.append(b.build_choice(DELIVERABLES, item, f"deliver[{i}]", "deliverable"))
+        except _Invalid:
+            ok = False
+            out.append(None)
+    seen: dict[str, int] = {}
+    for i, entry in enumerate(out):
+        if entry is None:
+            continue
+        kind, d = entry
+        if d.name in seen:
+            b.fail(f"deliver[{i}].{kind}.name", f"deliver[{seen[d.name]}] is also named '{d.name}'; each deliverable "
+                                                f"needs its own name (it names its file under {DELIVER_DIR}/)")
+            ok = False
+        else:
+            seen[d.name] = i
+    if not ok:
+        raise _Invalid
+    return tuple(out)
+
+
+def build_qc(b: Builder, value: Any):
+    """``qc:`` → ``delivery.qc.QcSettings``."""
+    from delivery.qc import QcSettings
+
+    return b.build(QcSettings, value, "qc")
+
+
+def _views_of(d) -> tuple[str, ...] | None:
+    views = getattr(d, "views", None)
+    if views is None:
+        return None
+    return (views,) if isinstance(views, str) else tuple(views)
+
+
+def chosen_views(d, images: FrameImages) -> tuple[str, ...] | str:
+    """The views of each frame that deliverable ``d`` uses, or why it cannot be made from ``images``."""
+    packing = getattr(d, "stereo", None)
+    views = _views_of(d)
+    if views is not None:
+        missing = [v for v in views if v not in images.views]
+        if missing:
+            return (f"the job makes no view {', '.join(repr(v) for v in missing)} (each frame's final images: "
+                    f"{_describe(images)})")
+        if packing and len(views) != 2:
+            return f"stereo packing ({packing}) takes two views (left, right), got {len(views)}"
+        if not packing and len(views) != 1:
+            return f"a deliverable takes one view per frame, got {len(views)} (give stereo: side_by_side or top_bottom)"
+        return views
+    if packing:
+        if images.views != ("L", "R"):
+            return (f"stereo packing ({packing}) needs a stereo job (view: stereo), but each frame's final image is "
+                    f"{_describe(images)}")
+        return ("L", "R")
+    if len(images.views) == 1:
+        return images.views
+    if images.views == ("L", "R"):
+        return ("each frame is a stereo pair: give stereo: side_by_side or top_bottom, or views: [L] for one eye")
+    return f"each frame has {len(images.views)} images ({_describe(images)}): name one with views: [NAME]"
+
+
+def _describe(images: FrameImages) -> str:
+    if images.views == ("main",):
+        return f"the {images.layout or 'mono'} image 'main'"
+    return ", ".join(repr(v) for v in images.views)
+
+
+def check_deliverables(b: Builder, deliver: Sequence[tuple[str, Any]], images: FrameImages,
+                       frames: Sequence[int] | None) -> None:
+    """What each deliverable needs against what the job renders: views, frames, the frames' size."""
+    for i, (kind, d) in enumerate(deliver):
+        where = f"deliver[{i}].{kind}"
+        views = chosen_views(d, images)
+        if isinstance(views, str):
+            b.fail(f"{where}.{'stereo' if getattr(d, 'stereo', None) and _views_of(d) is None else 'views'}", views)
+            continue
+        wanted = getattr(d, "frames", None)
+        if wanted is not None and frames is not None:
+            have = set(frames)
+            missing = [f for f in _frame_list(wanted) if f not in have]
+            if missing:
+                from .frames import format_frames
+
+                b.fail(f"{where}.frames", f"the job does not render frame{'s' if len(missing) > 1 else ''} "
+                                          f"{format_frames(missing)} (its frames: {format_frames(sorted(have))})")
+                continue
+        if images.size is not None:
+            check = getattr(d, "source_problems", None)
+            if callable(check):
+                for field, message in check(images.size, len(views)):
+                    b.fail(f"{where}.{field}" if field else where, message)
+
+
+def _frame_list(wanted) -> list[int]:
+    if isinstance(wanted, str):
+        from .frames import parse_frames
+
+        return list(parse_frames(wanted))
+    return list(wanted)
+
+
+# -- planning ---------------------------------------------------------------------------------------
+#: A frame's final images: view name → (task id, output path relative to the job's output directory).
+Finals = Mapping[int, Mapping[str, tuple[str, str]]]
+
+
+def deliverable_outputs(kind: str, d, frames: Sequence[int]) -> tuple[str, ...]:
+    """The final files of a deliverable, relative to the job's output directory."""
+    if kind == "movie":
+        return (f"{DELIVER_DIR}/{d.name}{d.extension}",)
+    return tuple(f"{DELIVER_DIR}/{d.name}/{d.filename(f)}" for f in frames)
+
+
+def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int = 0) -> list[Task]:
+    """The QC, encode and deliver tasks of every deliverable of ``spec`` (see the module docstring)."""
+    from delivery import plan_chunks
+
+    qc = spec.qc
+    if qc is None:
+        from delivery.qc import QcSettings
+
+        qc = QcSettings()
+    tasks: list[Task] = []
+    for kind, d in spec.deliver:
+        views = chosen_views(d, images)
+        assert not isinstance(views, str), views  # refused when the spec was read
+        wanted = getattr(d, "frames", None)
+        frames = [f for f in spec.frames if f in set(_frame_list(wanted))] if wanted is not None else list(spec.frames)
+        per_frame = [[finals[f][v] for v in views] for f in frames]
+        frame_deps = _unique(tid for images_of in per_frame for tid, _ in images_of)
+        frame_paths = tuple(path for images_of in per_frame for _, path in images_of)
+        common = {"deliverable": d, "kind": kind, "views": views, "layout": images.layout, "linear": images.linear}
+        qc_id = f"qc.{d.name}"
+        tasks.append(Task(
+            id=qc_id, kind="qc", frame=None,
+            params={**common, "qc": qc, "frames": tuple(frames)},
+            inputs=frame_paths, deps=frame_deps, priority=priority,
+        ))
+        outputs = deliverable_outputs(kind, d, frames)
+        audio = getattr(d, "audio", None)
+        extra_inputs = (audio,) if audio else ()
+        if kind != "movie":
+            tasks.append(Task(
+                id=f"deliver.{d.name}", kind="deliver", frame=None,
+                params={**common, "frames": tuple(frames)},
+                inputs=frame_paths, outputs=outputs, deps=(qc_id, *frame_deps), order_only=(qc_id,),
+                expect=_sequence_size(d, images, len(views)), priority=priority,
+            ))
+            continue
+        chunk_ids, chunk_outs = [], []
+        for n, chunk in enumerate(plan_chunks(frames, d.chunk, d.gop)):
+            chunk_frames = list(chunk.frames)
+            first = frames.index(chunk_frames[0])
+            deps = _unique(tid for f in chunk_frames for tid, _ in (finals[f][v] for v in views))
+            tid = f"encode.{d.name}.{n:03d}"
+            out = f"{CHUNK_DIR}/{d.name}/{d.name}.{n:03d}{d.extension}"
+            tasks.append(Task(
+                id=tid, kind="encode", frame=None,
+                params={**common, "frames": tuple(chunk_frames), "first": first},
+                inputs=tuple(finals[f][v][1] for f in chunk_frames for v in views), outputs=(out,),
+                deps=(qc_id, *deps), order_only=(qc_id,), intermediate=True, priority=priority,
+            ))
+            chunk_ids.append(tid)
+            chunk_outs.append(out)
+        tasks.append(Task(
+            id=f"deliver.{d.name}", kind="deliver", frame=None,
+            params={**common, "frames": tuple(frames), "chunks": len(chunk_outs)},
+            inputs=tuple(chunk_outs) + frame_paths + extra_inputs, outputs=outputs,
+            deps=(*chunk_ids, *frame_deps), priority=priority,
+        ))
+    return tasks
+
+
+def _sequence_size(d, images: FrameImages, nviews: int) -> tuple[int, int] | None:
+    size = getattr(d, "output_size", None)
+    if callable(size) and images.size is not None:
+        got = size(images.size, nviews)
+        return tuple(got) if got else None
+    return None
+
+
+def _unique(ids) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(ids))
+
+
+def relative_to_output(path: str, output: str) -> str:
+    """An input path as a task names it: absolute for files outside the job (the audio)."""
+    return os.path.abspath(path)
