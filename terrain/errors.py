@@ -5,7 +5,7 @@ so it survives the trip back from a dask worker.
 """
 from __future__ import annotations
 
-__all__ = ["TerrainError", "TerrainFormatError", "TerrainParameterError"]
+__all__ = ["TerrainError", "TerrainFormatError", "TerrainParameterError", "FeatureFileError"]
 
 
 class TerrainError(Exception):
@@ -37,3 +37,9 @@ class TerrainParameterError(TerrainError, ValueError):
 
     def __reduce__(self):
         return (type(self), (self.name, self.message))
+
+
+
+class FeatureFileError(TerrainFormatError):
+    """A vector feature file (GeoJSON, GeoPackage, Shapefile, GPX) is foreign, has no usable CRS or
+    holds a geometry that cannot be drawn; ``path`` names it, the message says what was expected."""

@@ -21,6 +21,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "readers": ("Raster", "read_raster", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic"),
     "dem": ("DemOptions", "DemInfo", "read_dem", "dem_info", "reproject_raster", "fill_voids"),
     "source": ("DemSource",),
+    "vectors": ("Features", "Line", "Polygon", "Point", "read_features", "FEATURE_FORMATS"),
+    "features": ("FeatureStyle", "Overlay", "SegmentSet", "PointLabel", "segments", "polygon_mask", "point_labels"),
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}
 

@@ -1,0 +1,253 @@
+"""Vector features (roads, rivers, tracks, boundaries, lakes, labelled points) read onto a terrain.
+
+:func:`read_features` reads GeoJSON, GeoPackage, Shapefile and GPX with pyogrio,
+turns the geometries into shapely objects, reprojects their coordinates from the
+file's CRS to the terrain's metric CRS with pyproj (``always_xy``: x east, y
+north) and subtracts the terrain's ``GeoRef.offset``, so every coordinate is in
+the local metres of docs/conventions.md (the ones Heightfield origin/spacing,
+keyframes and the renderer use).
+
+Multi-geometries are split into their parts (a MultiLineString of three rivers
+is three :class:`Line` s with the same properties); a polygon keeps its holes.
+A file without a CRS is refused unless its format fixes one (GeoJSON, RFC 7946,
+and GPX are longitude/latitude on WGS 84).
+
+Example
+-------
+>>> import json, os, tempfile
+>>> from types import SimpleNamespace
+>>> p = os.path.join(tempfile.mkdtemp(), "road.geojson")
+>>> _ = open(p, "w").write(json.dumps({"type": "FeatureCollection", "features": [{"type": "Feature",
+...     "properties": {"kind": "road"}, "geometry": {"type": "LineString", "coordinates": [[-81, 0], [-81, 0.001]]}}]}))
+>>> f = read_features(p, SimpleNamespace(crs="EPSG:32617", offset=(500000.0, 0.0)))
+>>> len(f.lines), f.lines[0].properties, np.round(f.lines[0].xy, 1).tolist()
+(1, {'kind': 'road'}, [[0.0, 0.0], [0.0, 110.5]])
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from ..errors import FeatureFileError
+
+__all__ = ["Line", "Polygon", "Point", "Features", "read_features", "FEATURE_FORMATS"]
+
+#: extension → (GDAL/OGR driver, the format's name in messages, the CRS its standard fixes or None)
+FEATURE_FORMATS: dict[str, tuple[str, str, str | None]] = {
+    ".geojson": ("GeoJSON", "GeoJSON", "OGC:CRS84"),
+    ".json": ("GeoJSON", "GeoJSON", "OGC:CRS84"),
+    ".gpkg": ("GPKG", "GeoPackage", None),
+    ".shp": ("ESRI Shapefile", "Shapefile", None),
+    ".gpx": ("GPX", "GPX", "OGC:CRS84"),
+}
+
+
+class _GeoRefLike(Protocol):  # terrain.geo.GeoRef; anything with its two fields serves
+    crs: str
+    offset: tuple[float, float]
+
+
+@dataclass(frozen=True, eq=False)
+class Line:
+    """A polyline: ``xy`` (N ≥ 2, 2) float64 local metres, and its feature's properties."""
+
+    xy: np.ndarray
+    properties: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Polygon:
+    """A polygon: ``xy`` is its rings, the exterior first then the holes, each (N, 2) float64 local
+    metres and closed (the last point repeats the first)."""
+
+    xy: tuple[np.ndarray, ...]
+    properties: dict = field(default_factory=dict)
+
+    @property
+    def exterior(self) -> np.ndarray:
+        return self.xy[0]
+
+    @property
+    def holes(self) -> tuple[np.ndarray, ...]:
+        return self.xy[1:]
+
+
+@dataclass(frozen=True, eq=False)
+class Point:
+    """A point: ``xy`` (1, 2) float64 local metres, and its feature's properties (labels come from them)."""
+
+    xy: np.ndarray
+    properties: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True, eq=False)
+class Features:
+    """What :func:`read_features` found, split by kind; ``source`` names the file."""
+
+    lines: tuple[Line, ...] = ()
+    polygons: tuple[Polygon, ...] = ()
+    points: tuple[Point, ...] = ()
+    source: str = ""
+
+    def __len__(self) -> int:
+        return len(self.lines) + len(self.polygons) + len(self.points)
+
+    def __add__(self, other: "Features") -> "Features":
+        return Features(self.lines + other.lines, self.polygons + other.polygons, self.points + other.points,
+                        self.source or other.source)
+
+    def bounds(self) -> tuple[float, float, float, float] | None:
+        """(xmin, ymin, xmax, ymax) of every coordinate, or None when there are none."""
+        arrays = [l.xy for l in self.lines] + [r for p in self.polygons for r in p.xy] + [p.xy for p in self.points]
+        if not arrays:
+            return None
+        a = np.concatenate(arrays)
+        return (float(a[:, 0].min()), float(a[:, 1].min()), float(a[:, 0].max()), float(a[:, 1].max()))
+
+
+def _format(path: str) -> tuple[str, str, str | None]:
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FEATURE_FORMATS:
+        raise FeatureFileError(path, f"unknown feature file extension {ext or '(none)'!r}; expected one of "
+                                     f"{', '.join(sorted(FEATURE_FORMATS))} (GeoJSON, GeoPackage, Shapefile, GPX)")
+    return FEATURE_FORMATS[ext]
+
+
+def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
+    """The layers to read (all the file's layers when ``layer`` is None), after checking the file is what its
+    extension says."""
+    import pyogrio
+    from pyogrio.errors import DataSourceError
+
+    try:
+        names = [str(n) for n, _ in pyogrio.list_layers(path)]
+        found = pyogrio.read_info(path, layer=names[0])["driver"] if names else None
+    except DataSourceError:
+        raise FeatureFileError(path, f"not a {kind} file (GDAL cannot open it as one); expected {kind} as its "
+                                     f"extension says") from None
+    if found != driver:
+        raise FeatureFileError(path, f"not a {kind} file: it reads as {found or 'nothing GDAL knows'}; expected {kind} "
+                                     f"as its extension says")
+    if layer is None:
+        return names
+    if layer not in names:
+        raise FeatureFileError(path, f"no layer {layer!r}; the file's layers: {', '.join(names) or '(none)'}")
+    return [layer]
+
+
+def _transformer(path: str, file_crs: str | None, implied: str | None, kind: str, georef: _GeoRefLike):
+    from pyproj import CRS, Transformer
+    from pyproj.exceptions import CRSError
+
+    if not file_crs:
+        if implied is None:
+            hint = " (a .shp needs its .prj beside it)" if kind == "Shapefile" else ""
+            raise FeatureFileError(path, f"the {kind} file has no CRS{hint}; expected one to say where its "
+                                         f"coordinates are (its standard does not imply one)")
+        file_crs = implied
+    try:
+        src = CRS.from_user_input(file_crs)
+    except CRSError as exc:
+        raise FeatureFileError(path, f"unknown CRS {str(file_crs)[:80]!r}: {exc}; expected one pyproj knows") from None
+    if not (src.is_geographic or src.is_projected):
+        raise FeatureFileError(path, f"the CRS {src.name!r} is not tied to the Earth (a local engineering CRS); "
+                                     f"expected a geographic or projected CRS")
+    try:
+        dst = CRS.from_user_input(georef.crs)
+    except CRSError as exc:
+        raise FeatureFileError(path, f"the terrain's CRS {georef.crs!r} is unknown: {exc}") from None
+    return Transformer.from_crs(src, dst, always_xy=True)
+
+
+def _properties(fields, field_data, k: int) -> dict:
+    out: dict[str, Any] = {}
+    for name, column in zip(fields, field_data):
+        v = column[k]
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, float) and math.isnan(v):
+            v = None
+        out[str(name)] = v
+    return out
+
+
+def _parts(geom, where: str, path: str):
+    """Yield ("line" | "polygon" | "point", shapely part) for every simple part of ``geom``."""
+    import shapely
+
+    if geom is None or geom.is_empty:
+        raise FeatureFileError(path, f"{where} has an empty geometry; expected a point, line or polygon")
+    kind = shapely.get_type_id(geom)
+    if kind in (4, 5, 6, 7):  # Multi*, GeometryCollection
+        for part in geom.geoms:
+            yield from _parts(part, where, path)
+    elif kind == 0:
+        yield "point", geom
+    elif kind in (1, 2):  # LineString, LinearRing
+        yield "line", geom
+    elif kind == 3:
+        yield "polygon", geom
+    else:
+        raise FeatureFileError(path, f"{where} has an unsupported geometry {geom.geom_type}; expected a point, "
+                                     "line or polygon")
+
+
+def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | None = None) -> Features:
+    """The file's features in the terrain's local metres (see the module text).
+
+    ``georef`` is the terrain's :class:`terrain.geo.GeoRef` (its ``crs`` and ``offset``). ``layer``
+    picks one layer (GPX: ``waypoints``, ``routes``, ``tracks``, …); by default every layer is read.
+    Raises :class:`~terrain.errors.FeatureFileError` naming the file: an unknown extension, a file
+    that is not what its extension says, no or an unknown CRS, an empty or unsupported geometry,
+    coordinates that do not project.
+    """
+    import pyogrio.raw
+    import shapely
+    from pyogrio.errors import DataSourceError, DataLayerError
+
+    path = os.fspath(path)
+    driver, kind, implied = _format(path)
+    if not os.path.isfile(path):
+        raise FeatureFileError(path, f"no such file; expected a {kind} file")
+    ox, oy = (float(v) for v in georef.offset)
+    lines: list[Line] = []
+    polygons: list[Polygon] = []
+    points: list[Point] = []
+    for name in _layers(path, driver, kind, layer):
+        try:
+            meta, _, wkb, field_data = pyogrio.raw.read(path, layer=name, force_2d=True, datetime_as_string=True)
+        except (DataSourceError, DataLayerError) as exc:
+            raise FeatureFileError(path, f"layer {name!r} cannot be read: {exc}") from None
+        if wkb is None or len(wkb) == 0:
+            continue
+        transformer = _transformer(path, meta.get("crs"), implied, kind, georef)
+
+        def local(coords: np.ndarray, where: str) -> np.ndarray:
+            x, y = transformer.transform(coords[:, 0], coords[:, 1])
+            xy = np.column_stack([np.asarray(x, np.float64) - ox, np.asarray(y, np.float64) - oy])
+            if not np.isfinite(xy).all():
+                raise FeatureFileError(path, f"{where} has coordinates that do not project to {georef.crs} "
+                                             f"(outside the CRS's area or not numbers); expected coordinates in "
+                                             f"{meta.get('crs') or implied}")
+            return xy
+
+        geoms = shapely.from_wkb(wkb)
+        for k, geom in enumerate(geoms):
+            where = f"layer {name!r} feature {k}"
+            props = _properties(meta["fields"], field_data, k)
+            for part_kind, part in _parts(geom, where, path):
+                if part_kind == "point":
+                    points.append(Point(local(shapely.get_coordinates(part), where), props))
+                elif part_kind == "line":
+                    xy = local(shapely.get_coordinates(part), where)
+                    if len(xy) < 2:
+                        raise FeatureFileError(path, f"{where} is a line of one point; expected at least two")
+                    lines.append(Line(xy, props))
+                else:
+                    rings = [part.exterior, *part.interiors]
+                    polygons.append(Polygon(tuple(local(shapely.get_coordinates(r), where) for r in rings), props))
+    return Features(tuple(lines), tuple(polygons), tuple(points), path)
