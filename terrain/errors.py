@@ -39,7 +39,6 @@ class TerrainParameterError(TerrainError, ValueError):
         return (type(self), (self.name, self.message))
 
 
-
 class FeatureFileError(TerrainFormatError):
     """A vector feature file (GeoJSON, GeoPackage, Shapefile, GPX) is foreign, has no usable CRS or
     holds a geometry that cannot be drawn; ``path`` names it, the message says what was expected."""

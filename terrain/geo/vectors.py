@@ -169,8 +169,8 @@ def _properties(fields, field_data, k: int) -> dict:
         v = column[k]
         if isinstance(v, np.generic):
             v = v.item()
-        if isinstance(v, float) and math.isnan(v):
-            v = None
+        if v is None or isinstance(v, float) and math.isnan(v):
+            continue  # null: a field of the file's schema this feature does not have
         out[str(name)] = v
     return out
 
