@@ -21,5 +21,7 @@ _EXPORTS = {
     "proj.truncated_fisheye": ("TruncatedFisheyeRig",),
     "sample": ("apply_remap",),
     "stereo": ("StereoWiden", "stereo_widen", "stereo_crop", "exact_zero_parallax"),
+    "rays": ("RayImage", "RayCamera"),
+    "ods": ("OdsRig", "OdsFisheyeRig"),
 }
 __all__, __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

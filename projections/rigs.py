@@ -61,7 +61,7 @@ class Assembly:
     params: tuple[tuple[str, Any], ...] = ()
 
     #: Kinds besides the projections of ``projections.proj.PROJECTIONS`` (each one an assembly kind).
-    OTHER_KINDS: ClassVar[tuple[str, ...]] = ("stereo_crop",)
+    OTHER_KINDS: ClassVar[tuple[str, ...]] = ("stereo_crop", "ods_slit")
 
     def __post_init__(self) -> None:
         if self.kind not in self.OTHER_KINDS and self.kind not in PROJECTIONS:
@@ -415,4 +415,6 @@ RIGS = Registry("rig", {
     "stereo": StereoRig,
     "cube": CubeRig,
     **{name: f"{PROJECTIONS.target(name)}.rig" for name in PROJECTIONS},
+    "ods": "projections.ods:OdsRig",
+    "ods_fisheye": "projections.ods:OdsFisheyeRig",
 })

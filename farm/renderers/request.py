@@ -5,7 +5,15 @@ from dataclasses import dataclass
 
 from projections.camera import Camera
 
-__all__ = ["RenderRequest"]
+__all__ = ["RenderRequest", "supports_rays"]
+
+
+def supports_rays(renderer) -> bool:
+    """Whether ``renderer`` traces per-pixel rays (a ``projections.rays.RayCamera``, the ODS rigs' direct
+    route): a true ``RAYS`` attribute says so; the built-in renderer does (farm/renderers/builtin/rays.py)."""
+    from .builtin.settings import BuiltinRenderer
+
+    return bool(getattr(renderer, "RAYS", False)) or isinstance(renderer, BuiltinRenderer)
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from projections.imageio import DEFAULT_PASSES, layers_of, read_image, write_fra
 
 from ..errors import TaskInputError
 from ..renderers import RenderRequest
+from ..renderers.request import supports_rays
 from .paths import input_path, output_path
 
 __all__ = ["run_render"]
@@ -45,6 +46,10 @@ def run_render(task, root: str) -> dict:
         timeout=task.params.get("timeout"),
         sun=task.params.get("sun"),
     )
+    if getattr(request.camera, "rays", None) is not None and not supports_rays(renderer):
+        raise TaskInputError("<params>", f"view '{request.view}' has per-pixel rays (an ODS image), which the "
+                                         f"{task.params.get('engine') or type(renderer).__name__} renderer cannot "
+                                         "render; use the rig's method: slit")
     if task.intermediate:  # an assembly reads it: everything the renderer has
         renderer.render(request)
         return {"view": task.params["view"]}
@@ -62,7 +67,8 @@ def run_render(task, root: str) -> dict:
             if os.path.exists(raw):
                 os.unlink(raw)
     try:
-        write_frame(out, layers, passes, _metadata(task, request), half=half)
+        # a ray image's own matte (an ODS dome's circle) comes premultiplied, as an assembled dome's does
+        write_frame(out, layers, passes, _metadata(task, request), half=half, premultiplied="alpha" in layers)
     except ImageIOError as exc:
         raise TaskInputError(exc.path, exc.message) from None
     return {"view": task.params["view"], "passes": list(passes)}

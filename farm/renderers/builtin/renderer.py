@@ -47,7 +47,10 @@ def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str
                 f.write(line)
         except OSError:
             pass  # the log is a courtesy; the image is what the task promised
-    return {"rgb": passes["rgb"], "coverage": passes["alpha"], "depth": passes["depth"], "normal": passes["normal"]}
+    layers = {"rgb": passes["rgb"], "coverage": passes["alpha"], "depth": passes["depth"], "normal": passes["normal"]}
+    if "inside" in passes:  # a ray image (rays.py): its own matte, a fisheye's circle
+        layers["alpha"] = passes["inside"]
+    return layers
 
 
 def sample_offsets(n: int) -> np.ndarray:
@@ -236,6 +239,10 @@ def render_heightfield(
     """
     settings = settings or BuiltinRenderer()
     prep = hf if isinstance(hf, Prepared) else prepare(hf)
+    if getattr(camera, "rays", None) is not None:  # per-pixel rays (ODS, projections.rays): rays.py
+        from .rays import render_ray_camera
+
+        return render_ray_camera(prep, camera, settings, sun, offsets)
     P, sky, cmap, wmask = _params(settings, prep.hf, sun)
     acc = prep.accel
     offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
