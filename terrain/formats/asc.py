@@ -6,6 +6,11 @@ reference is half a cell outside the first grid point, so ``origin =
 xllcorner + cellsize/2``. The writer uses corners (what most tools expect) and
 9 significant digits, which round-trips float32 exactly.
 
+A ``<name>.prj`` beside the grid (ESRI's WKT, as GIS tools write it) gives its
+coordinate reference system: :func:`read_asc` keeps its text as
+``metadata["crs"]`` (``terrain.geo`` reprojects such grids to metres) and
+:func:`write_asc` writes one when the heightfield carries ``metadata["crs"]``.
+
 Example
 -------
 >>> import numpy as np, tempfile, os
@@ -27,7 +32,7 @@ from ..errors import TerrainFormatError
 from ..heightfield import Heightfield
 from ._atomic import atomic_write_text
 
-__all__ = ["read_asc", "write_asc", "probe_asc"]
+__all__ = ["read_asc", "write_asc", "probe_asc", "prj_path", "read_prj"]
 
 NODATA = -9999.0
 _MAX_SIDE = 1 << 20
@@ -69,7 +74,37 @@ def read_asc(path: str | os.PathLike) -> Heightfield:
         mask = z == header["nodata_value"]
         z = np.where(mask, np.nan, z)
         mask = mask if mask.any() else None
-    return Heightfield(z.astype(np.float32), float(cell), (float(x0), float(y0)), mask, {"format": "asc"})
+    meta = {"format": "asc"}
+    crs = read_prj(path)
+    if crs is not None:
+        meta["crs"] = crs
+    return Heightfield(z.astype(np.float32), float(cell), (float(x0), float(y0)), mask, meta)
+
+
+def prj_path(path: str | os.PathLike) -> str:
+    """The ``.prj`` beside ``path``: ``dem.asc`` → ``dem.prj``."""
+    return os.path.splitext(os.fspath(path))[0] + ".prj"
+
+
+def read_prj(path: str | os.PathLike) -> str | None:
+    """The CRS text of the ``.prj`` beside ``path`` (None when there is none); one pyproj cannot read is an
+    error naming the ``.prj``."""
+    prj = prj_path(path)
+    if not os.path.isfile(prj):
+        return None
+    try:
+        with open(prj, encoding="utf-8", errors="strict") as fh:
+            text = fh.read().strip()
+    except UnicodeDecodeError:
+        raise TerrainFormatError(prj, "not a .prj file (binary data); expected the grid's CRS as WKT") from None
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    try:
+        CRS.from_user_input(text)
+    except CRSError as exc:
+        raise TerrainFormatError(prj, f"the CRS cannot be read (expected WKT such as GIS tools write; {exc})") from None
+    return text
 
 
 def _header(path: str, lines: list[str]) -> tuple[dict[str, float], int]:
@@ -132,4 +167,10 @@ def write_asc(path: str | os.PathLike, hf: Heightfield) -> None:
     buf.write(f"ncols {nx}\nnrows {ny}\nxllcorner {hf.origin[0] - half!r}\nyllcorner {hf.origin[1] - half!r}\n")
     buf.write(f"cellsize {float(hf.spacing)!r}\nNODATA_value {nodata:g}\n")
     np.savetxt(buf, z[::-1], fmt="%.9g")
+    crs = hf.metadata.get("crs")
+    if crs:  # the .prj first: a grid never stands beside a stale .prj of another CRS
+        from pyproj import CRS
+
+        parsed = CRS.from_user_input(crs)
+        atomic_write_text(prj_path(path), parsed.to_wkt("WKT1_ESRI") or parsed.to_wkt())
     atomic_write_text(path, buf.getvalue())

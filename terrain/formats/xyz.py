@@ -29,7 +29,7 @@ from ._checks import require_finite
 
 _MAX_SIDE = 65536
 
-__all__ = ["read_points", "write_points", "read_xyz_grid", "write_xyz", "points_to_grid"]
+__all__ = ["read_points", "write_points", "read_xyz_grid", "write_xyz", "points_to_grid", "points_to_raster"]
 
 
 def read_points(path: str | os.PathLike) -> np.ndarray:
@@ -78,8 +78,10 @@ def write_points(path: str | os.PathLike, points: np.ndarray) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
-    """Arrange points that lie on a regular square grid as a :class:`Heightfield` (missing = no-data)."""
+def points_to_raster(points: np.ndarray, path: str = "<points>") -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
+    """Arrange points on a regular grid (the steps along x and y may differ, as in lon/lat files):
+    heights (ny, nx) float64 with row 0 the lowest y and NaN for missing points, the first point
+    (x0, y0) and the steps (dx, dy)."""
     pts = np.asarray(points, dtype=np.float64)
     x, y, z = pts[:, 0], pts[:, 1], pts[:, 2]
     steps, index = [], []
@@ -90,27 +92,32 @@ def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
         step = float(np.min(np.diff(u)))
         f = (c - u[0]) / step
         if not f.max() < _MAX_SIDE:  # refuse before asking for a grid of that size
-            raise TerrainFormatError(path, f"the points span {f.max() + 1:.6g} grid steps of {step:g} m; at most "
+            raise TerrainFormatError(path, f"the points span {f.max() + 1:.6g} grid steps of {step:g}; at most "
                                            f"{_MAX_SIDE} points each way")
         k = np.rint(f).astype(np.int64)
         if np.max(np.abs(f - k)) > 1e-6:
             raise TerrainFormatError(path, "points are scattered, not on a regular grid; grid them first (terrain.gridding)")
         steps.append(step)
         index.append(k)
-    dx = steps[0]
-    if not np.isclose(steps[0], steps[1], rtol=1e-6):
-        raise TerrainFormatError(path, f"grid steps differ in x ({steps[0]:g}) and y ({steps[1]:g}); only square cells are supported")
     if np.abs(z).max() > 3.4e38:
         raise TerrainFormatError(path, "heights beyond ±3.4e38 m do not fit a float32 heightfield")
-    x0, y0 = float(x.min()), float(y.min())
     i, j = index
     nx, ny = int(i.max()) + 1, int(j.max()) + 1
     heights = np.full((ny, nx), np.nan, np.float64)
     heights[j, i] = z
-    mask = np.isnan(heights)
-    if np.count_nonzero(~mask) != len(z):
+    if np.count_nonzero(~np.isnan(heights)) != len(z):
         raise TerrainFormatError(path, "two points share one grid position")
-    return Heightfield(heights.astype(np.float32), dx, (x0, y0), mask if mask.any() else None, {"format": "xyz"})
+    return heights, (float(x.min()), float(y.min())), (steps[0], steps[1])
+
+
+def points_to_grid(points: np.ndarray, path: str = "<points>") -> Heightfield:
+    """Arrange points that lie on a regular square grid as a :class:`Heightfield` (missing = no-data)."""
+    heights, origin, (dx, dy) = points_to_raster(points, path)
+    if not np.isclose(dx, dy, rtol=1e-6):
+        raise TerrainFormatError(path, f"grid steps differ in x ({dx:g}) and y ({dy:g}); only square cells are supported "
+                                       "(for lon/lat points read the file as a DEM: terrain.geo.read_dem with source_crs)")
+    mask = np.isnan(heights)
+    return Heightfield(heights.astype(np.float32), dx, origin, mask if mask.any() else None, {"format": "xyz"})
 
 
 def read_xyz_grid(path: str | os.PathLike) -> Heightfield:

@@ -18,8 +18,8 @@ import sys
 # name → the module (relative to this package) that defines it. Other helpers add their own lines.
 _EXPORTS: dict[str, tuple[str, ...]] = {
     "georef": ("GeoRef", "lonlat_to_local", "local_to_lonlat", "utm_crs_for"),
-    "readers": ("Raster", "read_raster", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic"),
-    "dem": ("DemOptions", "DemInfo", "read_dem", "dem_info", "reproject_raster", "fill_voids"),
+    "readers": ("Raster", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic"),
+    "dem": ("Grid", "DemInfo", "read_dem", "load_dem", "plan_grid", "dem_info"),
     "source": ("DemSource",),
     "vectors": ("Features", "Line", "Polygon", "Point", "read_features", "FEATURE_FORMATS"),
     "features": ("FeatureStyle", "Overlay", "SegmentSet", "PointLabel", "segments", "polygon_mask", "point_labels"),
