@@ -28,12 +28,22 @@ def _levels(ctx, param, value):
 @click.option("--base", type=float, default=0.0, show_default=True, help="Levels are base + k·interval.")
 @click.option("--width", type=click.IntRange(min=16), default=1200, show_default=True,
               help="Width in pixels of SVG and picture outputs.")
+@click.option("--index-every", type=click.IntRange(min=1), default=5, show_default=True,
+              help="Every this many intervals is an index contour, drawn heavier.")
+@click.option("--labels", type=click.Choice(["none", "index", "all"]), default="index", show_default=True,
+              help="Elevation labels in the lines of the SVG and the picture: on index contours, all, or none.")
+@click.option("--label-size", type=click.FloatRange(min=1.0), default=11.0, show_default=True,
+              help="Label text height in pixels.")
+@click.option("--label-spacing", type=click.FloatRange(min=10.0), default=None,
+              help="Pixels of line between labels [25 text heights].")
 @handle_errors
-def command(terrain_in, outs, interval, levels, base, width):
+def command(terrain_in, outs, interval, levels, base, width, index_every, labels, label_size, label_spacing):
     """Contour the heightfield IN; each OUT's extension picks what is written.
 
-    .svg: the lines, north up; .geojson/.json: a FeatureCollection, one
-    MultiLineString per level; .png (or .jpg/.tif): a height-tinted contour map.
+    .svg: the lines, north up, index contours heavier and labelled with their
+    elevation (rotated to the line, the line cut under the text, never on a
+    tight bend); .geojson/.json: a FeatureCollection, one MultiLineString per
+    level; .png (or .jpg/.tif): a height-tinted contour map, labelled the same way.
     """
     from terrain import read_heightfield
     from terrain.contours import contour_lines, write_contour_map, write_contours_geojson, write_contours_svg
@@ -52,11 +62,13 @@ def command(terrain_in, outs, interval, levels, base, width):
         kinds.append(_KINDS[ext])
     hf = read_heightfield(terrain_in)
     cs = contour_lines(hf, interval, levels, base=base)
+    label = {"labels": labels, "label_size": label_size, "label_spacing": label_spacing, "index_every": index_every}
     for out, kind in zip(outs, kinds):
+        placed = ()
         if kind == "svg":
-            write_contours_svg(out, cs, width=width)
+            placed = write_contours_svg(out, cs, width=width, **label)
         elif kind == "geojson":
-            write_contours_geojson(out, cs)
+            write_contours_geojson(out, cs, index_every=index_every)
         else:
-            write_contour_map(out, hf, cs, width=width)
-        click.echo(f"{out}: {len(cs.levels)} levels, {cs.n_lines} lines")
+            placed = write_contour_map(out, hf, cs, width=width, **label)
+        click.echo(f"{out}: {len(cs.levels)} levels, {cs.n_lines} lines" + (f", {len(placed)} labels" if placed else ""))
