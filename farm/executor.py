@@ -497,15 +497,26 @@ class _Driver:
             return
         where = {}
         avoid = self.sched.avoided_workers
+        elsewhere = {t.id: self.sched.retry_elsewhere(t.id) for t in ready}
+        workers = None
+        if avoid or any(elsewhere.values()):
+            workers = list(self.client.scheduler_info(n_workers=-1)["workers"])
         if avoid:
-            allowed = [w for w in self.client.scheduler_info(n_workers=-1)["workers"] if w not in avoid]
+            allowed = [w for w in workers if w not in avoid]
             if allowed:
                 where = {"workers": allowed, "allow_other_workers": False}
         from .worker import run_attempt
 
-        # One client.map per priority: a batch costs one message, not one per task.
-        for priority in sorted({t.priority for t in ready}, reverse=True):
-            batch = [t for t in ready if t.priority == priority]
+        # One client.map per priority: a batch costs one message, not one per task. A task tried again
+        # after failing on some workers goes alone, to the others (loosely: to any, if none of them is left).
+        groups = [([t], {"workers": [w for w in (where.get("workers") or workers) if w not in elsewhere[t.id]],
+                         "allow_other_workers": True})
+                  for t in ready if elsewhere[t.id]]
+        groups = [(b, w if w["workers"] else where) for b, w in groups]
+        plain = [t for t in ready if not elsewhere[t.id]]
+        groups += [([t for t in plain if t.priority == p], where) for p in sorted({t.priority for t in plain}, reverse=True)]
+        for batch, place in groups:
+            priority = batch[0].priority
             attempts = [self.sched.attempts[t.id] for t in batch]
             for t, a in zip(batch, attempts):
                 self.journal.append(Submitted(time.time(), t.id, a))
@@ -513,7 +524,7 @@ class _Driver:
             futures = self.client.map(run_attempt, batch, attempts, [self.fps[t.id] for t in batch], root=self.root,
                                       state_dir=self.sd, allow_constant=self.allow_constant, timeout=self.timeout,
                                       run=self.token,
-                                      key=keys, pure=False, priority=priority, **where)
+                                      key=keys, pure=False, priority=priority, **place)
             for t, a, k, fut in zip(batch, attempts, keys, futures):
                 self.live[k] = (t.id, a, fut)
                 self.keys[(t.id, a)] = k

@@ -10,7 +10,8 @@ A failed or lost task is tried again while it has attempts left (``retries``
 beyond the first) and its error is retryable; when it fails for good,
 everything downstream of it is blocked and the rest of the job goes on. A
 worker on which ``bad_worker_failures`` different tasks failed retryably is
-avoided. With a ``timeout``, ``overdue(now)`` names the tasks running longer.
+avoided, and a task tried again goes to a worker it has not failed on when
+there is one (``retry_elsewhere``). With a ``timeout``, ``overdue(now)`` names the tasks running longer.
 
 Example
 -------
@@ -69,6 +70,7 @@ class Schedule:
         self._started: dict[str, float] = {}
         self._worker_failures: dict[str, set[str]] = {}
         self._avoided: set[str] = set()
+        self._failed_on: dict[str, set[str]] = {}  # task → workers it failed on (retryably)
 
     def _key(self, tid: str) -> tuple[int, int, str]:
         return (-self.tasks[tid].priority, self.order[tid], tid)
@@ -101,6 +103,10 @@ class Schedule:
     def avoided_workers(self) -> frozenset[str]:
         """Workers that failed too many different tasks: give them no more."""
         return frozenset(self._avoided)
+
+    def retry_elsewhere(self, tid: str) -> frozenset[str]:
+        """Workers ``tid`` failed on: its next attempt should go to another (if one is there)."""
+        return frozenset(self._failed_on.get(tid, ()))
 
     def overdue(self, now: float) -> list[str]:
         """Tasks started (``started``) more than ``timeout`` seconds before ``now``, longest first."""
@@ -183,6 +189,7 @@ class Schedule:
         """
         if not worker or not retryable:
             return False
+        self._failed_on.setdefault(tid, set()).add(worker)
         tids = self._worker_failures.setdefault(worker, set())
         tids.add(tid)
         if len(tids) >= self.bad_worker_failures and worker not in self._avoided:

@@ -18,6 +18,7 @@ from .commits import append_commit, append_start
 from .errors import FarmError, OutputCheckError
 from .events import Done
 from .tasks.paths import output_path
+from .tasks.qc import TASK_ATTEMPT
 from .verify import check_output, file_record
 
 __all__ = ["run_task", "run_attempt", "worker_name", "limit_threads", "is_retryable", "TaskFailed", "dask_setup"]
@@ -59,7 +60,11 @@ def run_task(task, root: str, allow_constant: bool = False, timeout: float | Non
     watchdog = _watchdog(task.id, log, timeout) if timeout else None
     kept = _keep_previous(root, task.outputs)
     try:
-        meta = dict(task_kinds.run(task, root) or {})
+        token = TASK_ATTEMPT.set(attempt)  # the requeue policy of picture checks reads it
+        try:
+            meta = dict(task_kinds.run(task, root) or {})
+        finally:
+            TASK_ATTEMPT.reset(token)
         for rel in task.outputs:
             full = output_path(root, rel)
             reason = check_output(full, task.expect, allow_constant=allow_constant or task.kind == "terrain")

@@ -10,7 +10,7 @@ kind raises ``UnknownName`` (not retryable) listing the known ones.
 Example
 -------
 >>> list(TASK_KINDS)
-['terrain', 'render', 'assemble', 'probe']
+['terrain', 'render', 'assemble', 'probe', 'qc', 'encode', 'deliver']
 """
 from __future__ import annotations
 
@@ -25,6 +25,9 @@ TASK_KINDS = Registry("task kind", {
     "render": "farm.tasks.render:run_render",
     "assemble": "farm.tasks.assemble:run_assemble",
     "probe": "farm.tasks.probe:run_probe",
+    "qc": "farm.tasks.qc:run_qc",
+    "encode": "farm.tasks.deliver:run_encode",
+    "deliver": "farm.tasks.deliver:run_deliver",
 })
 
 

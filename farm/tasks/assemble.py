@@ -32,6 +32,7 @@ from projections.imageio import (
 
 from ..errors import TaskInputError
 from .paths import input_path, output_path
+from .qc import frame_qc
 
 __all__ = ["run_assemble", "assemble_images"]
 
@@ -198,6 +199,7 @@ def run_assemble(task, root: str) -> dict:
                                               if isinstance(v, (int, float)) and not isinstance(v, bool)}}
     # half-float views (the renderer's half: true) give a half-float result: no precision is invented
     half = source_ext == ".exr" and all(image_format(p) == "half" for p in paths.values())
+    stats = [_frame_qc(task, assembly, layers) for layers in results]  # journaled with the frame (delivery.qc)
     written: list[str] = []
     try:
         for out, layers in zip(outs, results):
@@ -214,7 +216,19 @@ def run_assemble(task, root: str) -> dict:
     keep = params.get("keep_inputs", assembly.get("keep_faces", True))
     h, w = next(iter(results[0].values())).shape[:2]
     # The faces go only once the output has passed the farm's checks (farm.worker deletes them).
-    return {"kind": assembly.kind, "size": [int(w), int(h)], "delete": [] if keep else list(paths.values())}
+    return {"kind": assembly.kind, "size": [int(w), int(h)], "delete": [] if keep else list(paths.values()),
+            "qc": stats[0] if len(stats) == 1 else stats}
+
+
+def _frame_qc(task, assembly: Assembly, layers: Mapping[str, np.ndarray]) -> dict:
+    """``frame_stats`` of one assembled image, over its pixels inside the projection (a dome's circle)."""
+    from delivery.qc import inside_mask, layout_assembly
+
+    rgb = layers["rgb"] if "rgb" in layers else next(iter(layers.values()))
+    mask = None
+    if _outside(assembly):
+        mask = inside_mask(layout_assembly(assembly, rgb.shape[:2]), rgb.shape[:2])
+    return frame_qc(task, rgb, mask)
 
 
 def _own_passes(assembly: Assembly, outs: list[str]) -> tuple[str, ...]:

@@ -21,6 +21,7 @@ from ..errors import TaskInputError
 from ..renderers import RenderRequest
 from ..renderers.request import supports_rays
 from .paths import input_path, output_path
+from .qc import frame_qc
 
 __all__ = ["run_render"]
 
@@ -66,9 +67,18 @@ def run_render(task, root: str) -> dict:
         finally:
             if os.path.exists(raw):
                 os.unlink(raw)
+    stats = _frame_qc(task, layers)  # journaled with the frame (delivery.qc)
     try:
         # a ray image's own matte (an ODS dome's circle) comes premultiplied, as an assembled dome's does
         write_frame(out, layers, passes, _metadata(task, request), half=half, premultiplied="alpha" in layers)
     except ImageIOError as exc:
         raise TaskInputError(exc.path, exc.message) from None
-    return {"view": task.params["view"], "passes": list(passes)}
+    return {"view": task.params["view"], "passes": list(passes), **({"qc": stats} if stats is not None else {})}
+
+
+def _frame_qc(task, layers) -> dict | None:
+    """``frame_stats`` of the delivered colour, over the pixels its own matte keeps (an ODS dome's circle)."""
+    if "rgb" not in layers:
+        return None
+    alpha = layers.get("alpha")
+    return frame_qc(task, layers["rgb"], None if alpha is None else alpha.reshape(alpha.shape[:2]) > 0)
