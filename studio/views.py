@@ -46,7 +46,7 @@ class MapFrame:
     y1: float
 
     @classmethod
-    def of(cls, hf: Heightfield, max_side: int = 512) -> "MapFrame":
+    def of(cls, hf: Heightfield, max_side: int = 420) -> "MapFrame":
         ny, nx = hf.shape
         s = hf.spacing
         ox, oy = hf.origin
