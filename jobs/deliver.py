@@ -20,7 +20,6 @@ the next resume.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
@@ -34,6 +33,8 @@ __all__ = ["FrameImages", "frame_images", "build_deliver", "build_qc", "check_de
 DELIVER_DIR = "deliver"
 #: Where a movie's encoded chunks wait to be joined (kept for the next resume).
 CHUNK_DIR = "deliver/.chunks"
+#: Where the picture checks' reports go (``farm.tasks.qc``).
+QC_DIR = "qc"
 
 
 @dataclass(frozen=True)
@@ -43,14 +44,15 @@ class FrameImages:
     ``views``: the names of the frame's final images (``main`` for an
     assembled projection or a mono frame; ``L`` and ``R`` for a stereo pair;
     the face letters of a cube rig); ``size``: their (width, height);
-    ``layout``: the projection they are in (``fisheye``, ``equirect``, …;
-    None for a perspective camera), for the seam checks; ``linear``: whether
+    ``layout``: the ``projections.Assembly`` of the projection they are in
+    (fisheye, equirect, …; None for a perspective camera or a stereo pair),
+    for the seam checks; ``linear``: whether
     the files hold linear light (EXR) rather than display colour.
     """
 
     views: tuple[str, ...]
     size: tuple[int, int] | None
-    layout: str | None
+    layout: Any
     linear: bool
 
 
@@ -67,7 +69,7 @@ def frame_images(view_section, render_section, fov: float = 60.0) -> FrameImages
         return FrameImages(("L", "R"), (assembly.get("width"), assembly.get("height")), None, linear)
     if assembly is not None:
         size = PROJECTIONS[assembly.kind].geometry(assembly).size if assembly.kind in PROJECTIONS else None
-        return FrameImages(("main",), tuple(size) if size else None, assembly.kind, linear)
+        return FrameImages(("main",), tuple(size) if size else None, assembly, linear)
     views = rig.views(Camera(fov=fov))
     sizes = {(v.camera.width, v.camera.height) for v in views}
     return FrameImages(tuple(v.name for v in views), sizes.pop() if len(sizes) == 1 else None, None, linear)
@@ -115,15 +117,12 @@ def build_qc(b: Builder, value: Any):
 
 
 def _views_of(d) -> tuple[str, ...] | None:
-    views = getattr(d, "views", None)
-    if views is None:
-        return None
-    return (views,) if isinstance(views, str) else tuple(views)
+    return None if d.views is None else tuple(d.views)
 
 
 def chosen_views(d, images: FrameImages) -> tuple[str, ...] | str:
     """The views of each frame that deliverable ``d`` uses, or why it cannot be made from ``images``."""
-    packing = getattr(d, "stereo", None)
+    packing = d.stereo
     views = _views_of(d)
     if views is not None:
         missing = [v for v in views if v not in images.views]
@@ -149,42 +148,21 @@ def chosen_views(d, images: FrameImages) -> tuple[str, ...] | str:
 
 def _describe(images: FrameImages) -> str:
     if images.views == ("main",):
-        return f"the {images.layout or 'mono'} image 'main'"
+        return f"the {images.layout.kind if images.layout is not None else 'mono'} image 'main'"
     return ", ".join(repr(v) for v in images.views)
 
 
-def check_deliverables(b: Builder, deliver: Sequence[tuple[str, Any]], images: FrameImages,
-                       frames: Sequence[int] | None) -> None:
-    """What each deliverable needs against what the job renders: views, frames, the frames' size."""
+def check_deliverables(b: Builder, deliver: Sequence[tuple[str, Any]], images: FrameImages) -> None:
+    """What each deliverable needs against what the job renders: the views, and their size for the codec."""
     for i, (kind, d) in enumerate(deliver):
         where = f"deliver[{i}].{kind}"
         views = chosen_views(d, images)
         if isinstance(views, str):
-            b.fail(f"{where}.{'stereo' if getattr(d, 'stereo', None) and _views_of(d) is None else 'views'}", views)
+            b.fail(f"{where}.{'stereo' if d.stereo and d.views is None else 'views'}", views)
             continue
-        wanted = getattr(d, "frames", None)
-        if wanted is not None and frames is not None:
-            have = set(frames)
-            missing = [f for f in _frame_list(wanted) if f not in have]
-            if missing:
-                from .frames import format_frames
-
-                b.fail(f"{where}.frames", f"the job does not render frame{'s' if len(missing) > 1 else ''} "
-                                          f"{format_frames(missing)} (its frames: {format_frames(sorted(have))})")
-                continue
         if images.size is not None:
-            check = getattr(d, "source_problems", None)
-            if callable(check):
-                for field, message in check(images.size, len(views)):
-                    b.fail(f"{where}.{field}" if field else where, message)
-
-
-def _frame_list(wanted) -> list[int]:
-    if isinstance(wanted, str):
-        from .frames import parse_frames
-
-        return list(parse_frames(wanted))
-    return list(wanted)
+            for field, message in d.size_problems(*images.size):
+                b.fail(f"{where}.{field}" if field else where, message)
 
 
 # -- planning ---------------------------------------------------------------------------------------
@@ -193,10 +171,12 @@ Finals = Mapping[int, Mapping[str, tuple[str, str]]]
 
 
 def deliverable_outputs(kind: str, d, frames: Sequence[int]) -> tuple[str, ...]:
-    """The final files of a deliverable, relative to the job's output directory."""
+    """The final files of a deliverable, relative to the job's output directory: a movie's file, or a
+    sequence's show folder of numbered images (from 0, or by the job's frame numbers)."""
     if kind == "movie":
-        return (f"{DELIVER_DIR}/{d.name}{d.extension}",)
-    return tuple(f"{DELIVER_DIR}/{d.name}/{d.filename(f)}" for f in frames)
+        return (f"{DELIVER_DIR}/{d.filename()}",)
+    numbers = frames if d.number_from == "frame" else range(len(frames))
+    return tuple(f"{DELIVER_DIR}/{d.name}/{d.filename(n)}" for n in numbers)
 
 
 def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int = 0) -> list[Task]:
@@ -212,8 +192,7 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
     for kind, d in spec.deliver:
         views = chosen_views(d, images)
         assert not isinstance(views, str), views  # refused when the spec was read
-        wanted = getattr(d, "frames", None)
-        frames = [f for f in spec.frames if f in set(_frame_list(wanted))] if wanted is not None else list(spec.frames)
+        frames = list(spec.frames)
         per_frame = [[finals[f][v] for v in views] for f in frames]
         frame_deps = _unique(tid for images_of in per_frame for tid, _ in images_of)
         frame_paths = tuple(path for images_of in per_frame for _, path in images_of)
@@ -222,7 +201,7 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
         tasks.append(Task(
             id=qc_id, kind="qc", frame=None,
             params={**common, "qc": qc, "frames": tuple(frames)},
-            inputs=frame_paths, deps=frame_deps, priority=priority,
+            inputs=frame_paths, outputs=(f"{QC_DIR}/{d.name}.json",), deps=frame_deps, priority=priority,
         ))
         outputs = deliverable_outputs(kind, d, frames)
         audio = getattr(d, "audio", None)
@@ -232,19 +211,18 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
                 id=f"deliver.{d.name}", kind="deliver", frame=None,
                 params={**common, "frames": tuple(frames)},
                 inputs=frame_paths, outputs=outputs, deps=(qc_id, *frame_deps), order_only=(qc_id,),
-                expect=_sequence_size(d, images, len(views)), priority=priority,
+                expect=_sequence_size(d, images), priority=priority,
             ))
             continue
         chunk_ids, chunk_outs = [], []
-        for n, chunk in enumerate(plan_chunks(frames, d.chunk, d.gop)):
+        for chunk in plan_chunks(frames, d.chunk, d.gop_frames()):
             chunk_frames = list(chunk.frames)
-            first = frames.index(chunk_frames[0])
             deps = _unique(tid for f in chunk_frames for tid, _ in (finals[f][v] for v in views))
-            tid = f"encode.{d.name}.{n:03d}"
-            out = f"{CHUNK_DIR}/{d.name}/{d.name}.{n:03d}{d.extension}"
+            tid = f"encode.{d.name}.{chunk.name}"
+            out = f"{CHUNK_DIR}/{d.name}/{d.name}.{chunk.name}.{d.container()}"
             tasks.append(Task(
                 id=tid, kind="encode", frame=None,
-                params={**common, "frames": tuple(chunk_frames), "first": first},
+                params={**common, "frames": tuple(chunk_frames), "first": chunk.start},
                 inputs=tuple(finals[f][v][1] for f in chunk_frames for v in views), outputs=(out,),
                 deps=(qc_id, *deps), order_only=(qc_id,), intermediate=True, priority=priority,
             ))
@@ -259,18 +237,10 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
     return tasks
 
 
-def _sequence_size(d, images: FrameImages, nviews: int) -> tuple[int, int] | None:
-    size = getattr(d, "output_size", None)
-    if callable(size) and images.size is not None:
-        got = size(images.size, nviews)
-        return tuple(got) if got else None
-    return None
+def _sequence_size(d, images: FrameImages) -> tuple[int, int] | None:
+    return tuple(d.output_size(*images.size)) if images.size is not None else None
 
 
 def _unique(ids) -> tuple[str, ...]:
     return tuple(dict.fromkeys(ids))
 
-
-def relative_to_output(path: str, output: str) -> str:
-    """An input path as a task names it: absolute for files outside the job (the audio)."""
-    return os.path.abspath(path)

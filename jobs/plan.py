@@ -26,18 +26,35 @@ def camera_path(spec: Spec) -> list:
     if cam.tgs:
         keys = tgs.load_camera_path(cam.tgs, spacing=terrain_spacing(spec.terrain.source), tweens=cam.tweens)
     else:
+        positions = _keyframe_positions(spec)
         keys = [
             tgs.CameraKey(
                 frame=k.frame,
-                position=tuple(float(v) for v in k.position),
+                position=position,
                 heading=k.heading,
                 pitch=k.pitch,
                 bank=k.bank,
                 fov=k.fov if k.fov is not None else (_zoom_fov(k.zoom) if k.zoom is not None else cam.fov),
             )
-            for k in cam.keyframes
+            for k, position in zip(cam.keyframes, positions)
         ]
     return list(tgs.interpolate_path(keys, spec.frames, method=cam.interpolation, constant_speed=cam.constant_speed))
+
+
+def _keyframe_positions(spec: Spec) -> list[tuple[float, float, float]]:
+    """Inline keyframes' positions in terrain metres: geo ones ([lon, lat, alt]) through the terrain's georef."""
+    cam = spec.camera
+    out = [tuple(float(v) for v in k.position) for k in cam.keyframes]
+    geo = cam.geo_keyframes()
+    if geo:
+        from terrain.geo import lonlat_to_local
+
+        georef = spec.terrain.source.georef()  # the files' headers only
+        for i in geo:
+            lon, lat, alt = out[i]
+            x, y = lonlat_to_local(georef, lon, lat)
+            out[i] = (float(x), float(y), alt)
+    return out
 
 
 def _zoom_fov(zoom: float) -> float:
@@ -71,6 +88,9 @@ def plan(spec: Spec) -> TaskGraph:
     frames = list(spec.frames)
     tasks: list[Task] = []
     prio = spec.execution.priority
+    # With qc: {requeue: true} the task that makes a frame's final image checks it (farm.tasks.qc.frame_qc);
+    # without, the frames' checks change nothing there, so editing qc: re-renders nothing.
+    frame_qc = {"qc": spec.qc} if spec.qc is not None and spec.qc.requeue else {}
 
     def terrain_task(index: int | None, frame: int | None) -> Task:
         per_frame = index is not None
@@ -108,7 +128,8 @@ def plan(spec: Spec) -> TaskGraph:
             tasks.append(Task(
                 id=tid, kind="render", frame=frame,
                 params={"engine": spec.render.engine, "renderer": spec.render.renderer, "camera": view.camera,
-                        "view": view.name, "sun": getattr(key, "sun", None), "passes": spec.render.passes},
+                        "view": view.name, "sun": getattr(key, "sun", None), "passes": spec.render.passes,
+                        **(frame_qc if assembly is None else {})},
                 inputs=terrain.outputs, outputs=(out,), deps=(terrain.id,),
                 intermediate=assembly is not None, expect=(view.camera.width, view.camera.height), priority=prio,
             ))
@@ -121,7 +142,8 @@ def plan(spec: Spec) -> TaskGraph:
             tasks.append(Task(
                 id=f"assemble.{frame:04d}", kind="assemble", frame=frame,
                 params={"assembly": assembly, "views": tuple(v.name for v in views),
-                        "keep_inputs": bool(assembly.get("keep_faces", True)), "passes": spec.render.passes},
+                        "keep_inputs": bool(assembly.get("keep_faces", True)), "passes": spec.render.passes,
+                        **frame_qc},
                 inputs=tuple(render_outs), outputs=outs, deps=tuple(render_ids),
                 expect=_assembly_size(assembly), priority=prio + 1,
             ))

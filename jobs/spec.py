@@ -46,12 +46,15 @@ class Keyframe:
     """One camera keyframe, in docs/conventions.md's frame (metres; degrees)."""
 
     frame: int = field(metadata={"doc": "frame number of this keyframe"})
-    position: tuple[float, float, float] = field(metadata={"doc": "camera position [x, y, z] in metres (z is the absolute altitude)"})
+    position: tuple[float, float, float] = field(metadata={"doc": "camera position [x, y, z] in metres (z is the absolute altitude); "
+                                                                  "with geo: [longitude, latitude, altitude in metres]"})
     heading: float = field(default=0.0, metadata={"doc": "degrees clockwise from north (+y), 90 looks east"})
     pitch: float = field(default=0.0, metadata={"doc": "degrees, positive looks up, -90 straight down"})
     bank: float = field(default=0.0, metadata={"doc": "degrees, positive rolls the right side down"})
     fov: float | None = field(default=None, metadata={"doc": "horizontal field of view in degrees (or give zoom)"})
     zoom: float | None = field(default=None, metadata={"doc": "Terragen zoom; fov = 2·atan(1/zoom)"})
+    geo: bool | None = field(default=None, metadata={"doc": "position is [longitude, latitude, altitude] on the geo-referenced "
+                                                            "terrain (terrain: {dem: ...}); default: camera.geo"})
 
     def validate(self) -> list[tuple[str, str]]:
         problems = []
@@ -80,9 +83,24 @@ class CameraSection:
     hold: bool = field(default=False, metadata={"doc": "allow frames before the first or after the last keyframe (the camera "
                                                        "holds still there); without it such frames are a problem, unless "
                                                        "the terrain changes per frame"})
+    geo: bool = field(default=False, metadata={"doc": "keyframe positions are [longitude, latitude, altitude in metres], "
+                                                      "converted with the terrain's georef (terrain: {dem: ...}); a "
+                                                      "keyframe's own geo overrides it"})
+
+    def geo_keyframes(self) -> tuple[int, ...]:
+        """Indices of the inline keyframes whose positions are [lon, lat, alt]."""
+        return tuple(i for i, k in enumerate(self.keyframes) if (self.geo if k.geo is None else k.geo))
 
     def validate(self) -> list[tuple[str, str]]:
         out = []
+        if self.tgs and self.geo:
+            out.append(("geo", "geo keyframes are inline keyframes; a tgs script's positions are in terrain units"))
+        for i in self.geo_keyframes():
+            lon, lat, _ = self.keyframes[i].position
+            if not (-180.0 <= lon <= 360.0 and -90.0 <= lat <= 90.0):
+                out.append((f"keyframes[{i}].position", f"expected [longitude, latitude, altitude] with a longitude "
+                                                        f"of -180..360 and a latitude of -90..90 degrees, got "
+                                                        f"[{lon:g}, {lat:g}, ...]"))
         if self.tgs and self.keyframes:
             out.append(("tgs", "give keyframes or tgs, not both"))
         elif not self.tgs and not self.keyframes:
@@ -347,6 +365,16 @@ def _check_span(b: Builder, cam: CameraSection, frames: tuple[int, ...], span: t
                      "to allow that, or shorten frames)")
 
 
+def _check_geo(b: Builder, cam: CameraSection, terrain_section: TerrainSection) -> None:
+    """Keyframes in lon/lat need a terrain that knows where it lies on the Earth (a ``georef()``)."""
+    if callable(getattr(terrain_section.source, "georef", None)):
+        return  # its own validate has read the files' headers (a bad DEM is a problem at terrain.dem)
+    first = cam.geo_keyframes()[0]
+    where = "camera.geo" if cam.geo and cam.keyframes[first].geo is None else f"camera.keyframes[{first}].geo"
+    b.fail(where, f"geo keyframes give [longitude, latitude, altitude], which needs a geo-referenced terrain "
+                  f"(terrain: {{dem: {{path: ...}}}}); the {terrain_section.kind} terrain lies nowhere on the Earth")
+
+
 def _check_views(b: Builder, view: ViewSection, fovs: tuple[float, ...], frames: tuple[int, ...] | None) -> None:
     """What the rig makes of the path's cameras, before anything renders: the views it can build
     at the path's widest and narrowest field of view, their sizes, and the task count.
@@ -533,13 +561,15 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         parts["camera_span"] = cam.span()
         parts["camera_fovs"] = cam.fovs()
     fovs, span = parts.pop("camera_fovs", ()), parts.pop("camera_span", None)  # checks' inputs, not Spec fields
+    if cam is not None and not cam.tgs and cam.geo_keyframes() and "terrain" in parts:
+        _check_geo(b, cam, parts["terrain"])
     if "view" in parts:
         _check_views(b, parts["view"], fovs, parts.get("frames"))
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
     if parts.get("deliver") and "view" in parts and "render" in parts:
         images = deliver.frame_images(parts["view"], parts["render"], min(fovs) if fovs else 60.0)
-        deliver.check_deliverables(b, parts["deliver"], images, parts.get("frames"))
+        deliver.check_deliverables(b, parts["deliver"], images)
     if b.problems:
         raise SpecValidationError(sorted(b.problems, key=lambda p: p.line or 0))  # in file order
     return Spec(file=os.path.abspath(path), **parts)
