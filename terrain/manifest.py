@@ -34,6 +34,7 @@ SOURCES = Registry("terrain source", {
     "morph": "terrain.morph_sources:MorphSource",
     "sketch": "terrain.morph_sources:SketchSource",
     "points": "terrain.gridding:SpotHeightsSource",
+    "dem": "terrain.geo.source:DemSource",
 })
 
 ERODERS = Registry("erosion model", {

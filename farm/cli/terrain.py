@@ -65,37 +65,80 @@ def command() -> None:
 
 @command.command("info")
 @click.argument("files", metavar="FILE...", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option("--source-crs", default=None, metavar="CRS",
+              help="The CRS of a DEM that records none (XYZ, .asc without .prj): EPSG:4326 for lon/lat.")
 @handle_errors
-def info(files):
-    """Print each FILE's size, spacing and height range."""
+def info(files, source_crs):
+    """Print each FILE's size, spacing and height range; for a DEM (GeoTIFF with a CRS, .hgt, .asc with
+    .prj) its CRS, bounds in lon/lat, ground resolution at the centre and void count."""
     from terrain import read_info
+    from terrain.geo.readers import is_dem
 
     for k, path in enumerate(files):
         if k:
             click.echo("")
-        click.echo(read_info(path).describe())
+        if source_crs or is_dem(path):
+            from terrain.geo import dem_info
+
+            click.echo(dem_info(path, source_crs=source_crs).describe())
+        else:
+            click.echo(read_info(path).describe())
+
+
+#: The formats that keep a terrain's georef (CRS and place) and its filled-voids mask.
+_KEEP_GEOREF = (".exr", ".gtif", ".geotiff", ".asc")
+_KEEP_FILLED = (".exr",)
 
 
 @command.command("convert")
-@click.argument("src", metavar="IN", type=click.Path(dir_okay=False))
+@click.argument("src", metavar="IN...", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.argument("dst", metavar="OUT", type=click.Path(dir_okay=False))
-@click.option("--spacing", type=float, default=None, help="Grid spacing in metres, overriding what IN says.")
+@click.option("--spacing", type=float, default=None, help="Grid spacing in metres, overriding what IN says "
+              "(for a DEM: the output spacing; default its finest ground resolution).")
 @click.option("--height-range", callback=_floats(2), default=None, metavar="LO,HI",
               help="Heights of black and white for a 16-bit image or .r16 that does not record them.")
 @click.option("--fill-nodata", type=float, default=None, metavar="METRES",
               help="Height to write at no-data points when OUT cannot mark them (.ter); without it such a "
                    "conversion is refused.")
+@click.option("--crs", default=None, metavar="auto|utm|EPSG:…",
+              help="Reproject a DEM to this metric CRS [auto: the file's own if projected in metres, else the UTM "
+                   "zone of its centre]; any PROJ string or EPSG code.")
+@click.option("--source-crs", default=None, metavar="CRS", help="The CRS of a DEM that records none (EPSG:4326 for lon/lat).")
+@click.option("--resampling", type=click.Choice(["bilinear", "cubic", "cubic_spline", "lanczos", "nearest", "average"]),
+              default=None, help="How a DEM is resampled when reprojected [bilinear].")
+@click.option("--fill-voids/--no-fill-voids", default=None,
+              help="Fill a DEM's voids (−32768, nodata, NaN) from their edges, as gdal_fillnodata [fill].")
+@click.option("--max-fill-distance", type=float, default=None, metavar="CELLS",
+              help="Fill voids at most this many cells from data [100].")
+@click.option("--bbox", callback=_floats(4), default=None, metavar="W,S,E,N", help="Crop a DEM (lon/lat unless --bbox-crs).")
+@click.option("--bbox-crs", default=None, metavar="CRS", help="The CRS of --bbox: EPSG:4326, target (metres), or any.")
+@click.option("--size", type=int, default=None, help="Resample a DEM to this many grid points east-west.")
+@click.option("--units", type=click.Choice(["auto", "m", "ft", "us-ft"]), default=None,
+              help="A DEM's vertical units [auto: as the file says, else metres].")
+@click.option("--exaggeration", type=float, default=None, help="Multiply a DEM's heights by this [1].")
 @handle_errors
-def convert(src, dst, spacing, height_range, fill_nodata):
+def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resampling, fill_voids, max_fill_distance,
+            bbox, bbox_crs, size, units, exaggeration):
     """Convert the heightfield IN to OUT; both formats follow the extensions.
 
-    What OUT's format cannot keep (a georeferenced origin, no-data, precision)
-    is listed on stderr as warnings.
+    A DEM (a GeoTIFF with a CRS, SRTM .hgt, .asc with .prj, or several tiles
+    given as IN...) is reprojected to metres (terrain.geo) and OUT keeps its
+    georef where the format can (.exr, .gtif, .asc). What OUT's format cannot
+    keep (a georeferenced origin, no-data, precision) is listed on stderr as warnings.
     """
     from terrain.formats import convert as convert_file
     from terrain.formats import format_for
+    from terrain.geo.readers import is_dem
 
-    format_for(src)  # an unknown extension is the first thing to hear about
+    geo = {k: v for k, v in dict(crs=crs, source_crs=source_crs, resampling=resampling, fill_voids=fill_voids,
+                                   max_fill_distance=max_fill_distance, bbox=bbox, bbox_crs=bbox_crs, size=size,
+                                   units=units, exaggeration=exaggeration).items() if v is not None}
+    format_for(dst)  # an unknown extension is the first thing to hear about
+    if geo or len(src) > 1 or is_dem(src[0]):
+        _convert_dem(list(src), dst, spacing, fill_nodata, geo)
+        return
+    src = src[0]
+    format_for(src)
     refuse_overlap(with_sidecars(dst) if format_for(dst).name == "r16" else [dst], with_sidecars(src))
     options = {}
     if spacing is not None:
@@ -110,6 +153,40 @@ def convert(src, dst, spacing, height_range, fill_nodata):
     click.echo(f"{src} ({c.src_format}) → {dst} ({c.dst_format}): {nx} x {ny} points, {c.spacing:g} m apart, "
                f"heights {lo:.3f} .. {hi:.3f} m; largest change {c.largest_change:.4g} m "
                f"({format_for(dst).quantisation})")
+
+
+def _convert_dem(src: list[str], dst: str, spacing, fill_nodata, geo: dict) -> None:
+    """``farm terrain convert`` for DEMs: read, fill, reproject (terrain.geo), write OUT atomically."""
+    from terrain import TerrainParameterError, write_heightfield
+    from terrain.formats import format_for
+    from terrain.geo import DemSource
+
+    dem = DemSource(path=src[0] if len(src) == 1 else tuple(src), spacing=spacing, **geo)
+    refuse_overlap(with_sidecars(dst) if format_for(dst).name == "r16" else [dst], [*dem.inputs(), *with_sidecars(*src)])
+    problems = dem.validate()
+    if problems:
+        name, message = problems[0]
+        raise TerrainParameterError(f"--{name.replace('_', '-')}" if name != "path" else "IN", message)
+    hf = dem.build()
+    georef, ext = hf.metadata["georef"], os.path.splitext(dst)[1].lower()
+    if ext not in _KEEP_GEOREF:
+        click.echo(f"warning: {dst}: not kept: the georef ({georef.crs}, SW point {georef.offset[0]:.3f}, "
+                   f"{georef.offset[1]:.3f}); .exr, .gtif and .asc keep it", err=True)
+    if "filled" in hf.metadata and ext not in _KEEP_FILLED:
+        click.echo(f"warning: {dst}: not kept: the mask of filled voids; .exr keeps it", err=True)
+    options = {}
+    if hf.nodata is not None and not format_for(dst).keeps_nodata:
+        if fill_nodata is None:
+            raise TerrainParameterError("--fill-nodata", f"{int(hf.nodata.sum()):,} points are left without a height "
+                                                         f"and {format_for(dst).name} cannot mark them; give a height")
+        options["nodata_fill"] = float(fill_nodata)
+    write_heightfield(dst, hf, **options)
+    ny, nx = hf.shape
+    lo, hi = hf.height_range()
+    d = hf.metadata["dem"]
+    click.echo(f"{', '.join(src)} → {dst}: {nx} x {ny} points, {hf.spacing:g} m apart in {georef.crs} (SW point "
+               f"{georef.offset[0]:.3f}, {georef.offset[1]:.3f}), heights {lo:.3f} .. {hi:.3f} m; "
+               f"{d['voids']} voids, {d.get('filled', 0)} points filled")
 
 
 def _coerce(tp, text: str, name: str):

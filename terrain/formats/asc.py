@@ -163,11 +163,13 @@ def write_asc(path: str | os.PathLike, hf: Heightfield) -> None:
     if not np.all(np.isfinite(z)):
         raise TerrainFormatError(path, "heights contain NaN or infinity (mark such points as no-data)")
     half = 0.5 * hf.spacing
+    georef = hf.metadata.get("georef")  # a geo-referenced terrain is written at its place in its CRS
+    e0, n0 = georef.offset if georef is not None else (0.0, 0.0)
     buf = io.StringIO()
-    buf.write(f"ncols {nx}\nnrows {ny}\nxllcorner {hf.origin[0] - half!r}\nyllcorner {hf.origin[1] - half!r}\n")
+    buf.write(f"ncols {nx}\nnrows {ny}\nxllcorner {e0 + hf.origin[0] - half!r}\nyllcorner {n0 + hf.origin[1] - half!r}\n")
     buf.write(f"cellsize {float(hf.spacing)!r}\nNODATA_value {nodata:g}\n")
     np.savetxt(buf, z[::-1], fmt="%.9g")
-    crs = hf.metadata.get("crs")
+    crs = georef.crs if georef is not None else hf.metadata.get("crs")
     if crs:  # the .prj first: a grid never stands beside a stale .prj of another CRS
         from pyproj import CRS
 

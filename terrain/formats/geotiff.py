@@ -1,7 +1,15 @@
-"""GeoTIFF (.gtif, .geotiff) through rasterio, an optional extra (``pip install tgs-farm[geotiff]``).
+"""GeoTIFF (.gtif, .geotiff) through rasterio.
 
-Only north-up grids with square pixels are read; the origin is the centre of the
-south-west pixel in the file's CRS units (assumed metres).
+A GeoTIFF with a CRS is read as a DEM (terrain.geo): one already projected in
+metres as it is (exact heights, no resampling), any other — longitudes and
+latitudes above all — reprojected to the UTM zone of its centre, never taken as
+metres. The heightfield's origin is (0, 0) and ``metadata["georef"]`` says where
+that lies. A GeoTIFF without a CRS (as this writer makes for a terrain with no
+georef) is read as a north-up grid of square metre cells, its origin the centre
+of the south-west pixel.
+
+The writer keeps a terrain's georef: the CRS and the absolute position
+(``georef.offset`` + ``origin``).
 """
 from __future__ import annotations
 
@@ -17,10 +25,10 @@ __all__ = ["read_geotiff", "write_geotiff"]
 
 def _rasterio(path: str):
     try:
-        import rasterio  # optional extra
+        import rasterio
     except ImportError:
         raise TerrainFormatError(
-            path, "GeoTIFF needs rasterio, which is not installed (pip install 'tgs-farm[geotiff]'), or use .tif for a plain 16-bit TIFF"
+            path, "GeoTIFF needs rasterio, which is not installed (pip install rasterio), or use .tif for a plain 16-bit TIFF"
         ) from None
     return rasterio
 
@@ -30,12 +38,19 @@ def read_geotiff(path: str | os.PathLike) -> Heightfield:
     rasterio = _rasterio(path)
     try:
         with rasterio.open(path) as ds:
-            z = ds.read(1, masked=True)
+            has_crs = ds.crs is not None
             t = ds.transform
+            z = None if has_crs else ds.read(1, masked=True)
     except rasterio.errors.RasterioError as exc:
         raise TerrainFormatError(path, f"not a readable GeoTIFF ({exc})") from None
+    if has_crs:
+        from ..geo.dem import read_dem
+
+        hf = read_dem(path, fill_voids=False)
+        return Heightfield(hf.heights, hf.spacing, hf.origin, hf.nodata, {**hf.metadata, "format": "geotiff"})
     if t.b != 0 or t.d != 0 or not np.isclose(abs(t.a), abs(t.e)):
-        raise TerrainFormatError(path, "only north-up GeoTIFFs with square pixels are supported")
+        raise TerrainFormatError(path, "records no CRS, and its grid is not north-up with square cells: give the "
+                                       "DEM's CRS (terrain.geo.read_dem(path, source_crs=...))")
     ny = z.shape[0]
     spacing = abs(t.a)
     x0 = t.c + 0.5 * t.a
@@ -57,10 +72,14 @@ def write_geotiff(path: str | os.PathLike, hf: Heightfield) -> None:
 
     ny, nx = hf.shape
     s = hf.spacing
-    transform = from_origin(hf.origin[0] - 0.5 * s, hf.origin[1] + (ny - 0.5) * s, s, s)
+    georef = hf.metadata.get("georef")
+    e0, n0 = georef.offset if georef is not None else (0.0, 0.0)
+    crs = georef.crs if georef is not None else hf.metadata.get("crs")
+    transform = from_origin(e0 + hf.origin[0] - 0.5 * s, n0 + hf.origin[1] + (ny - 0.5) * s, s, s)
     z = hf.heights.astype(np.float32)
     if hf.nodata is not None:
         z = np.where(hf.nodata, np.float32(np.nan), z)
     with atomic_path(path) as tmp:
-        with rasterio.open(tmp, "w", driver="GTiff", width=nx, height=ny, count=1, dtype="float32", transform=transform, nodata=np.nan) as ds:
+        with rasterio.open(tmp, "w", driver="GTiff", width=nx, height=ny, count=1, dtype="float32", transform=transform,
+                           nodata=np.nan, crs=crs) as ds:
             ds.write(z[::-1], 1)

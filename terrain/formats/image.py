@@ -5,7 +5,9 @@ Images store the north edge first, so rows are flipped on the way in and out
 
 - **EXR**: one float32 channel ``Y`` in metres, exact; no-data is NaN; spacing
   and origin in the header attributes ``tgsfarm:spacing``, ``tgsfarm:origin_x``,
-  ``tgsfarm:origin_y``.
+  ``tgsfarm:origin_y``. A geo-referenced terrain (``metadata["georef"]``, see
+  terrain.geo) keeps it as ``tgsfarm:georef`` (JSON text), and its filled voids
+  (``metadata["filled"]``) as a second channel ``filled`` (1 where filled).
 - **PNG / TIFF**: one 16-bit channel; the height range, spacing and origin are a
   JSON object in the ImageDescription (PNG ``Description`` text chunk, TIFF tag
   270). Value v stands for ``lo + v/65535·(hi − lo)``, so heights come back within
@@ -118,7 +120,18 @@ def read_exr(path: str | os.PathLike) -> Heightfield:
     meta.update(read_sidecar(path))
     sp, origin = _geometry(meta, path)
     nan = np.isnan(z)
-    return Heightfield(z, sp, origin, nan if nan.any() else None, {"format": "exr"})
+    out: dict = {"format": "exr"}
+    if f"{_KEY}:georef" in m:
+        from ..geo.georef import GeoRef
+        from ..errors import TerrainParameterError
+
+        try:
+            out["georef"] = GeoRef.from_json(str(m[f"{_KEY}:georef"]))
+        except TerrainParameterError as exc:
+            raise TerrainFormatError(path, f"bad {_KEY}:georef attribute ({exc})") from None
+    if "filled" in img.channels:
+        out["filled"] = np.ascontiguousarray(img.channel("filled")[::-1] > 0.5)
+    return Heightfield(z, sp, origin, nan if nan.any() else None, out)
 
 
 def write_exr(path: str | os.PathLike, hf: Heightfield) -> None:
@@ -129,6 +142,14 @@ def write_exr(path: str | os.PathLike, hf: Heightfield) -> None:
     if hf.nodata is not None:
         z = np.where(hf.nodata, np.float32(np.nan), z)
     meta = {f"{_KEY}:spacing": float(hf.spacing), f"{_KEY}:origin_x": float(hf.origin[0]), f"{_KEY}:origin_y": float(hf.origin[1])}
+    georef = hf.metadata.get("georef")
+    if georef is not None:
+        meta[f"{_KEY}:georef"] = json.dumps(georef.to_json())
+    filled = hf.metadata.get("filled")
+    if filled is not None and np.shape(filled) == hf.shape:
+        pixels = np.stack([z, np.asarray(filled, np.float32)], axis=-1)[::-1]
+        _write(path, np.ascontiguousarray(pixels), channels=("Y", "filled"), metadata=meta)
+        return
     _write(path, np.ascontiguousarray(z[::-1]), channels=("Y",), metadata=meta)
 
 
@@ -143,6 +164,10 @@ def read_png16(
     else a sidecar, else :data:`DEFAULT_IMAGE_RANGE`.
     """
     path = os.fspath(path)
+    if path.lower().endswith((".tif", ".tiff")) and _is_geotiff(path):
+        from .geotiff import read_geotiff  # a DEM: its CRS says where it lies and in what units
+
+        return read_geotiff(path)
     img = _read(path, "PNG/TIFF")
     raw = _first_channel(path, img.pixels)[::-1]
     meta: dict = {}
@@ -163,6 +188,24 @@ def read_png16(
         return Heightfield(z, sp, origin, nan if nan.any() else None, out_meta)
     z, nodata, notes = dequantise16(np.rint(raw.astype(np.float64) * 65535.0), meta, height_range, path)
     return Heightfield(z, sp, origin, nodata, {**out_meta, **notes})
+
+
+def _is_geotiff(path: str) -> bool:
+    """Whether a TIFF carries a CRS or a geotransform (GeoTIFF tags), which this module's TIFFs never do."""
+    try:
+        import warnings
+
+        import rasterio
+        from rasterio.errors import NotGeoreferencedWarning, RasterioError
+    except ImportError:
+        return False
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                return ds.crs is not None or not ds.transform.is_identity
+    except RasterioError:
+        return False
 
 
 def write_png16(path: str | os.PathLike, hf: Heightfield) -> None:

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import TerrainFormatError
 
-__all__ = ["Raster", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic",
+__all__ = ["Raster", "is_dem", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic",
            "GDAL_EXTENSIONS", "HGT_SIZES", "vertical_factor"]
 
 #: Extensions read through GDAL (rasterio).
@@ -122,6 +122,24 @@ def _exists(path: str) -> None:
         raise TerrainFormatError(path, "is a directory, not a DEM file")
     if not os.path.exists(path):
         raise TerrainFormatError(path, "no such file")
+
+
+def is_dem(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a geo-referenced DEM (read through terrain.geo rather than as a plain heightfield):
+    an .hgt tile, a GeoTIFF or other GDAL raster with a CRS or geotransform, an .asc or XYZ file with a .prj."""
+    from ..formats.asc import prj_path
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".hgt":
+        return True
+    if ext in (".tif", ".tiff"):
+        from ..formats.image import _is_geotiff
+
+        return os.path.isfile(path) and _is_geotiff(path)
+    if ext in GDAL_EXTENSIONS:
+        return True
+    return ext in (".asc", ".xyz", ".csv", ".txt") and os.path.isfile(prj_path(path))
 
 
 def read_raster(path: str | os.PathLike, *, source_crs: str | None = None, header: bool = False) -> Raster:
