@@ -194,7 +194,9 @@ def label_contours(cs: ContourSet, *, size: float, spacing: float | None = None,
     ``size`` is the text height in metres (a label is about 0.64·size per character long plus a
     character's room either side). A label goes only where its stretch of line is nearly straight (its
     halves turn by at most ``max_turn`` degrees and it strays at most ``STRAY``·size from its chord), lies inside the
-    map, and keeps clear of labels already placed; its centre is a vertex of the line, so it is on the
+    map, and keeps clear of labels already placed and of the level's other lines (no vertex of another
+    line of its level, or of its own beyond the label's stretch, within the text's box: lines of other
+    levels may pass beneath it, as on printed maps); its centre is a vertex of the line, so it is on the
     contour at its elevation.
 
     Example
@@ -214,8 +216,30 @@ def label_contours(cs: ContourSet, *, size: float, spacing: float | None = None,
         raise TerrainParameterError("label_spacing", f"must be a positive length in metres, got {spacing}")
     if which == "none":
         return ()
+    from scipy.spatial import cKDTree
+
     xmin, ymin, xmax, ymax = cs.extent
     placed: list[ContourLabel] = []
+    # every vertex of every line, to keep other lines of the same level (touching at a saddle, or the
+    # line itself coming back) out from under a label's text; lines of other levels may pass beneath it
+    flat = [(k, n, line) for k, lines in enumerate(cs.lines) for n, line in enumerate(lines)]
+    if not flat:
+        return ()
+    vertices = np.concatenate([line for _, _, line in flat])
+    owner = np.repeat(np.arange(len(flat)), [len(line) for _, _, line in flat])
+    arcs = np.concatenate([_arc(line) for _, _, line in flat])
+    gid = {(k, n): g for g, (k, n, _) in enumerate(flat)}
+    level_of = np.array([k for k, _, _ in flat])[owner]
+    tree = cKDTree(vertices)
+
+    def text_box_is_clear(g: int, s: float, centre: np.ndarray, u: np.ndarray, half: float) -> bool:
+        hits = np.asarray(tree.query_ball_point(centre, math.hypot(half, 0.6 * size)), np.int64)
+        rel = vertices[hits] - centre
+        own = (owner[hits] == g) & (np.abs(arcs[hits] - s) <= half * 1.05 + 1e-9) | (level_of[hits] != flat[g][0])
+        along = rel[:, 0] * u[0] + rel[:, 1] * u[1]
+        across = rel[:, 0] * u[1] - rel[:, 1] * u[0]
+        return not np.any(~own & (np.abs(along) <= half) & (np.abs(across) <= 0.6 * size))
+
     for k, (level, lines) in enumerate(zip(cs.levels, cs.lines)):
         if which == "index" and not cs.is_index(k, index_every):
             continue
@@ -241,8 +265,10 @@ def label_contours(cs: ContourSet, *, size: float, spacing: float | None = None,
                     piece = _stretch(line, t, s - half, s + half)
                     if not _straight_enough(piece, size, max_turn):
                         continue
-                    dx, dy = piece[-1] - piece[0]
-                    angle = math.degrees(math.atan2(dy, dx))
+                    chord = piece[-1] - piece[0]
+                    if not text_box_is_clear(gid[(k, n)], s, line[v], chord / math.hypot(*chord), half):
+                        continue
+                    angle = math.degrees(math.atan2(chord[1], chord[0]))
                     if angle > 90:
                         angle -= 180
                     elif angle <= -90:
