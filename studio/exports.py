@@ -31,7 +31,7 @@ from .session import Session, key_json
 __all__ = ["safe_path", "save", "SAVE_KINDS", "import_tgs", "import_spec", "stroke_yaml", "stroke_svg",
            "camera_yaml", "spec_yaml", "tgs_text", "replay_commands"]
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,79}$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,79}")
 SAVE_KINDS = ("strokes", "terrain", "image", "spec", "tgs")
 _SVG_COLOUR = {"mountain": "#7a4a21", "river": "#1e64d2", "valley": "#2e7d32", "smooth": "#888888"}
 
@@ -42,7 +42,7 @@ def safe_path(folder: str, name: str, ext: str) -> str:
     The resolved path is checked to lie in the folder too (a symbolic link named like the file
     may point anywhere: it is refused).
     """
-    if not isinstance(name, str) or not _NAME.match(name):
+    if not isinstance(name, str) or not _NAME.fullmatch(name):  # fullmatch: "$" would let "x\n" through
         raise SaveNameError(str(name)[:80], "expected a plain name of letters, digits, '_' or '-' (at most 80, "
                                             "starting with a letter or digit), without a folder or an extension")
     root = os.path.realpath(folder)
@@ -277,7 +277,7 @@ def save(session: Session, folder: str, what: str, name: str, *, fmt: str = ".te
             return written + [path]
         if what == "tgs":
             path = safe_path(folder, name, ".tgs")
-            atomic_write_text(path, tgs_text(session, name), newline="")
+            atomic_write_text(path, tgs_text(session, name), newline="\r\n")  # Terragen is a Windows tool
             return [path]
     raise StudioInputError("what", f"expected one of {', '.join(SAVE_KINDS)}, got {what!r}")
 
