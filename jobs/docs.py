@@ -95,4 +95,18 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
         cls = [a for a in typing.get_args(typing.get_type_hints(ClusterSection)[sub.name]) if a is not type(None)][0]
         out.extend(["", f"### `cluster.{sub.name}`", "", _first_line(cls), ""] + _table(cls))
     out.extend(["", "## `execution`", "", _first_line(ExecutionSection), ""] + _table(ExecutionSection))
+    _delivery(out)
     return "\n".join(out) + "\n"
+
+
+def _delivery(out: list[str]) -> None:
+    """``deliver:`` (one table per kind of ``delivery.DELIVERABLES``) and ``qc:`` (docs/delivery.md)."""
+    from delivery import DELIVERABLES
+    from delivery.qc import QcSettings
+
+    out.extend(["", "## `deliver`", "", "A list of deliverables made from the finished frames, each one kind as its key: "
+                + ", ".join(f"`{{{k}: {{...}}}}`" for k in DELIVERABLES) + ". Names are unique; a movie goes to "
+                "`deliver/NAME.EXT`, a sequence to the folder `deliver/NAME/` (docs/delivery.md)."])
+    for name, cls in DELIVERABLES.items():
+        out.extend(["", f"### `deliver[].{name}`", "", _first_line(cls), ""] + _table(cls))
+    out.extend(["", "## `qc`", "", _first_line(QcSettings), ""] + _table(QcSettings))

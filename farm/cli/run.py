@@ -35,8 +35,29 @@ def command(spec, scheduler, workers, threads, retries, preview_every, no_progre
                      retries=ex.retries if retries is None else retries, allow_constant=ex.allow_constant,
                      preview_every=ex.preview_every if preview_every is None else preview_every, timeout=ex.timeout,
                      progress=not no_progress and sys.stderr.isatty())
+    for line in _deliverables(graph, result, job.output):
+        click.echo(line)
     click.echo(_summary(result, job.output))
     exit_for(result)
+
+
+def _deliverables(graph, result, output: str) -> list[str]:
+    """A line per ``deliver.*`` task: where the verified deliverable is, or why it was not made."""
+    import os
+
+    lines = []
+    for t in graph:
+        if t.kind != "deliver":
+            continue
+        name = t.id.removeprefix("deliver.")
+        if t.id in result.failed:
+            lines.append(f"not delivered: {name} (failed: see below)")
+        elif t.id in result.blocked:
+            lines.append(f"not delivered: {name} (blocked: a task it needs failed)")
+        elif t.outputs and all(os.path.exists(os.path.join(output, o)) for o in t.outputs):
+            where = t.outputs[0] if len(t.outputs) == 1 else os.path.dirname(t.outputs[0]) + "/"
+            lines.append(f"delivered: {os.path.join(output, where)}")
+    return lines
 
 
 def _summary(result, output: str) -> str:

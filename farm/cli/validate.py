@@ -26,3 +26,6 @@ def command(spec):
         sys.exit(EXIT_INPUT)
     click.echo(f"{spec}: valid ({len(job.frames)} frames, {job.view.kind} view, {job.terrain.kind} terrain, "
                f"{job.render.engine} renderer → {job.output})")
+    for kind, d in job.deliver:
+        what = f"{d.codec} movie" if kind == "movie" else f"{d.format} sequence"
+        click.echo(f"  delivers {d.name}: {what}")
