@@ -3,7 +3,18 @@
 The page has the summary of ``farm.status``, a thumbnail of every finished
 final frame, the failures with their logs, and one timeline per run (inline
 SVG: a row per worker, a bar per finished task, coloured by kind, with the
-task in its tooltip). It needs nothing but a browser: no script, no network.
+task in its tooltip), the picture checks (each QC report's numbers and each
+frame's journaled statistics) and a viewer (``farm/viewer/``): a dome master
+sequence on a virtual dome from an audience seat, a panorama to look around
+in, a stereo pair as anaglyph or side by side, with play, pause and scrub.
+It needs nothing but a browser: no network, no files beside it.
+
+The viewer's frames are downscaled JPEGs (cached in ``OUTPUT/.farm/<job>/viewer/``) embedded as data URLs (``viewer_size``
+pixels on the longer side, at most ``viewer_frames`` of them, evenly spaced):
+the viewer reads their pixels back from a canvas to remap them, which a
+browser allows from ``file://`` only for data URLs (a relative file would taint
+the canvas), and the page stays one file. At 512² a dome frame is about 50 kB,
+so the default 72 frames add a few megabytes.
 
 Thumbnails are PNGs made by ``projections.imageio`` (the one image I/O module)
 and cached in the job's state folder (``OUTPUT/.farm/<job>/thumbs/``) under a key of the frame's path, size,
@@ -41,9 +52,14 @@ from .status import STATES, Execution, JobStatus, _natural, format_status, job_s
 from .tasks.paths import output_path
 from projections.imageio import is_image_path
 
-__all__ = ["write_report", "render_report", "thumbnail", "ReportInfo", "Thumb", "KIND_COLOURS", "THUMBS_DIR"]
+__all__ = ["write_report", "render_report", "thumbnail", "ReportInfo", "Thumb", "KIND_COLOURS", "THUMBS_DIR",
+           "ViewerData", "viewer_data", "viewer_html", "VIEWER_SIZE", "VIEWER_FRAMES"]
+
+#: The viewer's frames: longer side in pixels, and how many at most.
+VIEWER_SIZE, VIEWER_FRAMES = 512, 72
 
 THUMBS_DIR = "thumbs"
+VIEWER_DIR = "viewer"  # the viewer's JPEGs, cached as the thumbnails are
 LOG_TAIL = 64 * 1024  # bytes of each log shown: the end, where the error is
 KIND_COLOURS = {"terrain": "#a0522d", "render": "#2f7ebc", "assemble": "#2ca25f"}
 _MORE_COLOURS = ("#9467bd", "#e6850e", "#17becf", "#d62728", "#7f7f7f", "#bcbd22")
@@ -107,7 +123,8 @@ def thumbnail(path: str, size: int = 160) -> np.ndarray:
 
 
 def write_report(root: str, path: str | None = None, *, size: int = 160, link: bool = False,
-                 now: float | None = None, job: str | None = None) -> ReportInfo:
+                 now: float | None = None, job: str | None = None, viewer: bool = True,
+                 viewer_size: int = VIEWER_SIZE, viewer_frames: int = VIEWER_FRAMES, fps: float = 12.0) -> ReportInfo:
     """Write the report of the job in ``root`` to ``path`` (default ``root/report.html``), atomically.
 
     Example
@@ -118,7 +135,9 @@ def write_report(root: str, path: str | None = None, *, size: int = 160, link: b
     st = job_status(root, now=now, job=job)
     path = os.path.abspath(path or os.path.join(st.root, "report.html"))
     thumbs, unreadable = _thumbnails(st, size, link, os.path.dirname(path))
-    page = render_report(st, thumbs, size)
+    qc = _qc_section(st)
+    view = viewer_data(st, viewer_size, viewer_frames, fps) if viewer else None
+    page = render_report(st, thumbs, size, viewer=view, qc=qc)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     atomic_write_text(path, page)
     return ReportInfo(path, sum(1 for t in thumbs if t.src), tuple(unreadable), len(st.failures), len(st.executions))
@@ -192,14 +211,14 @@ def _make_thumbnails(st: JobStatus, size: int, link: bool, page_dir: str, cache:
     return out, unreadable
 
 
-def _prune(cache: str, used: set[str]) -> None:
+def _prune(cache: str, used: set[str], suffix: str = ".png") -> None:
     # Thumbnails of frames since re-rendered (or gone) are no longer referenced.
     try:
         names = os.listdir(cache)
     except FileNotFoundError:
         return
     for name in names:
-        if name.endswith(".png") and name not in used:
+        if name.endswith(suffix) and name not in used:
             try:
                 os.unlink(os.path.join(cache, name))
             except FileNotFoundError:
@@ -227,18 +246,21 @@ svg text{font:11px system-ui,sans-serif;fill:#333}
 """
 
 
-def render_report(st: JobStatus, thumbs: list[Thumb], size: int = 160) -> str:
+def render_report(st: JobStatus, thumbs: list[Thumb], size: int = 160, *, viewer: "ViewerData | None" = None,
+                  qc: str = "") -> str:
     """The HTML page (a string) for ``st`` and its thumbnails, shown ``size`` pixels on the longer side."""
     e = html.escape
     title = f"farm report: {st.name}"
     parts = [
         "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-        f"<title>{e(title)}</title><style>{_CSS}</style></head><body>",
+        f"<title>{e(title)}</title><style>{_CSS}{_viewer_asset('viewer.css') if viewer else ''}</style></head><body>",
         f"<h1>{e(title)}</h1>",
         f'<p class="muted">{e(st.root)} · written {e(time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(st.now)))}</p>',
         '<h2 id="summary">Summary</h2>', _summary_table(st),
         f'<pre class="summary">{e(format_status(st))}</pre>',
         f'<h2 id="frames">Frames ({sum(1 for t in thumbs if t.src)} finished)</h2>', _grid(thumbs, size),
+        *((f'<h2 id="viewer">Viewer ({e(viewer.describe())})</h2>', viewer_html(viewer)) if viewer else ()),
+        *((f'<h2 id="qc">Picture checks</h2>', qc) if qc else ()),
         f'<h2 id="failures">Failures ({len(st.failures)})</h2>', _failures(st), _retried(st),
         '<h2 id="timeline">Timeline</h2>', _timelines(st),
         "</body></html>",
@@ -405,3 +427,208 @@ def _tick(span: float) -> float:
 
 def _fmt_tick(t: float) -> str:
     return f"{t:g}" if t < 1000 else f"{t:.0f}"
+
+
+# -- the viewer -------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ViewerData:
+    """What the viewer shows: ``layout`` (fisheye, equirect or flat), the dome's tilt and aperture,
+    the playback rate, and the frames (``frame``, ``src`` a data URL, ``right`` the right eye's)."""
+
+    layout: str
+    frames: tuple[dict, ...]
+    tilt: float = 0.0
+    aperture: float = 180.0
+    fps: float = 12.0
+    of: int = 0  # how many frames the job has finished (the viewer may show fewer)
+
+    @property
+    def stereo(self) -> bool:
+        return any("right" in f for f in self.frames)
+
+    def describe(self) -> str:
+        what = {"fisheye": f"dome master, {self.aperture:g}° tilted {self.tilt:g}°", "equirect": "panorama",
+                "flat": "flat frames"}[self.layout]
+        shown = f"{len(self.frames)} of {self.of} frames" if self.of > len(self.frames) else f"{len(self.frames)} frames"
+        return f"{what}{', stereo pairs' if self.stereo else ''}, {shown}"
+
+    def to_json(self) -> dict:
+        pitch = (90.0 - self.tilt) / 2 if self.layout == "fisheye" else 0.0
+        return {"layout": self.layout, "tilt": self.tilt, "aperture": self.aperture, "fps": self.fps,
+                "pitch": pitch, "frames": list(self.frames)}
+
+
+def _viewer_asset(name: str) -> str:
+    from .viewer import asset
+
+    return asset(name)
+
+
+def _pair(paths: list[str]) -> tuple[str, str] | None:
+    """(left, right) when two paths differ only by an eye letter (L / R), else None."""
+    if len(paths) != 2 or len(paths[0]) != len(paths[1]):
+        return None
+    diff = [i for i, (a, b) in enumerate(zip(*paths)) if a != b]
+    if len(diff) != 1 or {paths[0][diff[0]], paths[1][diff[0]]} != {"L", "R"}:
+        return None
+    return tuple(sorted(paths, key=lambda p: p[diff[0]] != "L"))  # type: ignore[return-value]
+
+
+def viewer_data(st: JobStatus, size: int = VIEWER_SIZE, count: int = VIEWER_FRAMES, fps: float = 12.0) -> ViewerData | None:
+    """The viewer's frames (JPEG data URLs, cached beside the thumbnails) and layout; None without frames.
+
+    The layout comes from the first frame's own metadata (the ``tgs:assembly``, ``tgs:tilt`` and
+    ``tgs:aperture`` the assemble task writes; PNG keeps only the kind, then the tilt starts at 0 and
+    the viewer's slider sets it).
+    """
+    per_frame: dict[int | None, list[str]] = {}
+    for frame, rel in _final_outputs(st):
+        per_frame.setdefault(frame, []).append(rel)
+    items = [(f, rels) for f, rels in per_frame.items() if f is not None] or list(per_frame.items())
+    if not items:
+        return None
+    if len(items) > count:
+        step = (len(items) - 1) / max(1, count - 1)
+        items = [items[round(k * step)] for k in range(count)]
+    cache = os.path.join(state_dir(st.root, st.namespace), VIEWER_DIR)
+    scratch = None if _writable(cache) else tempfile.TemporaryDirectory(prefix="farm-viewer-")
+    try:
+        if scratch is not None:
+            cache = scratch.name
+        frames, meta, used = [], None, set()
+        for frame, rels in items:
+            pair = _pair(rels)
+            entry = {"frame": frame}
+            try:
+                if meta is None:
+                    meta = read_image(output_path(st.root, pair[0] if pair else rels[0])).metadata
+                entry["src"] = _jpeg(st.root, pair[0] if pair else rels[0], size, cache, used)
+                if pair:
+                    entry["right"] = _jpeg(st.root, pair[1], size, cache, used)
+            except (ImageIOError, OSError, FarmError):
+                continue  # the frame grid says why it does not show
+            frames.append(entry)
+        if scratch is None:
+            _prune(cache, used, ".jpg")
+    finally:
+        if scratch is not None:
+            scratch.cleanup()
+    if not frames:
+        return None
+    meta = meta or {}
+    kind = str(meta.get("tgs:assembly", ""))
+    layout = kind if kind in ("fisheye", "equirect") else "flat"
+    tilt = float(meta.get("tgs:tilt", 0.0)) if layout == "fisheye" else 0.0
+    aperture = float(meta.get("tgs:aperture", 180.0)) if layout == "fisheye" else 180.0
+    return ViewerData(layout, tuple(frames), tilt, aperture, fps, len(per_frame))
+
+
+def _jpeg(root: str, rel: str, size: int, cache: str, used: set[str]) -> str:
+    full = output_path(root, rel)
+    stat = os.stat(full)
+    key = f"{_THUMB_VERSION}\0viewer\0{rel}\0{stat.st_size}\0{stat.st_mtime_ns}\0{size}"
+    path = os.path.join(cache, hashlib.sha256(key.encode()).hexdigest()[:24] + ".jpg")
+    used.add(os.path.basename(path))
+    if not os.path.exists(path):
+        write_image(path, thumbnail(full, size), ("R", "G", "B"), {"Compression": "jpeg:85"}, bits=8)
+    with open(path, "rb") as fh:
+        return "data:image/jpeg;base64," + base64.b64encode(fh.read()).decode("ascii")
+
+
+def viewer_html(view: ViewerData, width: int = 720, height: int = 450) -> str:
+    """The viewer's block: its controls, its data (JSON) and its script, all inline."""
+    import json
+
+    extra = ""
+    if view.layout == "fisheye":
+        extra += (f'<label>dome tilt <input class="tilt" type="range" min="0" max="90" step="1" value="{view.tilt:g}">'
+                  '</label><label>seat <input class="seat" type="range" min="0" max="0.8" step="0.05" value="0">'
+                  '</label>')
+    if view.layout != "flat":
+        extra += '<label>fov <input class="fov" type="range" min="30" max="150" step="1" value="100"></label>'
+    if view.stereo:
+        extra += ('<select class="stereo" aria-label="stereo"><option value="anaglyph">anaglyph (red/cyan)</option>'
+                  '<option value="side_by_side">side by side</option></select>')
+    hint = {"fisheye": "drag to look around the dome from the audience seat (seat: radii behind the centre)",
+            "equirect": "drag to look around", "flat": "the frames as rendered"}[view.layout]
+    block = (_viewer_asset("viewer.html").replace("{layout}", view.layout).replace("{width}", str(width))
+             .replace("{height}", str(height)).replace("{extra}", extra).replace("{hint}", html.escape(hint)))
+    data = json.dumps(view.to_json(), separators=(",", ":")).replace("</", "<\\/")
+    return (block + f'<script type="application/json" id="tgs-viewer-data">{data}</script>'
+            + f"<script id=\"tgs-viewer-script\">{_viewer_asset('viewer.js')}</script>")
+
+
+# -- picture checks ---------------------------------------------------------------------------------------
+def _qc_section(st: JobStatus) -> str:
+    """Each QC report's checks (the qc tasks' JSON) and each final frame's journaled statistics."""
+    from .status import load_job
+
+    try:
+        loaded = load_job(st.root, st.namespace)
+    except FarmError:
+        return ""
+    e = html.escape
+    out = []
+    for tid, info in sorted(loaded.state.tasks.items()):
+        if not tid.startswith("qc."):
+            continue
+        meta = info.last_done.meta.get("qc", {}) if info.last_done is not None else {}
+        rel = meta.get("report") or f"qc/{tid[3:]}.json"
+        out.append(_qc_report_table(tid, st.root, rel, info.state))
+    rows = []
+    for tid, info in loaded.state.tasks.items():
+        stats = info.last_done.meta.get("qc") if info.state == "done" and info.last_done is not None else None
+        if not isinstance(stats, dict) or "mean_luminance" not in stats or tid.startswith("qc."):
+            continue
+        frame = kind_frame_of(tid)
+        problems = stats.get("problems") or []
+        cells = [_num(stats.get("mean_luminance")), _num(stats.get("min")), _num(stats.get("max")),
+                 f'{stats.get("nan", 0)} / {stats.get("inf", 0)}', _pct(stats.get("black_share")),
+                 _pct(stats.get("clipped_share"))]
+        rows.append((frame, f'<tr><td>{e(tid)}</td>' + "".join(f"<td>{c}</td>" for c in cells)
+                     + f'<td class="{"bad" if problems else "ok"}">{e("; ".join(problems)) or "ok"}</td></tr>'))
+    if rows:
+        rows.sort(key=lambda r: (r[0] is None, r[0] or 0))
+        out.append('<details class="qc"><summary>frame statistics (journaled with each frame)</summary><table>'
+                   "<tr><th>task</th><th>mean luminance</th><th>min</th><th>max</th><th>NaN / Inf</th>"
+                   "<th>black</th><th>clipped</th><th>problems</th></tr>" + "".join(r for _, r in rows) + "</table></details>")
+    return "".join(out)
+
+
+def kind_frame_of(tid: str) -> int | None:
+    parts = tid.split(".")
+    return int(parts[1]) if len(parts) > 1 and parts[1].isdigit() else None
+
+
+def _qc_report_table(tid: str, root: str, rel: str, state: str) -> str:
+    import json
+
+    e = html.escape
+    try:
+        with open(output_path(root, rel), encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError, FarmError):
+        return f'<p class="qc">{e(tid)} ({e(state)}): <span class="muted">no report at {e(rel)}</span></p>'
+    verdict = "passed" if data.get("passed") else "FAILED"
+    parts = [f'<p class="qc"><b>{e(tid)}</b> ({e(state)}): <span class="{"ok" if data.get("passed") else "bad"}">'
+             f"{verdict}</span> · {e(rel)}</p>"]
+    for view, rep in (data.get("views") or {"main": data}).items():
+        rows = []
+        for c in rep.get("checks", []):
+            flagged = ", ".join(f'{f["frame"]}' + (f' ({e(f["note"])})' if f.get("note") else "")
+                                for f in c.get("flagged", [])[:20])
+            status = "skipped: " + c["skipped"] if c.get("skipped") else ("ok" if c.get("passed") else "flagged " + flagged)
+            rows.append(f'<tr><td>{e(c["name"])}</td><td>{_num(c.get("value"))}</td><td>{_num(c.get("threshold"))}</td>'
+                        f'<td class="{"ok" if c.get("passed") else "bad"}">{e(status)}</td>'
+                        f'<td class="muted">{e(c.get("about", ""))}</td></tr>')
+        parts.append(f'<table class="qc"><tr><th>{e(view)}: check</th><th>value</th><th>threshold</th><th>result</th>'
+                     f'<th>what the number is</th></tr>{"".join(rows)}</table>')
+    return "".join(parts)
+
+
+def _num(v) -> str:
+    return "–" if v is None else f"{v:.4g}" if isinstance(v, float) else html.escape(str(v))
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.2f}%"
