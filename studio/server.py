@@ -83,7 +83,7 @@ async def _guard(request: web.Request, handler):
         return web.Response(status=403, text="403: this studio page needs the token in the URL farm studio printed\n")
     try:
         response = await handler(request)
-    except (StudioError, _user_errors()) as exc:
+    except (StudioError, *_user_errors()) as exc:
         response = web.json_response({"error": str(exc)}, status=400)
     response.headers["Cache-Control"] = "no-store"
     response.headers["X-Content-Type-Options"] = "nosniff"
@@ -338,12 +338,14 @@ class Server:
         if not os.path.isdir(folder):
             raise StudioInputError("folder", f"not a folder: {folder}")
         self.token = token or secrets.token_urlsafe(24)
+        self.folder = os.path.realpath(folder)
         self.app = make_app(session, folder, self.token, max_body=max_body)
         self.session = session
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.sock.bind(("127.0.0.1", int(port)))
+            self.sock.listen(128)  # connections wait in the backlog until the loop serves them
         except OSError as exc:
             self.sock.close()
             raise StudioInputError("port", f"cannot listen on 127.0.0.1:{port}: {exc.strerror or exc}") from None
