@@ -90,12 +90,13 @@ def points_to_raster(points: np.ndarray, path: str = "<points>") -> tuple[np.nda
         if u.size < 2:
             raise TerrainFormatError(path, "points do not span a 2-D grid (one row or column only)")
         step = float(np.min(np.diff(u)))
+        step = float(u[-1] - u[0]) / round(float(u[-1] - u[0]) / step)  # the mean step: printed digits round each one
         f = (c - u[0]) / step
         if not f.max() < _MAX_SIDE:  # refuse before asking for a grid of that size
             raise TerrainFormatError(path, f"the points span {f.max() + 1:.6g} grid steps of {step:g}; at most "
                                            f"{_MAX_SIDE} points each way")
         k = np.rint(f).astype(np.int64)
-        if np.max(np.abs(f - k)) > 1e-6:
+        if np.max(np.abs(f - k)) > 1e-4:
             raise TerrainFormatError(path, "points are scattered, not on a regular grid; grid them first (terrain.gridding)")
         steps.append(step)
         index.append(k)

@@ -148,8 +148,12 @@ def _bbox_in(src, crs_out: str, path: str) -> tuple[float, float, float, float]:
     parse_crs(src.bbox_crs, "bbox_crs")
     bx, by = _transform_points(src.bbox_crs, crs_out, x, y)
     if not (np.isfinite(bx).all() and np.isfinite(by).all()):
-        raise TerrainFormatError(path, f"bbox {list(src.bbox)} ({src.bbox_crs}) cannot be projected to {crs_out}")
+        raise TerrainFormatError(path, f"bbox {_show_bbox(src.bbox)} ({src.bbox_crs}) cannot be projected to {crs_out}")
     return float(bx.min()), float(by.min()), float(bx.max()), float(by.max())
+
+
+def _show_bbox(bbox) -> str:
+    return "[" + ", ".join(f"{float(v):g}" for v in bbox) + "]"
 
 
 def _lonlat_bounds(header: Raster) -> tuple[float, float, float, float]:
@@ -160,7 +164,7 @@ def _lonlat_bounds(header: Raster) -> tuple[float, float, float, float]:
 
 def _bbox_outside(header: Raster, src) -> TerrainFormatError:
     w, s, e, n = _lonlat_bounds(header)
-    return TerrainFormatError(header.path, f"bbox {list(src.bbox)} ({src.bbox_crs}) lies outside the data, which covers "
+    return TerrainFormatError(header.path, f"bbox {_show_bbox(src.bbox)} ({src.bbox_crs}) lies outside the data, which covers "
                                            f"longitudes {w:.6f}..{e:.6f} and latitudes {s:.6f}..{n:.6f}")
 
 
@@ -203,7 +207,7 @@ def plan_grid(header: Raster, src) -> Grid:
         grid = Grid(target, s, x0, y0, nx, ny)
     if grid.nx < 2 or grid.ny < 2:
         if src.bbox is not None:
-            raise TerrainFormatError(header.path, f"bbox {list(src.bbox)} holds {max(grid.nx, 0)} × {max(grid.ny, 0)} "
+            raise TerrainFormatError(header.path, f"bbox {_show_bbox(src.bbox)} holds {max(grid.nx, 0)} × {max(grid.ny, 0)} "
                                                   f"grid points of {grid.spacing:g} m; a terrain needs at least 2 × 2")
         raise TerrainFormatError(header.path, f"the data spans fewer than 2 × 2 grid points of {grid.spacing:g} m")
     if grid.nx > 65536 or grid.ny > 65536:
@@ -289,7 +293,7 @@ def read_dem(path: str | os.PathLike | list | tuple, **options) -> Heightfield:
         src = DemSource(path=paths, **options)
     except TypeError as exc:
         raise TerrainParameterError("options", str(exc)) from None
-    problems = src.validate()
+    problems = src.settings_problems()  # the files' own problems come from the readers, naming the file
     if problems:
         name, message = problems[0]
         raise TerrainParameterError(name, message)

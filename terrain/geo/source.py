@@ -69,6 +69,21 @@ class DemSource:
     def validate(self) -> list[tuple[str, str]]:
         """Problems with the settings and, cheaply, the files (headers, CRSs, the bbox against the data)."""
         from ..errors import TerrainError
+
+        out = self.settings_problems()
+        if out or not all(os.path.isfile(p) for p in self.paths):
+            missing = [p for p in self.paths if p and not os.path.isfile(p)]
+            return out + [("path", f"no such file: {p}") for p in missing]
+        try:  # the headers, the CRSs and the grid: what the planner and the build will need
+            self.georef()
+        except TerrainError as exc:
+            field_name = "bbox" if getattr(exc, "message", "").startswith("bbox") else "path"
+            out.append((field_name, str(exc)))
+        return out
+
+    def settings_problems(self) -> list[tuple[str, str]]:
+        """Problems with the settings alone (no file is read)."""
+        from ..errors import TerrainError
         from .georef import parse_crs
 
         out: list[tuple[str, str]] = []
@@ -95,14 +110,6 @@ class DemSource:
             if not (w < e and s < n):
                 out.append(("bbox", f"expected [west, south, east, north] with west < east and south < north, "
                                     f"got {list(self.bbox)}"))
-        if out or not all(os.path.isfile(p) for p in self.paths):
-            missing = [p for p in self.paths if p and not os.path.isfile(p)]
-            return out + [("path", f"no such file: {p}") for p in missing]
-        try:  # the headers, the CRSs and the grid: what the planner and the build will need
-            self.georef()
-        except TerrainError as exc:
-            field_name = "bbox" if getattr(exc, "message", "").startswith("bbox") else "path"
-            out.append((field_name, str(exc)))
         return out
 
     def inputs(self) -> tuple[str, ...]:
