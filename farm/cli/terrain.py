@@ -271,10 +271,22 @@ def generate(kind, out, params):
 @click.option("--picture", type=click.Path(dir_okay=False), default=None,
               help="Toolpath picture (PNG) [OUT's name with .toolpath.png, e.g. dem.toolpath.png for dem.nc].")
 @click.option("--no-picture", is_flag=True, help="Do not draw the toolpath picture.")
+@click.option("--engrave", "engrave", multiple=True, type=click.Path(dir_okay=False), metavar="FEATURES",
+              help="Engrave the lines of this GeoJSON/GeoPackage/Shapefile/GPX file after finishing "
+                   "(repeatable; IN must be georeferenced).")
+@click.option("--engrave-layer", default=None, help="Only this layer of the --engrave files [all].")
+@click.option("--engrave-tool", type=click.Choice(["vbit", "ball"]), default="vbit", show_default=True,
+              help="Engraving cutter: a V-bit or a ball end.")
+@click.option("--engrave-depth", type=float, default=0.3, show_default=True, help="Groove depth below the surface, mm.")
+@click.option("--engrave-radius", type=float, default=1.5, show_default=True,
+              help="Engraving cutter radius (a V-bit's at the top of its cone), mm.")
+@click.option("--engrave-angle", type=float, default=60.0, show_default=True, help="V-bit included angle, degrees.")
 @handle_errors
 def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, stepover, rough_stepover, stepdown,
-         allowance, safe_height, resolution, feed, plunge_feed, spindle, no_roughing, nodata, margin, picture, no_picture):
-    """G-code that mills the terrain IN from a block with a ball-end cutter (roughing, then finishing)."""
+         allowance, safe_height, resolution, feed, plunge_feed, spindle, no_roughing, nodata, margin, picture, no_picture,
+         engrave, engrave_layer, engrave_tool, engrave_depth, engrave_radius, engrave_angle):
+    """G-code that mills the terrain IN from a block with a ball-end cutter (roughing, then finishing, then
+    engraving the --engrave lines)."""
     from terrain import read_heightfield
     from terrain.milling import MillSettings, plan_milling, render_toolpath, write_gcode
 
@@ -282,15 +294,18 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
                             rough_tool_radius=rough_tool_radius, stepover=stepover, rough_stepover=rough_stepover,
                             stepdown=stepdown, allowance=allowance, safe_height=safe_height, resolution=resolution,
                             feed=feed, plunge_feed=plunge_feed, spindle=spindle, roughing=not no_roughing,
-                            nodata=nodata, margin=margin)
+                            nodata=nodata, margin=margin, engrave_tool=engrave_tool, engrave_depth=engrave_depth,
+                            engrave_radius=engrave_radius, engrave_angle=engrave_angle)
     problems = settings.validate()
     if problems:
         raise click.BadParameter("; ".join(f"{k.replace('_', '-')}: {m}" for k, m in problems))
     if not no_picture:
         # not OUT's stem + .png: for `mill dem.png dem.nc` that is the input itself
         picture = picture or toolpath_picture_name(out)
-    refuse_overlap([out, None if no_picture else picture], with_sidecars(src))
-    job = plan_milling(read_heightfield(src), settings)
+    refuse_overlap([out, None if no_picture else picture], [*with_sidecars(src), *engrave])
+    hf = read_heightfield(src)
+    lines = _engrave_lines(src, hf, engrave, engrave_layer) if engrave else None
+    job = plan_milling(hf, settings, engrave=lines)
     for warning in job.warnings:
         click.echo(f"warning: {warning}", err=True)
     write_gcode(out, job)
@@ -298,9 +313,33 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
     mx, my, relief = st["model_mm"]
     click.echo(f"{out}: model {mx:.1f} x {my:.1f} mm, relief {relief:.1f} mm ({st['scale_mm_per_m'] * 1000:.4g} mm/km), "
                f"{st['cuts']} cuts, {st['feed_length_mm'] / 1000:.1f} m of feed, about {st['estimated_minutes']:.0f} min")
+    engraved = [p for p in job.passes if p.name == "engraving"]
+    if engrave:
+        click.echo(f"{out}: engraving {sum(len(p.cuts) for p in engraved)} cuts with a {settings.engrave_tool} "
+                   f"{settings.engrave_depth:g} mm deep")
     if not no_picture:
         render_toolpath(job, picture)
         click.echo(f"{picture}: toolpath picture")
+
+
+def _engrave_lines(src: str, hf, paths, layer):
+    """The lines (and polygon rings) of the --engrave files, in the terrain's metres."""
+    from terrain.errors import FeatureFileError
+    from terrain.geo.vectors import read_features
+
+    georef = hf.metadata.get("georef")
+    if georef is None:
+        raise click.BadParameter(f"{src} has no georeference (a CRS and a position), so the features' coordinates "
+                                 f"cannot be placed on it; engrave on a DEM read with its CRS (a GeoTIFF, .hgt, "
+                                 f".asc with .prj: docs/terrain-geo.md)", param_hint="--engrave")
+    lines = []
+    for path in paths:
+        features = read_features(path, georef, layer=layer)
+        found = [l.xy for l in features.lines] + [r for p in features.polygons for r in p.xy]
+        if not found:
+            raise FeatureFileError(path, "no lines or polygons to engrave (points only?); expected a line or polygon")
+        lines += found
+    return lines
 
 
 def toolpath_picture_name(out: str) -> str:

@@ -54,14 +54,16 @@ def gcode_text(job: MillJob) -> str:
     out += ["G21 G90 G17 G94", f"G0 Z{safe:.3f}"]
     tool_on = None
     for p in job.passes:
-        if tool_on is not None and not math.isclose(tool_on, p.tool_radius):
+        cutter = (p.tool, p.tool_radius, p.angle)
+        if tool_on is not None and not (tool_on[0] == p.tool and math.isclose(tool_on[1], p.tool_radius)
+                                        and tool_on[2] == p.angle):
             out += ["M5", f"G0 Z{safe:.3f}",
-                    f"M0 (change to a ball-end cutter of radius {p.tool_radius:g} mm; {z_reference_note(job, 'it')})"]
+                    f"M0 (change to a {p.cutter()}; {z_reference_note(job, 'it')})"]
             tool_on = None
-        out.append(f"({p.name}: ball-end radius {p.tool_radius:g} mm, {len(p.cuts)} cuts)")
+        out.append(f"({p.name}: {p.describe()}, {len(p.cuts)} cuts)")
         if tool_on is None:
             out.append(f"M3 S{s.spindle:.0f}")
-            tool_on = p.tool_radius
+            tool_on = cutter
         for cut in p.cuts:
             x0, y0, z0 = cut[0]
             out.append(f"G0 X{x0:.3f} Y{y0:.3f}")

@@ -85,6 +85,8 @@ class Model:
     scale: float  # mm of model per metre of terrain
     holes: int  # no-data cells
     warnings: tuple[str, ...]
+    nodes: np.ndarray | None = None  # G-code Z at the terrain's grid points (holes filled or at the stock top), [y, x]
+    cell: float = 0.0  # mm between the terrain's grid points on the model
 
 
 def _heights(hf: Heightfield, s: MillSettings) -> tuple[np.ndarray, np.ndarray]:
@@ -162,4 +164,5 @@ def sample_model(hf: Heightfield, s: MillSettings) -> Model:
     uy = np.unique(np.concatenate([yq, np.arange(ny) * cell]))
     ux, uy = ux[ux <= mx + 1e-9], uy[uy <= my + 1e-9]
     cell_max = cell_max_1d(cell_max_1d(interp(uy, ux), ux, xq, 1), uy, yq, 0)
-    return Model(interp(yq[::f], xq[::f]), cell_max, (rx, ry), (ox, oy), (mx, my, relief), scale, n_holes, tuple(warnings))
+    return Model(interp(yq[::f], xq[::f]), cell_max, (rx, ry), (ox, oy), (mx, my, relief), scale, n_holes, tuple(warnings),
+                 node_z, cell)

@@ -13,7 +13,8 @@ __all__ = ["render_toolpath"]
 
 
 def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) -> None:
-    """A PNG of the job: plan view of both passes over the surface, and a section through the middle."""
+    """A PNG of the job: plan view of the passes over the surface (engraved lines too), and a section through
+    the middle of the raster passes."""
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -32,11 +33,11 @@ def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) ->
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw={"width_ratios": [1, 1.2]})
     ax.imshow(job.surface, origin="lower", extent=(ox, ox + mx, oy, oy + my), cmap="terrain")
     ax.add_patch(Rectangle((0, 0), sx, sy, fill=False, color="tab:brown", lw=0.8, label="stock"))
-    colours = {"roughing": "tab:orange", "finishing": "black"}
+    colours = {"roughing": "tab:orange", "finishing": "black", "engraving": "tab:blue"}
     for p in job.passes:
         for k, cut in enumerate(p.cuts):
-            ax.plot(cut[:, 0], cut[:, 1], lw=0.25 if p.name == "finishing" else 0.6, color=colours.get(p.name, "blue"),
-                    label=f"{p.name} (r {p.tool_radius:g} mm)" if k == 0 else None)
+            ax.plot(cut[:, 0], cut[:, 1], lw={"finishing": 0.25, "engraving": 1.0}.get(p.name, 0.6),
+                    color=colours.get(p.name, "blue"), label=f"{p.name} (r {p.tool_radius:g} mm)" if k == 0 else None)
     ax.set(title="toolpath, plan view (mm)", xlabel="X", ylabel="Y", xlim=(-2, sx + 2), ylim=(-2, sy + 2))
     rapids = []
     for p in job.passes:
@@ -49,14 +50,15 @@ def render_toolpath(job: MillJob, path: str | os.PathLike, *, dpi: int = 110) ->
             ax.plot(seg[:, 0], seg[:, 1], color="tab:red", lw=0.8, ls="--")
         ax.plot([], [], color="tab:red", lw=0.8, ls="--", label=f"rapids at Z {s.safe_height:g}")
     ax.legend(loc="upper right", fontsize=8)
-    fin = job.passes[-1]
+    rasters = [p for p in job.passes if p.name in ("roughing", "finishing")]  # engraving follows lines, not rows
+    fin = rasters[-1]
     lines_y = np.unique(np.concatenate([c[:, 1] for c in fin.cuts]))
     y_mid = float(lines_y[np.argmin(np.abs(lines_y - (oy + my / 2)))])
     row = min(max(int(round((y_mid - oy) / ry)), 0), ny - 1)
     xs = ox + np.arange(nx) * rx
     bx.fill_between(xs, -s.stock[2], job.surface[row], color="0.85", label="terrain (model)")
     bx.plot(xs, job.surface[row], color="0.45", lw=0.8)
-    for p in job.passes:
+    for p in rasters:
         ys = np.unique(np.concatenate([c[1:, 1][(np.diff(c[:, 1]) == 0) & (np.diff(c[:, 0]) != 0)] for c in p.cuts]))
         y_line = ys[np.argmin(np.abs(ys - y_mid))]  # the raster line (not a link along the edge) nearest the middle
         deepest = _lowest_along(p.cuts, y_line, xs)  # the lowest the tool got at each X over all layers

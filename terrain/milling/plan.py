@@ -22,6 +22,20 @@ class MillPass:
     name: str
     tool_radius: float
     cuts: tuple[np.ndarray, ...]
+    tool: str = "ball"  # "ball" (a ball end) or "vbit" (a V-shaped cutter of ``angle`` degrees, tool_radius at its top)
+    angle: float | None = None
+
+    def describe(self) -> str:
+        """The cutter in words, as the G-code comments name it."""
+        if self.tool == "vbit":
+            return f"V-bit {self.angle:g} degrees, radius {self.tool_radius:g} mm"
+        return f"ball-end radius {self.tool_radius:g} mm"
+
+    def cutter(self) -> str:
+        """The cutter as a tool change asks for it."""
+        if self.tool == "vbit":
+            return f"V-bit of {self.angle:g} degrees included angle, radius {self.tool_radius:g} mm"
+        return f"ball-end cutter of radius {self.tool_radius:g} mm"
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,8 +139,11 @@ def _simplify(path: np.ndarray, tol: float = 1e-6) -> np.ndarray:
     return path[keep]
 
 
-def plan_milling(hf: Heightfield, settings: MillSettings | None = None) -> MillJob:
-    """Plan roughing and finishing toolpaths that mill ``hf`` from a block.
+def plan_milling(hf: Heightfield, settings: MillSettings | None = None, engrave=None) -> MillJob:
+    """Plan roughing and finishing toolpaths that mill ``hf`` from a block, then engrave ``engrave``.
+
+    ``engrave``: lines to engrave after finishing (see :mod:`.engrave`), (N, 2) arrays of x, y in the
+    terrain's metres or a :class:`terrain.geo.Features`; the cutter is ``settings.engrave_*``.
 
     Example
     -------
@@ -163,6 +180,13 @@ def plan_milling(hf: Heightfield, settings: MillSettings | None = None) -> MillJ
     tip = safe_tip(m.cell_max, s.tool_radius, steps, REFINE, shape)
     step_rows = max(1, int(round(s.stepover / steps[1])))
     passes.append(MillPass("finishing", s.tool_radius, tuple(c + shift for c in _raster(tip, steps, step_rows))))
+    if engrave is not None:
+        from .engrave import engrave_pass
+
+        cuts = [_simplify(c) for c in engrave_pass(hf, m, s, engrave, min(steps) / 2)]
+        if cuts:
+            passes.append(MillPass("engraving", s.engrave_radius, tuple(c + shift for c in cuts), s.engrave_tool,
+                                   s.engrave_angle if s.engrave_tool == "vbit" else None))
     return MillJob(s, tuple(passes), m.surface, steps, m.size, m.scale, m.offset, m.warnings)
 
 

@@ -1,12 +1,14 @@
 """What to mill and how: :class:`MillSettings`."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-__all__ = ["MillSettings", "NODATA_CHOICES"]
+__all__ = ["MillSettings", "NODATA_CHOICES", "ENGRAVE_TOOLS"]
 
 NODATA_CHOICES = ("refuse", "fill", "skip")
+ENGRAVE_TOOLS = ("vbit", "ball")
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,13 @@ class MillSettings:
     margin: float = field(default=0.0, metadata={
         "doc": "Stock top left untouched on every side, mm, to set every tool's Z0 on (0: the model fills the "
                "block and every tool is set on the spoilboard)."})
+    engrave_tool: Literal["vbit", "ball"] = field(default="vbit", metadata={
+        "doc": "Cutter that engraves draped lines (roads, rivers) after finishing: vbit (a V-shaped cutter, "
+               "engrave_angle) or ball (a ball-end of engrave_radius)."})
+    engrave_depth: float = field(default=0.3, metadata={"doc": "Depth of the engraved groove below the model surface, mm."})
+    engrave_radius: float = field(default=1.5, metadata={
+        "doc": "Engraving cutter radius, mm: the ball's, or the V-bit's at the top of its cone."})
+    engrave_angle: float = field(default=60.0, metadata={"doc": "V-bit included angle, degrees (60 and 90 are common)."})
 
     @property
     def rough_radius(self) -> float:
@@ -63,9 +72,39 @@ class MillSettings:
             out.append(("stepover", f"{self.stepover} mm is wider than the cutter ({2 * self.tool_radius} mm)"))
         if self.nodata not in NODATA_CHOICES:
             out.append(("nodata", f"expected one of {', '.join(NODATA_CHOICES)}, got {self.nodata!r}"))
+        out += self._engrave_problems()
         if stock_ok and self.margin > 0 and self.tool_radius > 0 and self.rough_radius > 0:
             room = min(self.stock[:2]) - 2 * (self.margin + self.widest_radius)
             if not room > 0:
                 out.append(("margin", f"{self.margin:g} mm on every side plus the {self.widest_radius:g} mm reach of the "
                                       f"widest ball leaves no room for the model on a {self.stock[0]:g} × {self.stock[1]:g} mm block"))
+        return out
+
+    def engrave_width(self) -> float:
+        """Half-width of the engraved groove on a level surface, mm."""
+        d, r = self.engrave_depth, self.engrave_radius
+        if self.engrave_tool == "ball":
+            return math.sqrt(max(r * r - (r - d) ** 2, 0.0))
+        return d * math.tan(math.radians(self.engrave_angle) / 2)
+
+    def _engrave_problems(self) -> list[tuple[str, str]]:
+        out = []
+        if self.engrave_tool not in ENGRAVE_TOOLS:
+            out.append(("engrave_tool", f"expected one of {', '.join(ENGRAVE_TOOLS)}, got {self.engrave_tool!r}"))
+            return out
+        for name in ("engrave_depth", "engrave_radius"):
+            if not getattr(self, name) > 0:
+                out.append((name, f"must be positive, got {getattr(self, name)}"))
+        if not 0 < self.engrave_angle < 180:
+            out.append(("engrave_angle", f"expected an included angle between 0 and 180 degrees, got {self.engrave_angle}"))
+        if out:
+            return out
+        if self.engrave_tool == "ball" and self.engrave_depth > self.engrave_radius:
+            out.append(("engrave_depth", f"{self.engrave_depth:g} mm is deeper than the {self.engrave_radius:g} mm ball's "
+                                         f"radius: its shank would cut"))
+        if self.engrave_tool == "vbit":
+            cone = self.engrave_radius / math.tan(math.radians(self.engrave_angle) / 2)
+            if self.engrave_depth > cone:
+                out.append(("engrave_depth", f"{self.engrave_depth:g} mm is deeper than the V-bit's {cone:.3g} mm cone "
+                                             f"(radius {self.engrave_radius:g} mm, {self.engrave_angle:g}°): its shank would cut"))
         return out
