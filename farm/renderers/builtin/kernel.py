@@ -19,6 +19,11 @@ from .params import (  # noqa: F401
     HAZE_HEIGHT, HAZE_REF, SNOW_LINE, ROCK_COS, BEACH, EXPOSURE, AMB_R, AMB_G, AMB_B, HMIN, HMAX,
     SUN_COS, SUN_DISC, HAS_CMAP, CMAP_SX, CMAP_SY, HAS_WMASK, WM_SX, WM_SY, SURROUND, NPARAMS,
 )
+from .drape import bands_at, contour_at, ramp_at, segments_at
+from .drape import _footprint as _footprint_of
+from .layout import (
+    CONT_BANDS, CONT_STEP, CURV, CURV_X, CURV_Y, FLAT, HAS_PAINT, PIX_ANGLE, RAMP_N, SEG_N, NSCALARS,
+)
 from .sky import sky_lookup
 from .sunmap import trace_shadow
 
@@ -65,9 +70,73 @@ def _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, t):
     return r * tr + hr * (1 - tr), g * tg + hg * (1 - tg), b * tb + hb * (1 - tb)
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _true_height(P, px, py, pz):
+    """The height of a ground point before the Earth's curvature lowered it."""
+    c = P[CURV]
+    if c <= 0.0:
+        return pz
+    return pz + c * ((px - P[CURV_X]) ** 2 + (py - P[CURV_Y]) ** 2)
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy):
-    """Radiance leaving the ground at (px, py, pz) toward the viewer; also its normal.
+def _painted(CMAP, P, px, py, pz, gx, gy, fp, dx, dy, dz, nx_, ny_, nz_, ar, ag, ab):
+    """The ground colour with what is painted on it: contour bands, the paint layer (polygon fills, filled
+    voids), contour lines, then line segments (overlays, mesh wireframe)."""
+    if P[CONT_STEP] > 0.0:
+        z = _true_height(P, px, py, pz)
+        Fz = _footprint_of(P, fp, 0.0, 0.0, 1.0, dx, dy, dz, nx_, ny_, nz_)
+        if P[CONT_BANDS] > 0.5:
+            ar, ag, ab = bands_at(P, z, Fz, ar, ag, ab)
+    if P[HAS_PAINT] > 0.5:
+        qr, qg, qb, qa = _bilinear4(CMAP, gx * P[CMAP_SX], gy * P[CMAP_SY], 3)
+        ar = ar * (1.0 - qa) + qr
+        ag = ag * (1.0 - qa) + qg
+        ab = ab * (1.0 - qa) + qb
+    if P[CONT_STEP] > 0.0:
+        cr, cg, cb, k = contour_at(P, z, Fz)
+        if k > 0.0:
+            ar = ar * (1.0 - k) + cr * k
+            ag = ag * (1.0 - k) + cg * k
+            ab = ab * (1.0 - k) + cb * k
+    if P[SEG_N] > 0.5:
+        sr, sg, sb, k = segments_at(P, px, py, fp, dx, dy, dz, nx_, ny_, nz_)
+        if k > 0.0:
+            ar = ar * (1.0 - k) + sr * k
+            ag = ag * (1.0 - k) + sg * k
+            ab = ab * (1.0 - k) + sb * k
+    return ar, ag, ab
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _bilinear4(A, gx, gy, c0):
+    """Channels c0 … c0+3 of A, bilinear at grid position (gx, gy)."""
+    ny, nx = A.shape[0], A.shape[1]
+    gx = min(max(gx, 0.0), nx - 1.0)
+    gy = min(max(gy, 0.0), ny - 1.0)
+    ix = min(int(gx), nx - 2)
+    iy = min(int(gy), ny - 2)
+    fx = gx - ix
+    fy = gy - iy
+    w00 = (1 - fx) * (1 - fy)
+    w10 = fx * (1 - fy)
+    w01 = (1 - fx) * fy
+    w11 = fx * fy
+    out0 = A[iy, ix, c0] * w00 + A[iy, ix + 1, c0] * w10 + A[iy + 1, ix, c0] * w01 + A[iy + 1, ix + 1, c0] * w11
+    out1 = (A[iy, ix, c0 + 1] * w00 + A[iy, ix + 1, c0 + 1] * w10 + A[iy + 1, ix, c0 + 1] * w01
+            + A[iy + 1, ix + 1, c0 + 1] * w11)
+    out2 = (A[iy, ix, c0 + 2] * w00 + A[iy, ix + 1, c0 + 2] * w10 + A[iy + 1, ix, c0 + 2] * w01
+            + A[iy + 1, ix + 1, c0 + 2] * w11)
+    out3 = (A[iy, ix, c0 + 3] * w00 + A[iy, ix + 1, c0 + 3] * w10 + A[iy + 1, ix, c0 + 3] * w01
+            + A[iy + 1, ix + 1, c0 + 3] * w11)
+    return out0, out1, out2, out3
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy,
+            fp, dx, dy, dz):
+    """Radiance leaving the ground at (px, py, pz) toward the viewer (along d, one pixel ``fp`` metres wide
+    there); also its normal.
 
     The terrain is a solid: a hit below the surface's edge is on a side wall.
     """
@@ -88,13 +157,18 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
         nz_ /= ln
         if P[HAS_CMAP] > 0.5:
             ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
+        elif P[RAMP_N] > 1.5 and P[CONT_BANDS] < 0.5:
+            ar, ag, ab = ramp_at(P, _true_height(P, px, py, pz))
         else:
             # materials come from the per-grid-point table; fine noise adds texture inside a cell
             ar, ag, ab = _bilinear3(ALB, gx, gy)
-            v = 0.82 + 0.36 * _noise(gx * 2.0, gy * 2.0, 3)
-            ar *= v
-            ag *= v
-            ab *= v
+            if P[FLAT] < 0.5:
+                v = 0.82 + 0.36 * _noise(gx * 2.0, gy * 2.0, 3)
+                ar *= v
+                ag *= v
+                ab *= v
+        if P[CONT_STEP] > 0.0 or P[HAS_PAINT] > 0.5 or P[SEG_N] > 0.5:
+            ar, ag, ab = _painted(CMAP, P, px, py, pz, gx, gy, fp, dx, dy, dz, nx_, ny_, nz_, ar, ag, ab)
     sx = P[SUN_X]
     sy = P[SUN_Y]
     sz = P[SUN_Z]
@@ -136,16 +210,18 @@ def _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb):
-    """A level water surface at (wx, wy, wz) seen along d: Schlick Fresnel (n = 1.33) between the
-    reflection (a traced ray: terrain or sky) and the water body's colour (br, bg, bb)."""
+def _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, wx, wy, wz, dx, dy, dz, br, bg, bb,
+           tw):
+    """A level water surface at (wx, wy, wz) seen along d, ``tw`` from the eye: Schlick Fresnel (n = 1.33)
+    between the reflection (a traced ray: terrain or sky) and the water body's colour (br, bg, bb)."""
     c = min(max(-dz, 0.0), 1.0)
     F = 0.02 + 0.98 * (1.0 - c) ** 5
     rdz = abs(dz)
     tr_, rgx, rgy, _ = trace(H, mip, offs, wid, top, x0, y0, 1.0 / sp, wx, wy, wz + 1e-3 + 0.01 * sp, dx, dy, rdz, 1e30, False)
     if tr_ < np.inf:
         rr, rg, rb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                                         wx + tr_ * dx, wy + tr_ * dy, wz + tr_ * rdz, rgx, rgy)
+                                         wx + tr_ * dx, wy + tr_ * dy, wz + tr_ * rdz, rgx, rgy,
+                                         (tw + tr_) * P[PIX_ANGLE], dx, dy, rdz)
         rr, rg, rb = _aerial(P, SKY, SKYT, rr, rg, rb, wz, dx, dy, rdz, tr_)
     else:
         rr, rg, rb = _sky(P, SKYT, dx, dy, rdz, True)
@@ -174,12 +250,13 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
                 bb = 0.016
                 if att > 1e-4:
                     gr, gg, gb, _a, _b, _c = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                                                     ox + t * dx, oy + t * dy, oz + t * dz, gx, gy)
+                                                     ox + t * dx, oy + t * dy, oz + t * dz, gx, gy,
+                                                     t * P[PIX_ANGLE], dx, dy, dz)
                     br = gr * att + br * (1 - att)
                     bg = gg * att * 1.05 + bg * (1 - att)
                     bb = gb * att * 1.1 + bb * (1 - att)
                 r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                                 wx, wy, wl, dx, dy, dz, br, bg, bb)
+                                 wx, wy, wl, dx, dy, dz, br, bg, bb, tw)
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tw)
                 return r, g, b, 1.0, tw, 0.0, 0.0, 1.0
     if t == np.inf:
@@ -194,7 +271,7 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
                 gy = (py - y0) * inv
                 if P[HAS_WATER] > 0.5:
                     r, g, b = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                                     px, py, zp, dx, dy, dz, 0.004, 0.012, 0.016)
+                                     px, py, zp, dx, dy, dz, 0.004, 0.012, 0.016, tp)
                 else:
                     r, g, b = _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, zp, gx, gy)
                 r, g, b = _aerial(P, SKY, SKYT, r, g, b, oz, dx, dy, dz, tp)
@@ -204,14 +281,15 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
     px = ox + t * dx
     py = oy + t * dy
     pz = oz + t * dz
-    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy)
+    r, g, b, nx_, ny_, nz_ = _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, gx, gy,
+                                     t * P[PIX_ANGLE], dx, dy, dz)
     if P[HAS_WMASK] > 0.5 and nz_ > 0.0:
         # a river or lake from the water mask: water lying on the ground where the mask says so
         m = _bilinear1(WM, gx * P[WM_SX], gy * P[WM_SY])
         wgt = _smooth(0.3, 0.7, m)
         if wgt > 0.0:
             wr, wg, wb = _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, px, py, pz, dx, dy, dz,
-                                0.3 * r + 0.7 * 0.006, 0.3 * g + 0.7 * 0.016, 0.3 * b + 0.7 * 0.02)
+                                0.3 * r + 0.7 * 0.006, 0.3 * g + 0.7 * 0.016, 0.3 * b + 0.7 * 0.02, t)
             r = r * (1 - wgt) + wr * wgt
             g = g * (1 - wgt) + wg * wgt
             b = b * (1 - wgt) + wb * wgt

@@ -14,9 +14,15 @@ from terrain.heightfield import Heightfield
 from ..errors import RenderError
 from ..request import RenderRequest
 from . import kernel as K
-from .scene import Prepared, cached_terrain, prepare
+from . import layout as L
+from .drape import ramp_block, segment_block
+from .drawings import Drawings, drawings_for
+from .ortho import orthophoto_on_grid
+from .scene import EARTH_RADIUS, Prepared, cached_terrain, curved_terrain, prepare, styled_terrain
 from .settings import BuiltinRenderer
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
+from .styles import ramp_colours
+from terrain.geo.features import srgb_to_linear
 from .sunmap import NO_BOUNDS, build_sun_bounds
 
 __all__ = ["BuiltinRenderer", "render_heightfield", "render_layers", "sample_offsets", "warm_up", "write_passes"]
@@ -84,7 +90,7 @@ def _albedo_table(prep: Prepared, P: np.ndarray, cmap: np.ndarray) -> np.ndarray
     """Per-grid-point albedo for these settings, remembered per terrain (the last settings only)."""
     if P[K.HAS_CMAP] > 0.5:
         return np.zeros((2, 2, 3), np.float32)  # the colour map is sampled per pixel instead
-    key = P.tobytes()
+    key = P[: K.NPARAMS].tobytes()  # the materials read only these (not the styles, blocks, pixel angle)
     got = _ALBEDO.get(prep)
     if got is None or got[0] != key:
         got = (key, K.albedo_grid(prep.accel.heights, prep.normals, P, cmap))
@@ -167,11 +173,20 @@ def _colormap(path: str) -> np.ndarray:
     return got
 
 
-def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None, *,
+            pixel_angle: float = 0.0, drawings: Drawings | None = None,
+            curvature_at: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(P, sky, ground texture, water mask) for one view of ``hf``.
+
+    ``pixel_angle`` (radians per pixel) sizes the footprint that antialiases drawn lines and keeps
+    pixel widths constant on screen; 0 draws them aliased (and pixel-wide lines not at all).
+    ``drawings`` default to the settings' (:func:`.drawings.drawings_for`); ``curvature_at`` is the
+    ground point the Earth's curvature was applied from (:func:`.scene.curved_terrain`).
+    """
     heading, elevation = sun if sun is not None else (settings.sun_heading, settings.sun_elevation)
     sdir = sun_direction(heading, elevation)
     sky = sky_params(sdir, settings.turbidity)
-    P = np.zeros(K.NPARAMS, np.float64)
+    P = np.zeros(L.NSCALARS, np.float64)
     P[K.SUN_X : K.SUN_Z + 1] = sdir
     P[K.SUN_R : K.SUN_B + 1] = sun_colour(elevation, settings.turbidity) * settings.sun_intensity
     P[K.SHADOWS] = float(settings.shadows)
@@ -196,12 +211,16 @@ def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float]
     # letting one sample dominate an antialiased pixel or a resampled dome.
     P[K.SUN_DISC] = 20.0
     cmap = np.zeros((2, 2, 3), np.float32)
-    if settings.colormap:
-        cmap = _colormap(settings.colormap)
+    if settings.colormap or settings.orthophoto:
+        cmap = _colormap(settings.colormap) if settings.colormap else orthophoto_on_grid(settings.orthophoto, hf)
         ny, nx = hf.shape
         P[K.HAS_CMAP] = 1.0
         P[K.CMAP_SX] = (cmap.shape[1] - 1) / (nx - 1)
         P[K.CMAP_SY] = (cmap.shape[0] - 1) / (ny - 1)
+    drawings = drawings_for(hf, settings) if drawings is None else drawings
+    if drawings.paint is not None:
+        cmap = _painted_texture(cmap, drawings.paint, hf, P)
+    P = _styled_params(P, settings, hf, pixel_angle, drawings, curvature_at)
     wmask = np.zeros((2, 2), np.float32)
     if settings.water_mask:
         wmask = _mask(settings.water_mask)
@@ -212,14 +231,85 @@ def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float]
     return P, sky, cmap, wmask
 
 
+_PAINTED: dict[tuple, np.ndarray] = {}
+
+
+def _painted_texture(cmap: np.ndarray, paint: np.ndarray, hf: Heightfield, P: np.ndarray) -> np.ndarray:
+    """The ground texture with the paint layer in channels 3-6 (at the colour map's resolution when there is
+    one, else the grid's), remembered for the last few (colour map, paint) pairs."""
+    key = (id(cmap), id(paint), cmap.shape, paint.shape)
+    got = _PAINTED.get(key)
+    if got is None:
+        if P[K.HAS_CMAP] > 0.5 and cmap.shape[:2] != paint.shape[:2]:
+            from scipy.ndimage import map_coordinates
+
+            h, w = cmap.shape[:2]
+            ny, nx = paint.shape[:2]
+            rr, cc = np.meshgrid(np.linspace(0.0, ny - 1.0, h), np.linspace(0.0, nx - 1.0, w), indexing="ij")
+            paint = np.stack([map_coordinates(paint[..., c], [rr, cc], order=1) for c in range(4)], axis=-1)
+        base = cmap if P[K.HAS_CMAP] > 0.5 else np.zeros(paint.shape[:2] + (3,), np.float32)
+        got = np.ascontiguousarray(np.concatenate([base[..., :3], paint], axis=-1), dtype=np.float32)
+        if len(_PAINTED) > 3:
+            _PAINTED.clear()
+        _PAINTED[key] = got
+    if P[K.HAS_CMAP] < 0.5:
+        P[K.CMAP_SX] = P[K.CMAP_SY] = 1.0
+    P[L.HAS_PAINT] = 1.0
+    return got
+
+
+def _styled_params(P: np.ndarray, settings: BuiltinRenderer, hf: Heightfield, pixel_angle: float,
+                   drawings: Drawings, curvature_at: tuple[float, float] | None) -> np.ndarray:
+    """P with the style's scalars set and its blocks (ramp, segments) appended."""
+    style = settings.style
+    P[L.PIX_ANGLE] = pixel_angle
+    blocks = []
+
+    def append(scalars: dict[int, float], block: np.ndarray, offsets: tuple[int, ...]) -> None:
+        base = L.NSCALARS + sum(b.size for b in blocks)
+        for k, v in scalars.items():
+            P[k] = v + base if k in offsets else v
+        blocks.append(block)
+
+    hyps = style.hypsometric
+    if hyps is not None:
+        lo, hi = hf.height_range()
+        lo = hyps.low if hyps.low is not None else lo
+        hi = hyps.high if hyps.high is not None else hi
+        colours = srgb_to_linear(ramp_colours(hyps.ramp, 256)) * hyps.brightness
+        append(*ramp_block(colours, lo, hi), (L.RAMP_OFF,))
+        P[L.FLAT] = 1.0
+    con = style.contours
+    if con is not None:
+        P[L.CONT_STEP] = con.interval
+        P[L.CONT_INDEX] = con.index
+        P[L.CONT_WIDTH] = con.width
+        P[L.CONT_INDEX_W] = con.index_width
+        P[L.CONT_R : L.CONT_B + 1] = srgb_to_linear(con.colour)
+        P[L.CONT_A] = con.opacity
+        P[L.CONT_BANDS] = float(con.bands)
+    seg = drawings.segments
+    if len(seg):
+        append(*segment_block(seg.xy0, seg.xy1, seg.rgba, seg.width, seg.pixels), (L.SEG_OFF, L.GRID_OFF))
+    if curvature_at is not None:
+        P[L.CURV] = 1.0 / (2.0 * EARTH_RADIUS)
+        P[L.CURV_X], P[L.CURV_Y] = curvature_at
+    return np.concatenate([P, *blocks]) if blocks else P
+
+
 def render_heightfield(
     hf: Heightfield | Prepared,
     camera: Camera,
     settings: BuiltinRenderer | None = None,
     sun: tuple[float, float] | None = None,
     offsets: np.ndarray | None = None,
+    *,
+    drawings: Drawings | None = None,
 ) -> dict[str, np.ndarray]:
     """Render one view; pure (no files). Returns linear float32 passes.
+
+    ``drawings`` (segments, paint, labels) replace the ones the settings' overlays and
+    mesh style make (:func:`.drawings.drawings_for`).
 
     ``sun`` (heading, elevation) overrides the settings' sun; ``offsets``
     (S, 2) overrides the sub-pixel sample positions (pixels, in [-0.5, 0.5],
@@ -239,28 +329,57 @@ def render_heightfield(
     """
     settings = settings or BuiltinRenderer()
     prep = hf if isinstance(hf, Prepared) else prepare(hf)
+    mesh = settings.style.mesh
+    prep = styled_terrain(prep, settings.style.terrace, mesh.level if mesh is not None and mesh.draw == "flat" else None)
     if getattr(camera, "rays", None) is not None:  # per-pixel rays (ODS, projections.rays): rays.py
         from .rays import render_ray_camera
 
         return render_ray_camera(prep, camera, settings, sun, offsets)
-    P, sky, cmap, wmask = _params(settings, prep.hf, sun)
-    acc = prep.accel
-    offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
     w, h = camera.width, camera.height
+    tan_half = math.tan(math.radians(camera.fov) / 2.0)
+    drawings = drawings_for(prep.hf, settings) if drawings is None else drawings
+    # the Earth's curvature lowers the ground from the camera's ground point: geometry only, the
+    # materials stay those of the terrain as it is
+    ground = curved_terrain(prep, *camera.position[:2]) if settings.earth_curvature else prep
+    P, sky, cmap, wmask = _params(settings, prep.hf, sun, pixel_angle=2.0 * tan_half / w, drawings=drawings,
+                                  curvature_at=tuple(camera.position[:2]) if settings.earth_curvature else None)
+    P[L.CAM_RX : L.CAM_FZ + 1] = camera.rotation().T.ravel()  # rows: right, up, forward
+    if ground is not prep:
+        P[K.HMIN] = min(P[K.HMIN], float(ground.accel.heights.min()))  # the surroundings' level
+    acc = ground.accel
+    offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
     rgb = np.empty((h, w, 3), np.float32)
     alpha = np.empty((h, w), np.float32)
     depth = np.empty((h, w), np.float32)
     normal = np.empty((h, w, 3), np.float32)
     with _KERNEL_LOCK:
-        sb = _sun_bounds(prep, settings, P, w * h)
+        sb = _sun_bounds(ground, settings, P, w * h)
         K.render_pixels(
-            acc.heights, prep.normals, cmap, _albedo_table(prep, P, cmap), wmask, prep.sky_vis, sb, acc.mip, acc.offsets, acc.widths, acc.top,
+            acc.heights, ground.normals, cmap, _albedo_table(prep, P, cmap), wmask, ground.sky_vis, sb, acc.mip, acc.offsets, acc.widths, acc.top,
             float(prep.hf.origin[0]), float(prep.hf.origin[1]), float(prep.hf.spacing), P, sky, _sky_table(sky),
             np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
-            math.tan(math.radians(camera.fov) / 2.0), float(camera.shift[0]), float(camera.shift[1]),
+            tan_half, float(camera.shift[0]), float(camera.shift[1]),
             offs, settings.contrast if settings.adaptive else -1.0, rgb, alpha, depth, normal,
         )
+    if drawings.labels:
+        from .labels import draw_labels, visible_anchors
+
+        draw_labels(rgb, visible_anchors(drawings.labels, _heights_at(ground), camera, depth), settings.exposure)
     return {"rgb": rgb, "alpha": alpha, "depth": depth, "normal": normal}
+
+
+def _heights_at(prep: Prepared):
+    """Bilinear heights of ``prep``'s surface at local (x, y) arrays (clamped to the grid)."""
+    from scipy.ndimage import map_coordinates
+
+    hf = prep.hf
+
+    def at(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        gx = (np.asarray(x) - hf.origin[0]) / hf.spacing
+        gy = (np.asarray(y) - hf.origin[1]) / hf.spacing
+        return map_coordinates(prep.accel.heights.astype(np.float64), [gy, gx], order=1, mode="nearest")
+
+    return at
 
 
 def write_passes(path: str, layers: dict[str, np.ndarray], settings: BuiltinRenderer,

@@ -10,6 +10,10 @@ import os
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, ClassVar, Literal
 
+from terrain.geo.features import Overlay
+
+from .styles import Style
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -59,6 +63,11 @@ class BuiltinRenderer:
     exposure: float = field(default=1.0, metadata={"doc": "multiplies all light before output"})
     half: bool = field(default=False, metadata={"doc": "write the EXR as half floats (half the size; depth then keeps only about 3 significant digits)"})
     alpha: bool = field(default=False, metadata={"doc": "outside a job: add the terrain coverage (0 for sky) as alpha to PNG and TIFF output; a job chooses with render.passes instead"})
+    overlays: tuple[Overlay, ...] = field(default=(), metadata={"doc": "vector files (roads, rivers, lakes, labelled points) drawn on the terrain's surface: lines antialiased and hidden behind hills, polygons filled, point labels facing the camera; reprojected with the terrain's georeference (local coordinates when it has none)"})
+    orthophoto: str | None = field(default=None, metadata={"doc": "a georeferenced RGB GeoTIFF used as the ground colour instead of the materials (reprojected onto the terrain's grid once per terrain)", "path": True})
+    style: Style = field(default_factory=Style, metadata={"doc": "render style: hypsometric tint, contours, terraces, the mesh at a level of detail"})
+    earth_curvature: bool = field(default=False, metadata={"doc": "lower the ground by d²/2R (R = 6 371 km) with its distance d from the camera's ground point, as the Earth's curvature does on long views"})
+    show_filled: bool = field(default=False, metadata={"doc": "tint the cells a DEM reader filled (voids), where the terrain records them"})
 
     def validate(self) -> list[tuple[str, str]]:
         problems = []
@@ -81,10 +90,23 @@ class BuiltinRenderer:
             problems.append(("haze_height", f"expected a positive height in metres, got {self.haze_height}"))
         if not 0.0 < self.rock_slope < 90.0:
             problems.append(("rock_slope", f"expected 0 to 90 degrees, got {self.rock_slope}"))
-        for name in ("colormap", "water_mask"):
+        for name in ("colormap", "water_mask", "orthophoto"):
             value = getattr(self, name)
             if value is not None and not os.path.exists(value):
                 problems.append((name, f"no such file: {value}"))
+        if self.orthophoto is not None and self.colormap is not None:
+            problems.append(("orthophoto", "an orthophoto and a colormap both colour the ground: give one"))
+        if self.orthophoto is not None and os.path.splitext(self.orthophoto)[1].lower() not in (".tif", ".tiff"):
+            problems.append(("orthophoto", f"expected a georeferenced GeoTIFF (.tif, .tiff), got {self.orthophoto}"))
+        style = self.style if isinstance(self.style, Style) else None
+        if style is not None:
+            problems += [(f"style.{name}", message) for name, message in style.validate()]
+            if style.hypsometric is not None and (self.orthophoto or self.colormap):
+                problems.append(("style.hypsometric", "a hypsometric tint colours the ground, as the "
+                                                      f"{'orthophoto' if self.orthophoto else 'colormap'} does: give one"))
+        for i, overlay in enumerate(self.overlays if isinstance(self.overlays, tuple) else ()):
+            if isinstance(overlay, Overlay):
+                problems += [(f"overlays[{i}].{name}", message) for name, message in overlay.validate()]
         return problems
 
     @staticmethod

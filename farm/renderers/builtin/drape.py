@@ -1,0 +1,287 @@
+"""Features painted on the ground per pixel: line segments (overlays, mesh wireframe), contours, colour ramps.
+
+Everything here is part of the surface colour that ``kernel._ground`` computes at
+a ray's hit point, so hills hide a road exactly where the ray cast says they do.
+A line's coverage of a pixel is the overlap of the pixel's footprint with the
+line's width, measured along the quantity that defines the line (the ground
+distance to a segment, the height for a contour): the change of that quantity
+across one pixel is ``fp·|w|`` (see :func:`_footprint`), ``fp`` the pixel's size at
+the hit distance. The same footprint makes a width given in pixels constant on
+screen.
+
+Segments are found through a uniform grid of cells (CSR lists in ``P``, see
+:mod:`.layout`); a pixel looks only at the cells within its search radius.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .layout import (
+    CAM_FX, CAM_FY, CAM_FZ, CAM_RX, CAM_RY, CAM_RZ, CAM_UX, CAM_UY, CAM_UZ, CONT_A, CONT_B, CONT_G, CONT_INDEX, CONT_INDEX_W, CONT_R, CONT_STEP, CONT_WIDTH, GRID_CS, GRID_NX,
+    GRID_NY, GRID_OFF, GRID_X0, GRID_Y0, RAMP_HI, RAMP_LO, RAMP_N, RAMP_OFF, SEG_HW_M, SEG_HW_PX, SEG_N, SEG_OFF,
+    SEG_REC,
+)
+
+__all__ = ["segment_block", "ramp_block"]
+
+#: no grid larger than this many cells per side (memory), nor more cell entries per segment than this
+MAX_CELLS = 1024
+MAX_DN = 0.05  # |cos| of the view to the surface below which footprints stop growing (grazing views)
+
+
+# -------------------------------------------------------------------------------- building (numpy)
+
+def segment_block(xy0: np.ndarray, xy1: np.ndarray, rgba: np.ndarray, width: np.ndarray,
+                  pixels: np.ndarray) -> tuple[dict[int, float], np.ndarray]:
+    """(scalars by P index, the block to append to P) for M segments: records, then the cell grid.
+
+    ``width`` is the full width (metres, or pixels where ``pixels``); ``rgba``
+    linear colour with opacity. The block's offsets in the scalars are relative
+    to the block's start (the caller adds where it puts the block).
+    """
+    xy0 = np.asarray(xy0, np.float64).reshape(-1, 2)
+    xy1 = np.asarray(xy1, np.float64).reshape(-1, 2)
+    m = xy0.shape[0]
+    if m == 0:
+        return {SEG_N: 0.0}, np.zeros(0)
+    rgba = np.asarray(rgba, np.float64).reshape(m, 4)
+    half = np.asarray(width, np.float64).reshape(m) / 2.0
+    pixels = np.asarray(pixels, bool).reshape(m)
+    rec = np.empty((m, SEG_REC))
+    rec[:, 0:2], rec[:, 2:4], rec[:, 4:8], rec[:, 8], rec[:, 9] = xy0, xy1, rgba, half, pixels
+    hw_m = float(half[~pixels].max()) if (~pixels).any() else 0.0
+    hw_px = float(half[pixels].max()) if pixels.any() else 0.0
+    lo = np.minimum(xy0, xy1).min(axis=0) - hw_m
+    hi = np.maximum(xy0, xy1).max(axis=0) + hw_m
+    ext = np.maximum(hi - lo, 1e-6)
+    length = np.hypot(*(xy1 - xy0).T)
+    # about one segment per cell, cells no smaller than a typical segment, and at most MAX_CELLS a side
+    cs = max(math.sqrt(ext[0] * ext[1] / m), float(np.median(length)), float(ext.max()) / MAX_CELLS, 1e-6)
+    nx = min(int(ext[0] // cs) + 1, MAX_CELLS)
+    ny = min(int(ext[1] // cs) + 1, MAX_CELLS)
+    starts, items = _fill_grid(xy0, xy1, lo[0], lo[1], cs, nx, ny)
+    block = np.concatenate([rec.ravel(), starts.astype(np.float64), items.astype(np.float64)])
+    scalars = {SEG_N: float(m), SEG_OFF: 0.0, GRID_OFF: float(rec.size), GRID_NX: float(nx), GRID_NY: float(ny),
+               GRID_X0: float(lo[0]), GRID_Y0: float(lo[1]), GRID_CS: float(cs), SEG_HW_M: hw_m, SEG_HW_PX: hw_px}
+    return scalars, block
+
+
+@nb.njit(cache=True)
+def _cells_of(ax, ay, bx, by, x0, y0, cs, nx, ny):
+    ix0 = min(max(int(math.floor((min(ax, bx) - x0) / cs)), 0), nx - 1)
+    ix1 = min(max(int(math.floor((max(ax, bx) - x0) / cs)), 0), nx - 1)
+    iy0 = min(max(int(math.floor((min(ay, by) - y0) / cs)), 0), ny - 1)
+    iy1 = min(max(int(math.floor((max(ay, by) - y0) / cs)), 0), ny - 1)
+    return ix0, ix1, iy0, iy1
+
+
+@nb.njit(cache=True)
+def _seg_cell_dist2(ax, ay, bx, by, cx0, cy0, cs):
+    """Squared distance from a segment to a square cell's centre, less than (half diagonal)² if it may cross."""
+    px = cx0 + 0.5 * cs
+    py = cy0 + 0.5 * cs
+    vx = bx - ax
+    vy = by - ay
+    ll = vx * vx + vy * vy
+    t = 0.0 if ll <= 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
+    qx = ax + t * vx - px
+    qy = ay + t * vy - py
+    return qx * qx + qy * qy
+
+
+@nb.njit(cache=True)
+def _fill_grid(xy0, xy1, x0, y0, cs, nx, ny):
+    """CSR cell lists: each segment in every cell it passes near (its line within the cell's circumcircle)."""
+    m = xy0.shape[0]
+    counts = np.zeros(nx * ny + 1, np.int64)
+    lim = 0.5 * cs * cs * 1.0001  # (half diagonal)²
+    for pass_ in range(2):
+        if pass_ == 1:
+            for c in range(nx * ny):
+                counts[c + 1] += counts[c]
+            items = np.empty(counts[nx * ny], np.int64)
+            fill = counts[:-1].copy()
+        for i in range(m):
+            ax, ay, bx, by = xy0[i, 0], xy0[i, 1], xy1[i, 0], xy1[i, 1]
+            ix0, ix1, iy0, iy1 = _cells_of(ax, ay, bx, by, x0, y0, cs, nx, ny)
+            for cy in range(iy0, iy1 + 1):
+                for cx in range(ix0, ix1 + 1):
+                    if (ix1 > ix0 or iy1 > iy0) and _seg_cell_dist2(ax, ay, bx, by, x0 + cx * cs, y0 + cy * cs, cs) > lim:
+                        continue
+                    c = cy * nx + cx
+                    if pass_ == 0:
+                        counts[c + 1] += 1
+                    else:
+                        items[fill[c]] = i
+                        fill[c] += 1
+    return counts, items
+
+
+def ramp_block(colours: np.ndarray, lo: float, hi: float) -> tuple[dict[int, float], np.ndarray]:
+    """(scalars, block) for a colour ramp: ``colours`` (N, 3) linear, spread evenly from ``lo`` to ``hi`` metres."""
+    colours = np.asarray(colours, np.float64).reshape(-1, 3)
+    return ({RAMP_N: float(colours.shape[0]), RAMP_OFF: 0.0, RAMP_LO: float(lo), RAMP_HI: float(max(hi, lo + 1e-6))},
+            colours.ravel())
+
+
+# -------------------------------------------------------------------------------- per pixel (numba)
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _footprint(P, fp, gx, gy, gz, dx, dy, dz, nx, ny, nz):
+    """How much a field with world gradient g changes across one pixel on the surface (normal n) seen along d.
+
+    A small turn e of the ray (⊥ d) moves the hit point by t·(e - d (e·n)/(d·n)),
+    so the field changes by t·w·e with w = g - n (g·d)/(d·n) (w ⊥ d). For a
+    pinhole camera (its axes in P) a pixel step is s·(right or up) on the image
+    plane, a turn of s·cosθ·(right or up) off the ray's own axis, θ the ray's angle
+    to the forward axis: the change per pixel is fp·cosθ·|(w·right, w·up)|, fp =
+    t·s. Without the axes (a ray camera) it is fp·|w|, the most over directions.
+    """
+    dn = dx * nx + dy * ny + dz * nz
+    if abs(dn) < MAX_DN:
+        dn = MAX_DN if dn >= 0.0 else -MAX_DN
+    k = (gx * dx + gy * dy + gz * dz) / dn
+    wx = gx - nx * k
+    wy = gy - ny * k
+    wz = gz - nz * k
+    c = dx * P[CAM_FX] + dy * P[CAM_FY] + dz * P[CAM_FZ]
+    if c > 0.0:
+        a = wx * P[CAM_RX] + wy * P[CAM_RY] + wz * P[CAM_RZ]
+        b = wx * P[CAM_UX] + wy * P[CAM_UY] + wz * P[CAM_UZ]
+        return fp * c * math.sqrt(a * a + b * b)
+    return fp * math.sqrt(wx * wx + wy * wy + wz * wz)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _cover(d, hw, F):
+    """Share of a pixel (a box of width F in the field's units, centred at distance d ≥ 0) within [-hw, hw]."""
+    if F <= 1e-12:
+        return 1.0 if d <= hw else 0.0
+    lo = max(d - 0.5 * F, -hw)
+    hi = min(d + 0.5 * F, hw)
+    return max(hi - lo, 0.0) / F
+
+
+@nb.njit(cache=True, error_model="numpy")
+def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
+    """(r, g, b, weight) of the segment covering the most of this pixel at ground point (px, py); weight 0: none."""
+    gnx = int(P[GRID_NX])
+    gny = int(P[GRID_NY])
+    cs = P[GRID_CS]
+    x0 = P[GRID_X0]
+    y0 = P[GRID_Y0]
+    dn = abs(dx * nx + dy * ny + dz * nz)
+    fmax = fp * (1.0 + math.sqrt(max(dx * dx + dy * dy, 0.0)) / max(dn, MAX_DN))
+    rad = max(P[SEG_HW_M], P[SEG_HW_PX] * fmax) + fmax
+    ix0 = int(math.floor((px - rad - x0) / cs))
+    ix1 = int(math.floor((px + rad - x0) / cs))
+    iy0 = int(math.floor((py - rad - y0) / cs))
+    iy1 = int(math.floor((py + rad - y0) / cs))
+    if ix1 < 0 or iy1 < 0 or ix0 >= gnx or iy0 >= gny:
+        return 0.0, 0.0, 0.0, 0.0
+    ix0 = max(ix0, 0)
+    iy0 = max(iy0, 0)
+    ix1 = min(ix1, gnx - 1)
+    iy1 = min(iy1, gny - 1)
+    so = int(P[SEG_OFF])
+    go = int(P[GRID_OFF])
+    it = go + gnx * gny + 1
+    best = 0.0
+    bi = -1
+    for cy in range(iy0, iy1 + 1):
+        for cx in range(ix0, ix1 + 1):
+            c = cy * gnx + cx
+            for k in range(int(P[go + c]), int(P[go + c + 1])):
+                i = int(P[it + k])
+                r = so + i * SEG_REC
+                ax = P[r]
+                ay = P[r + 1]
+                vx = P[r + 2] - ax
+                vy = P[r + 3] - ay
+                ll = vx * vx + vy * vy
+                t = 0.0 if ll <= 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
+                ux = px - (ax + t * vx)
+                uy = py - (ay + t * vy)
+                d = math.sqrt(ux * ux + uy * uy)
+                if d - fmax * 0.5 > max(P[r + 8] * (fmax if P[r + 9] > 0.5 else 1.0), 0.0):
+                    continue
+                if d > 0.0:
+                    ux /= d
+                    uy /= d
+                elif ll > 0.0:  # on the centre line: across it
+                    s = math.sqrt(ll)
+                    ux = -vy / s
+                    uy = vx / s
+                else:
+                    ux = 1.0
+                    uy = 0.0
+                F = _footprint(P, fp, ux, uy, 0.0, dx, dy, dz, nx, ny, nz)
+                hw = P[r + 8] * (F if P[r + 9] > 0.5 else 1.0)
+                cov = _cover(d, hw, F) * P[r + 7]
+                if cov > best or (cov == best and cov > 0.0 and i > bi):
+                    best = cov
+                    bi = i
+    if bi < 0:
+        return 0.0, 0.0, 0.0, 0.0
+    r = so + bi * SEG_REC
+    return P[r + 4], P[r + 5], P[r + 6], best
+
+
+@nb.njit(cache=True, error_model="numpy")
+def ramp_at(P, z):
+    """The colour ramp's linear colour at height z (clamped at its ends)."""
+    n = int(P[RAMP_N])
+    o = int(P[RAMP_OFF])
+    f = (z - P[RAMP_LO]) / (P[RAMP_HI] - P[RAMP_LO]) * (n - 1)
+    f = min(max(f, 0.0), n - 1.0)
+    i = min(int(f), n - 2)
+    u = f - i
+    a = o + 3 * i
+    return (P[a] * (1 - u) + P[a + 3] * u, P[a + 1] * (1 - u) + P[a + 4] * u, P[a + 2] * (1 - u) + P[a + 5] * u)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def bands_at(P, z, Fz, r, g, b):
+    """The ground colour quantised to the contour step: the ramp at the band's middle (or r, g, b darkened on
+    odd bands), blended with the neighbour band across its edge over one pixel."""
+    step = P[CONT_STEP]
+    q = z / step
+    k = math.floor(q)
+    f = q - k
+    # the nearer edge and the band beyond it
+    if f < 0.5:
+        de = f * step
+        kn = k - 1.0
+    else:
+        de = (1.0 - f) * step
+        kn = k + 1.0
+    wn = max(0.5 - de / Fz, 0.0) if Fz > 1e-12 else 0.0
+    r0, g0, b0 = _band_colour(P, k, r, g, b)
+    if wn <= 0.0:
+        return r0, g0, b0
+    r1, g1, b1 = _band_colour(P, kn, r, g, b)
+    return r0 * (1 - wn) + r1 * wn, g0 * (1 - wn) + g1 * wn, b0 * (1 - wn) + b1 * wn
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _band_colour(P, k, r, g, b):
+    if P[RAMP_N] > 1.5:
+        return ramp_at(P, (k + 0.5) * P[CONT_STEP])
+    s = 0.8 if (int(k) & 1) else 1.0
+    return r * s, g * s, b * s
+
+
+@nb.njit(cache=True, error_model="numpy")
+def contour_at(P, z, Fz):
+    """(r, g, b, weight) of the contour line nearest height z; Fz the height change across the pixel."""
+    step = P[CONT_STEP]
+    k = math.floor(z / step + 0.5)
+    d = abs(z - k * step)
+    ix = P[CONT_INDEX]
+    heavy = ix > 0.5 and (int(k) % int(ix)) == 0
+    hw = 0.5 * P[CONT_WIDTH] * (P[CONT_INDEX_W] if heavy else 1.0) * Fz
+    return P[CONT_R], P[CONT_G], P[CONT_B], _cover(d, hw, Fz) * P[CONT_A]
+
