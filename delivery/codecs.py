@@ -59,7 +59,7 @@ PIX_FMTS: dict[str, tuple[tuple[int, int], int, bool]] = {
     "yuva444p10le": ((1, 1), 10, False),
     "yuv444p12le": ((1, 1), 12, False),
     "yuva444p12le": ((1, 1), 12, False),
-    "gbrp": ((1, 1), 8, True),
+    "bgr0": ((1, 1), 8, True),  # FFV1's 8-bit RGB (packed, the fourth byte unused)
     "gbrp10le": ((1, 1), 10, True),
     "gbrp16le": ((1, 1), 16, True),
 }
@@ -97,7 +97,7 @@ CODECS: dict[str, Codec] = {c.name: c for c in (
           intra_only=True, options=(("profile", "dnxhr_hqx"),), psnr_floor=40.0, family="master"),
     Codec("dnxhr_444", "dnxhd", ("yuv444p10le",), "mov", 8192, 8192, "DNxHR up to 8K", min_width=256, min_height=120,
           intra_only=True, options=(("profile", "dnxhr_444"),), psnr_floor=40.0, family="master"),
-    Codec("ffv1", "ffv1", ("gbrp16le", "gbrp", "gbrp10le", "yuv444p10le"), "mkv", 32768, 32768,
+    Codec("ffv1", "ffv1", ("gbrp16le", "bgr0"), "mkv", 32768, 32768,
           "the largest image the farm renders", intra_only=True, lossless=True,
           options=(("level", "3"), ("slicecrc", "1"), ("slices", "4")), family="archive"),
     Codec("av1", "libsvtav1", ("yuv420p10le", "yuv420p"), "mp4", 16384, 8704, "AV1 level 6.3 (SVT-AV1)",

@@ -176,11 +176,15 @@ def coded_frame(codes: np.ndarray, pix_fmt: str, colour_range: str, *, transfer:
 
 
 def frame_planes(frame) -> list[np.ndarray]:
-    """The planes of a planar ``av.VideoFrame`` as 2-D arrays (uint8, or uint16 above 8 bits), padding cut off."""
-    deep = frame.format.components[0].bits > 8
+    """The planes of an ``av.VideoFrame`` as 2-D arrays (uint8, or uint16 above 8 bits), row padding cut off
+    (a packed format such as bgr0 is one plane of width × bytes a pixel)."""
+    fmt = frame.format
+    dtype = np.uint16 if fmt.components[0].bits > 8 else np.uint8
+    size = np.dtype(dtype).itemsize
+    packed = len(frame.planes) == 1 and len(fmt.components) > 1
     out = []
     for plane in frame.planes:
-        dtype = np.uint16 if deep else np.uint8
-        row = plane.line_size // np.dtype(dtype).itemsize
-        out.append(np.frombuffer(plane, dtype=dtype).reshape(-1, row)[: plane.height, : plane.width])
+        row = plane.line_size // size
+        width = plane.width * (fmt.padded_bits_per_pixel // 8 // size if packed else 1)
+        out.append(np.frombuffer(plane, dtype=dtype).reshape(-1, row)[: plane.height, :width])
     return out

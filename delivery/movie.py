@@ -135,6 +135,7 @@ class _Encoder:
             raise EncodeError(path, f"cannot open the {spec.encoder} encoder at {width}×{height} {pix}: {exc}") from None
         self.tags = tags
         self.count = self.packets = 0
+        self.frame_time = 1 / movie.rate()
         self.threads = threads
 
     def add(self, codes: np.ndarray) -> None:
@@ -143,7 +144,8 @@ class _Encoder:
         frame = coded_frame(codes, self.stream.pix_fmt, self.range, transfer=self.movie.colour,
                             threads=self.threads or None)
         frame.pts = self.count
-        frame.time_base = self.stream.time_base
+        # In frames (1/fps), not the stream's time base: the muxer changes that when it writes its header.
+        frame.time_base = self.frame_time
         self.count += 1
         try:
             self._mux(self.stream.encode(frame))
@@ -156,7 +158,7 @@ class _Encoder:
                 # One packet a frame, in order; prores_ks (FFmpeg 8 through PyAV) hands them out with pts 0.
                 packet.pts = packet.dts = self.packets
                 packet.duration = 1
-                packet.time_base = self.stream.codec_context.time_base
+                packet.time_base = self.frame_time
             self.packets += 1
             self.container.mux(packet)
 
@@ -355,7 +357,10 @@ def _audio_length(path: str) -> tuple[int, int, str]:
         if not container.streams.audio:
             raise DeliveryInputError(path, "has no audio track")
         stream = container.streams.audio[0]
-        rate, layout = stream.codec_context.sample_rate, stream.codec_context.layout.name
+        rate = stream.codec_context.sample_rate
+        # A WAV says only "2 channels"; encoders want a named layout: the default one for that many (stereo).
+        layout = {1: "mono", 2: "stereo", 6: "5.1", 8: "7.1"}.get(len(stream.codec_context.layout.channels),
+                                                                  stream.codec_context.layout.name)
         try:
             n = sum(frame.samples for frame in container.decode(audio=0))
         except av.FFmpegError as exc:

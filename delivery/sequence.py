@@ -120,7 +120,7 @@ def verify_sequence(folder: str | os.PathLike, frame_paths: Sequence, seq: Seque
                     frame_numbers: Sequence[int] | None = None) -> list[str]:
     """Problems of a written show folder: a file missing, extra, of the wrong size or depth, or not exactly its source."""
     from projections.errors import ImageIOError
-    from projections.imageio import read_image
+    from projections.imageio import image_format, read_image
 
     folder = os.fspath(folder)
     numbers = _numbers(seq, len(frame_paths), frame_numbers)
@@ -138,14 +138,14 @@ def verify_sequence(folder: str | os.PathLike, frame_paths: Sequence, seq: Seque
         if name in missing:
             continue
         try:
-            image = read_image(os.path.join(folder, name), dtype=dtype)
+            stored = image_format(os.path.join(folder, name))
+            got = read_image(os.path.join(folder, name), dtype=dtype).pixels
         except ImageIOError as exc:
             problems.append(f"{name}: {exc.message}")
             continue
-        got = image.pixels
-        if got.dtype != dtype or got.shape != source.shape:
-            problems.append(f"{name} is {got.shape[1]}×{got.shape[0]}×{got.shape[2]} {got.dtype}, expected "
-                            f"{source.shape[1]}×{source.shape[0]}×3 {np.dtype(dtype)}")
+        if stored != np.dtype(dtype).name or got.shape != source.shape:
+            problems.append(f"{name} is {got.shape[1]}×{got.shape[0]}×{got.shape[2]} {stored}, expected "
+                            f"{source.shape[1]}×{source.shape[0]}×3 {np.dtype(dtype).name}")
         elif not np.array_equal(got, source):
             problems.append(f"{name} differs from its source frame")
     return problems

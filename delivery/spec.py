@@ -100,7 +100,7 @@ class MovieDeliverable:
     preset: str | None = field(default=None, **_doc("encoder speed preset (x264/x265 'medium', SVT-AV1 '8', VP9 "
                                                     "cpu-used '4'); default: the codec's"))
     pix_fmt: str | None = field(default=None, **_doc("pixel format; default: the codec's first (h264 yuv420p, hevc "
-                                                     "yuv420p10le, prores_4444 yuv444p10le, ffv1 gbrp16le)"))
+                                                     "yuv420p10le, prores_4444 yuv444p10le, ffv1 gbrp16le; bgr0 for 8-bit RGB)"))
     colour: Literal["bt709", "srgb"] = field(default="bt709", **_doc(
         "output transfer of linear frames and the tag players read: 'bt709' (the BT.709 OETF) or 'srgb'; "
         "primaries and matrix are BT.709"))

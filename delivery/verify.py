@@ -105,7 +105,7 @@ def verify_movie(path: str | os.PathLike, frame_paths: Sequence, movie: MovieDel
         if spec.profile_name is not None and cc.profile != spec.profile_name:
             problems.append(f"profile is {cc.profile}, expected {spec.profile_name}")
         pix = movie.pixel_format()
-        if cc.pix_fmt not in (pix, dict(spec.decoded_as).get(pix)):
+        if _plain(cc.pix_fmt) not in (pix, dict(spec.decoded_as).get(pix)):
             problems.append(f"pixel format is {cc.pix_fmt}, expected {pix}")
         want_tags = colour_tags(movie.colour, movie.colour_range(), is_rgb(pix))
         tags = {k: int(getattr(cc, k)) for k in want_tags}
@@ -131,7 +131,7 @@ def verify_movie(path: str | os.PathLike, frame_paths: Sequence, movie: MovieDel
                     bad_times.append(i)
                 if i not in check or i >= expected:
                     continue
-                if frame.format.name != decoded_pix:
+                if _plain(frame.format.name) != decoded_pix:
                     problems.append(f"frame {i} decodes as {frame.format.name}, expected {decoded_pix}")
                     check = set()
                     continue
@@ -160,6 +160,12 @@ def verify_movie(path: str | os.PathLike, frame_paths: Sequence, movie: MovieDel
                         codec_name, cc.width, cc.height, cc.pix_fmt, tags, tuple(scores))
 
 
+def _plain(pix_fmt: str | None) -> str | None:
+    """FFmpeg's legacy full-range names (yuvj420p: what an H.264 decoder returns for full range) as the plain
+    format they lay out like; the range itself is checked through the colour tags."""
+    return pix_fmt.replace("yuvj", "yuv", 1) if pix_fmt and pix_fmt.startswith("yuvj") else pix_fmt
+
+
 def _view_size(codes: np.ndarray, stereo: str | None) -> tuple[int, int]:
     return (codes.shape[1] // (2 if stereo == "side_by_side" else 1), codes.shape[0] // (2 if stereo == "top_bottom" else 1))
 
@@ -174,11 +180,16 @@ def _frame_psnr(frame, sources, movie: MovieDeliverable, pix: str, size: tuple[i
     measures: the chosen chroma subsampling is the format's, not the encoder's loss; the BT.709 matrix
     itself is checked in tests/delivery/test_colour.py)."""
     source = resize(picture(sources, transfer=movie.colour, bits=movie.bits(), stereo=movie.stereo), *size)
-    want = frame_planes(coded_frame(source, pix, movie.colour_range()))
-    if frame.format.name != pix:
-        frame = frame.reformat(format=pix)  # a decoder's deeper format (ProRes 4444 decodes at 12 bits)
-    got = frame_planes(frame)
-    peak = float(2 ** bit_depth(pix) - 1)
+    if is_rgb(pix):  # RGB formats differ from the source's by a lossless shuffle only (bgr0's spare byte aside)
+        want = [source]
+        got = [frame.reformat(format="rgb24" if source.dtype == np.uint8 else "rgb48le").to_ndarray()]
+        peak = 255.0 if source.dtype == np.uint8 else 65535.0
+    else:
+        want = frame_planes(coded_frame(source, pix, movie.colour_range()))
+        if _plain(frame.format.name) != pix:
+            frame = frame.reformat(format=pix)  # a decoder's deeper format (ProRes 4444 decodes at 12 bits)
+        got = frame_planes(frame)
+        peak = float(2 ** bit_depth(pix) - 1)
     squared = sum(float(np.sum((a.astype(np.float64) - b.astype(np.float64)) ** 2)) for a, b in zip(want, got))
     samples = sum(a.size for a in want)
     return math.inf if squared == 0 else 10.0 * math.log10(peak * peak * samples / squared)
