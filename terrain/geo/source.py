@@ -68,7 +68,7 @@ class DemSource:
 
     def validate(self) -> list[tuple[str, str]]:
         """Problems with the settings and, cheaply, the files (headers, CRSs, the bbox against the data)."""
-        from ..errors import TerrainError
+        from ..errors import TerrainError, TerrainParameterError
 
         out = self.settings_problems()
         if out or not all(os.path.isfile(p) for p in self.paths):
@@ -76,6 +76,8 @@ class DemSource:
             return out + [("path", f"no such file: {p}") for p in missing]
         try:  # the headers, the CRSs and the grid: what the planner and the build will need
             self.georef()
+        except TerrainParameterError as exc:
+            out.append((exc.name, exc.message))
         except TerrainError as exc:
             field_name = "bbox" if getattr(exc, "message", "").startswith("bbox") else "path"
             out.append((field_name, str(exc)))
@@ -84,6 +86,7 @@ class DemSource:
     def settings_problems(self) -> list[tuple[str, str]]:
         """Problems with the settings alone (no file is read)."""
         from ..errors import TerrainError
+        from .dem import _is_metric
         from .georef import parse_crs
 
         out: list[tuple[str, str]] = []
@@ -94,9 +97,13 @@ class DemSource:
             if value is None or value in ("auto", "utm", "target"):
                 continue
             try:
-                parse_crs(value, name)
+                crs = parse_crs(value, name)
             except TerrainError as exc:
                 out.append((name, exc.message))
+                continue
+            if name == "crs" and not _is_metric(crs):
+                out.append(("crs", f"{value!r} is not a projected CRS in metres; the terrain needs one (auto, utm, "
+                                   "or e.g. EPSG:32617)"))
         if self.spacing is not None and not (self.spacing > 0 and math.isfinite(self.spacing)):
             out.append(("spacing", f"must be a positive number of metres, got {self.spacing}"))
         if self.size is not None and not 2 <= self.size <= 65536:

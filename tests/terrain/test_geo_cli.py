@@ -1,0 +1,107 @@
+"""``farm terrain info`` and ``farm terrain convert`` on real DEMs, and their bad input (exit 2, nothing written)."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from farm.cli import cli
+from terrain import read_exr
+from terrain.geo import write_hgt
+
+from ._geo_data import jacksboro, write_tif
+
+
+def run(*args):
+    return CliRunner().invoke(cli, ["terrain", *map(str, args)])
+
+
+@pytest.fixture(scope="module")
+def tif(tmp_path_factory):
+    z, t = jacksboro()
+    return write_tif(tmp_path_factory.mktemp("cli") / "jacksboro.tif", z, t)
+
+
+def test_info_prints_crs_bounds_resolution_and_voids(tif, tmp_path):
+    r = run("info", tif)
+    assert r.exit_code == 0, r.output
+    assert "crs         EPSG:4326 (WGS 84)" in r.output
+    assert "longitude -84.413750 .. -84.077917, latitude 36.446250 .. 36.732917" in r.output
+    ew, ns = map(float, re.search(r"resolution  ([\d.]+) m east-west, ([\d.]+) m north-south", r.output).groups())
+    assert ew == pytest.approx(74.5, abs=0.6) and ns == pytest.approx(92.5, abs=0.6)
+    assert "voids       0\n" in r.output and "terrain crs EPSG:32616" in r.output
+    z = np.zeros((1201, 1201), np.int16)
+    z[:3, :4] = -32768
+    write_hgt(tmp_path / "N36W085.hgt", z)
+    r = run("info", tmp_path / "N36W085.hgt")
+    assert r.exit_code == 0 and "voids       12\n" in r.output and "latitude 35.999583 .. 37.000417" in r.output
+
+
+def test_convert_reprojects_and_keeps_the_georef(tif, tmp_path):
+    out = tmp_path / "jacksboro.exr"
+    r = run("convert", tif, out, "--crs", "EPSG:32617", "--resampling", "cubic", "--bbox=-84.3,36.5,-84.2,36.6")
+    assert r.exit_code == 0, r.output
+    assert "in EPSG:32617" in r.output
+    hf = read_exr(out)
+    assert hf.metadata["georef"].crs == "EPSG:32617" and 74 < hf.spacing < 76
+    r = run("convert", tif, tmp_path / "j.ter")
+    assert r.exit_code == 0 and "not kept: the georef (EPSG:32616" in r.output
+
+
+def test_convert_keeps_filled_voids_in_the_exr(tmp_path):
+    z, t = jacksboro()
+    z = z.copy()
+    z[100:110, 100:110] = -32768
+    src = write_tif(tmp_path / "holed.tif", z, t, nodata=-32768)
+    out = tmp_path / "holed.exr"
+    r = run("convert", src, out)
+    assert r.exit_code == 0 and "100 voids" in r.output, r.output
+    assert read_exr(out).metadata["filled"].sum() > 100
+    r = run("convert", src, tmp_path / "kept.exr", "--no-fill-voids")
+    assert r.exit_code == 0 and read_exr(tmp_path / "kept.exr").nodata.sum() > 100
+
+
+def _bad_inputs(tmp_path, tif):
+    hgt = tmp_path / "N36W085.hgt"
+    hgt.write_bytes(b"\0" * 4000)
+    text = tmp_path / "readme.tif"
+    text.write_text("not a raster\n")
+    (tmp_path / "g.asc").write_text("ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n1 2\n3 4\n")
+    (tmp_path / "g.prj").write_text("GEOGCS[broken")
+    return [
+        ([hgt], "N36W085.hgt: an SRTM .hgt tile is 25,934,402 bytes (3601 × 3601 samples, 1″) or 2,884,802 bytes"),
+        ([text], "readme.tif: not a readable PNG/TIFF image"),  # not a DEM either: the plain reader says so
+        ([text, "--crs", "auto"], "readme.tif: not a GeoTIFF or other raster GDAL can read"),
+        ([tmp_path / "g.asc", "--crs", "utm"], "g.prj: the CRS cannot be read"),
+        ([tif, "--bbox=10,50,11,51"], "jacksboro.tif: bbox [10, 50, 11, 51] (EPSG:4326) lies outside the data"),
+        ([tif, "--crs", "EPSG:4326"], "--crs: 'EPSG:4326' is not a projected CRS in metres"),
+        ([tif, "--crs", "nowhere"], "--crs: not a coordinate reference system pyproj knows: 'nowhere'"),
+    ]
+
+
+def test_bad_input_exits_2_naming_the_file_and_writes_nothing(tif, tmp_path):
+    for args, message in _bad_inputs(tmp_path, tif):
+        out = tmp_path / "out.exr"
+        r = run("convert", args[0], out, *args[1:])
+        assert r.exit_code == 2 and message in r.output, (args, r.output)
+        assert "Traceback" not in r.output and not out.exists()
+        if not str(args[0]).endswith(".tif") or "readme" in str(args[0]):
+            info = run("info", args[0])
+            assert info.exit_code == 2 and "Traceback" not in info.output
+    kept = tmp_path / "kept.exr"
+    kept.write_bytes(b"the old file")
+    r = run("convert", tif, kept, "--bbox=10,50,11,51")
+    assert r.exit_code == 2 and kept.read_bytes() == b"the old file"
+
+
+def test_a_real_process_exits_2_without_a_traceback(tmp_path):
+    (tmp_path / "N36W085.hgt").write_bytes(b"\0" * 10)
+    out = subprocess.run([sys.executable, "-m", "farm.cli", "terrain", "convert", str(tmp_path / "N36W085.hgt"),
+                          str(tmp_path / "o.exr")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "Traceback" not in out.stderr and "expected" not in out.stdout
+    assert out.stderr.startswith("error: ") and "N36W085.hgt" in out.stderr and "1201 × 1201" in out.stderr
+    assert not (tmp_path / "o.exr").exists()
