@@ -131,16 +131,50 @@ def picture(sources: str | os.PathLike | Sequence[str | os.PathLike], *, transfe
     paths = [sources] if isinstance(sources, (str, os.PathLike)) else list(sources)
     eyes = []
     for p in paths:
+        linear = os.fspath(p).lower().endswith((".exr", ".hdr"))
         try:
+            codes = None if linear or transfer != "srgb" else _opaque_codes(p, bits)
+            if codes is not None:
+                eyes.append(codes)
+                continue
             image = read_image(p)
         except ImageIOError as exc:
             raise DeliveryInputError(exc.path, exc.message) from None
-        linear = os.fspath(p).lower().endswith((".exr", ".hdr"))
-        eyes.append(display_rgb(image.pixels, image.channels, linear=linear, transfer=transfer))
-    codes = quantise(pack_stereo(eyes, stereo), bits)
+        eyes.append(quantise(display_rgb(image.pixels, image.channels, linear=linear, transfer=transfer), bits))
+    codes = pack_stereo(eyes, stereo)
     if size is not None:
         codes = resize(codes, *size)
     return codes
+
+
+def _rgb_of(pixels: np.ndarray, channels: Sequence[str]) -> np.ndarray | None:
+    names = [c.upper() for c in channels]
+    if all(c in names for c in ("R", "G", "B")):
+        return pixels[..., [names.index(c) for c in ("R", "G", "B")]]
+    if "Y" in names:
+        return np.repeat(pixels[..., names.index("Y"), None], 3, axis=2)
+    return None
+
+
+def _opaque_codes(path, bits: int) -> np.ndarray | None:
+    """An opaque 8/16-bit sRGB file delivered as sRGB, in integers: its code values as they are (8 → 16 bits
+    is × 257, exactly what the float route rounds to), without the float round trip of every pixel. None
+    where the float route is needed (alpha below 1, 16 → 8 bits, other channel layouts)."""
+    from projections.imageio import image_format, read_image
+
+    stored = image_format(path)
+    if stored not in ("uint8", "uint16") or (stored == "uint16" and bits <= 8):
+        return None
+    image = read_image(path, dtype=np.dtype(stored))
+    rgb = _rgb_of(image.pixels, image.channels)
+    if rgb is None:
+        return None
+    names = [c.upper() for c in image.channels]
+    if "A" in names and not np.all(image.pixels[..., names.index("A")] == np.iinfo(stored).max):
+        return None
+    if stored == "uint8" and bits > 8:
+        return rgb.astype(np.uint16) * np.uint16(257)
+    return np.ascontiguousarray(rgb)
 
 
 def colour_tags(transfer: str, colour_range: str, rgb: bool) -> dict[str, int]:

@@ -129,3 +129,15 @@ def test_a_missing_frame_names_its_file(tmp_path):
     with pytest.raises(DeliveryInputError, match="no such file") as info:
         picture(str(tmp_path / "f0001.exr"), transfer="srgb", bits=8)
     assert info.value.path.endswith("f0001.exr")
+
+
+def test_integer_route_equals_the_float_route(png_frames, png16_frames):
+    from delivery.colour import quantise
+
+    for path in (png_frames[4], png16_frames[4]):
+        image = read_image(path)
+        for bits in (8, 16):
+            if path in png16_frames and bits == 8:
+                continue
+            by_float = quantise(display_rgb(image.pixels, image.channels, linear=False, transfer="srgb"), bits)
+            assert np.array_equal(picture(path, transfer="srgb", bits=bits), by_float), (path, bits)
