@@ -149,6 +149,8 @@ def picture(sources: str | os.PathLike | Sequence[str | os.PathLike], *, transfe
 
 def _rgb_of(pixels: np.ndarray, channels: Sequence[str]) -> np.ndarray | None:
     names = [c.upper() for c in channels]
+    if names[:3] == ["R", "G", "B"]:
+        return pixels[..., :3]  # a view: no copy of an RGB file's pixels
     if all(c in names for c in ("R", "G", "B")):
         return pixels[..., [names.index(c) for c in ("R", "G", "B")]]
     if "Y" in names:
