@@ -280,3 +280,38 @@ def test_polygon_mask_composites_colours_over_each_other():
     assert m[1, 1].tolist() == pytest.approx([0.5, 0, 0, 0.5], abs=1 / 255)
     assert m[5, 5].tolist() == pytest.approx([0, 0, 0.5, 0.5], abs=1 / 255)
     assert m[3, 3].tolist() == pytest.approx([0.25, 0, 0.5, 0.75], abs=1 / 255)  # b over a
+
+
+def test_the_features_doc_example_runs(tmp_path):
+    """docs/terrain-features.md's worked example, run as written in a folder holding examples/data."""
+    import re
+    import shutil
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "docs" / "terrain-features.md").read_text(encoding="utf-8")
+    block = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+    shutil.copytree(root / "examples" / "data", tmp_path / "examples" / "data")
+    out = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    shown = re.search(r"^# (.*)$", block, re.M).group(1)
+    printed = out.stdout.strip()
+    n_lines, n_segs, rest = printed.split(" ", 2)
+    assert shown.split(" ", 2)[0] == n_lines and int(n_segs) > 50 and rest == shown.split(" ", 2)[2]
+    assert (tmp_path / "jacksboro.svg").stat().st_size > 0 and "(engraving:" in (tmp_path / "jacksboro.nc").read_text()
+
+
+def test_the_features_doc_module_table_names_exist():
+    import importlib
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "terrain-features.md").read_text(encoding="utf-8")
+    rows = re.findall(r"^\| `(terrain[\w.]*)` \| (.*) \|$", text, re.M)
+    assert len(rows) == 4
+    for module, names in rows:
+        mod = importlib.import_module(module)
+        for name in re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", names)):
+            assert hasattr(mod, name), f"{module}.{name}"
