@@ -91,7 +91,7 @@ def _own_frame(overlay) -> SimpleNamespace:
     from terrain.geo.vectors import FEATURE_FORMATS
 
     try:
-        crs = pyogrio.read_info(overlay.path, layer=overlay.layer).get("crs")
+        crs = pyogrio.read_info(overlay.path, layer=overlay.layer if overlay.layer is not None else 0).get("crs")
     except Exception:  # noqa: BLE001 - read() opens the file again and names its problem properly
         crs = None
     implied = FEATURE_FORMATS.get(_ext(overlay.path), (None, None, None))[2]

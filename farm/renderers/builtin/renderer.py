@@ -40,6 +40,10 @@ def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str
     start = time.perf_counter()
     prepared = cached_terrain(request.terrain)
     loaded = time.perf_counter()
+    hyps = settings.style.hypsometric
+    if hyps is not None and hyps.legend:
+        write_legend(os.path.join(os.path.dirname(os.path.abspath(request.output)), "legend.png"), settings,
+                     prepared.hf)
     passes = render_heightfield(prepared, request.camera, settings, sun=request.sun)
     rendered = time.perf_counter()
     if request.log:
@@ -57,6 +61,24 @@ def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str
     if "inside" in passes:  # a ray image (rays.py): its own matte, a fisheye's circle
         layers["alpha"] = passes["inside"]
     return layers
+
+
+def write_legend(path: str, settings: BuiltinRenderer, hf: Heightfield) -> None:
+    """The hypsometric tint's legend as a PNG (atomically; left alone when it is already there)."""
+    if os.path.exists(path):
+        return
+    from projections.imageio import write_image
+
+    from .styles import legend_image
+
+    hyps = settings.style.hypsometric
+    lo, hi = hf.height_range()
+    img = legend_image(hyps, hyps.low if hyps.low is not None else lo, hyps.high if hyps.high is not None else hi,
+                       contours=settings.style.contours)
+    try:  # the legend is already display-encoded (sRGB): written as it is, atomically
+        write_image(path, img.astype(np.float32), ("R", "G", "B", "A"), {"software": "tgs-farm builtin renderer: tint legend"})
+    except Exception as exc:
+        raise RenderError(f"cannot write the legend: {exc}", path=path) from exc
 
 
 def sample_offsets(n: int) -> np.ndarray:

@@ -242,3 +242,104 @@ def test_orthophoto_colours_the_ground_where_its_georeference_says(tmp_path):
     want = ((x_split - 500.0) / half + 1) * 32 - 0.5
     assert len(edge) == 1 and edge[0] == pytest.approx(want, abs=0.6)
     assert redness[5] > 0.99 and redness[60] < 0.01
+
+
+# ---------------------------------------------------------------- every style in a real job (farm run)
+
+JOB = """\
+name: styled
+output: out
+frames: 0-1
+terrain:
+  fbm: {{seed: 3, size: 65, cell: 30, height: 600}}
+camera:
+  keyframes:
+    - {{frame: 0, position: [960, -400, 1400], heading: 0, pitch: -40, fov: 70}}
+    - {{frame: 1, position: [1000, -380, 1380], heading: 3, pitch: -40, fov: 70}}
+view:
+  mono: {{width: 64, height: 48}}
+render:
+  engine: builtin
+  format: png
+{render}
+cluster:
+  local: {{workers: 1, threads: 1}}
+"""
+
+
+def _write_gpkg(tmp) -> str:
+    """A GeoPackage in EPSG:3857 whose coordinates are the (unreferenced) terrain's local metres."""
+    import os
+
+    import pyogrio.raw
+    import shapely
+
+    geoms = [shapely.LineString([(0, 900), (1920, 1000)]), shapely.Polygon([(600, 600), (1000, 600), (1000, 900)]),
+             shapely.Point(1300, 1200)]
+    path = str(tmp / "features.gpkg")
+    for name, geom, layer in (("road", geoms[0], "roads"), ("lake", geoms[1], "lakes"), ("Summit", geoms[2], "peaks")):
+        pyogrio.raw.write(path, np.array([shapely.to_wkb(geom)], dtype=object), [np.array([name], dtype=object)],
+                          fields=["name"], layer=layer, driver="GPKG", crs="EPSG:3857",
+                          geometry_type={"roads": "LineString", "lakes": "Polygon", "peaks": "Point"}[layer],
+                          append=os.path.exists(path))
+    return path
+
+
+def _orthophoto(tmp) -> str:
+    import rasterio
+    from rasterio.transform import from_origin
+
+    path = str(tmp / "photo.tif")
+    img = np.zeros((3, 64, 64), np.uint8)
+    img[0] = np.linspace(0, 255, 64, dtype=np.uint8)[None, :]
+    img[1] = 128
+    with rasterio.open(path, "w", driver="GTiff", width=64, height=64, count=3, dtype="uint8", crs="EPSG:3857",
+                       transform=from_origin(0.0, 1920.0, 30.0, 30.0)) as dst:
+        dst.write(img)
+    return path
+
+
+STYLED_JOBS = {
+    "tint-contours-terrace-curvature": lambda tmp: {
+        "style": {"hypsometric": {"ramp": "gist_earth", "legend": True}, "contours": {"interval": 50, "bands": True},
+                  "terrace": 25.0}, "earth_curvature": True},
+    "overlays-wireframe": lambda tmp: {
+        "overlays": [{"path": _write_gpkg(tmp), "style": {"colour": [1, 0.8, 0], "width": 3, "units": "px",
+                                                           "label": "name"}}],
+        "style": {"mesh": {"draw": "wireframe", "level": 3}}},
+    "orthophoto-flat-mesh": lambda tmp: {"orthophoto": _orthophoto(tmp), "style": {"mesh": {"draw": "flat", "level": 2}}},
+}
+
+
+@pytest.mark.parametrize("name", list(STYLED_JOBS))
+def test_every_style_runs_in_a_real_job(tmp_path, name):
+    import yaml
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+    from projections.imageio import read_image
+
+    render = yaml.safe_dump(STYLED_JOBS[name](tmp_path), default_flow_style=False, sort_keys=False)
+    (tmp_path / "job.yaml").write_text(JOB.format(render="\n".join("  " + line for line in render.splitlines())))
+    res = CliRunner().invoke(cli, ["run", str(tmp_path / "job.yaml"), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    frames = [read_image(str(tmp_path / "out" / f"styled.{f:04d}.png")).pixels for f in (0, 1)]
+    for px in frames:
+        assert px.shape[:2] == (48, 64) and np.isfinite(px).all() and px.std() > 0.01
+    if name.startswith("tint"):
+        legend = read_image(str(tmp_path / "out" / "legend.png")).pixels
+        assert legend.shape[2] == 4 and legend[..., :3].std() > 0.05
+
+
+def test_a_bad_style_stops_farm_run_with_its_yaml_path(tmp_path):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    text = JOB.format(render="  style:\n    contours: {interval: -5}\n    hypsometric: {ramp: terrian}")
+    (tmp_path / "job.yaml").write_text(text)
+    res = CliRunner().invoke(cli, ["run", str(tmp_path / "job.yaml"), "--no-progress"])
+    assert res.exit_code == 2 and "Traceback" not in res.output, res.output
+    assert "render.style.contours.interval: expected a positive number of metres, got -5.0" in res.output
+    assert "render.style.hypsometric.ramp" in res.output and "did you mean 'terrain'" in res.output, res.output
+    assert not (tmp_path / "out").exists()
