@@ -140,7 +140,7 @@ def _kernels():
             clipped = 0
             n = 0
             for j in range(w):
-                if use_mask and mask[i, j] == 0:
+                if use_mask and not mask[i, j]:
                     continue
                 if grey:
                     r = px[i, j, 0]
@@ -150,13 +150,13 @@ def _kernels():
                     r = px[i, j, 0]
                     g = px[i, j, 1]
                     b = px[i, j, 2]
-                if r != r or g != g or b != b:
-                    nan += 1
-                    continue
-                if abs(r) == math.inf or abs(g) == math.inf or abs(b) == math.inf:
-                    inf += 1
-                    continue
                 y = wr * r + wg * g + wb * b
+                if y - y != 0.0:  # NaN or infinite somewhere (one test on the common path)
+                    if r != r or g != g or b != b:
+                        nan += 1
+                    else:
+                        inf += 1
+                    continue
                 s += y
                 ss += y * y
                 m = max(r, g, b)
@@ -201,9 +201,10 @@ def frame_stats(pixels, qc: QcSettings | None = None, mask=None) -> dict:
     px = np.ascontiguousarray(px[..., :1] if grey else px[..., :3], dtype=np.float32)
     h, w = px.shape[:2]
     if mask is None:
-        m, use = np.ones((1, 1), np.uint8), False
+        m, use = np.ones((1, 1), bool), False
     else:
-        m = np.ascontiguousarray(np.asarray(mask) != 0, dtype=np.uint8)
+        m = np.asarray(mask)
+        m = np.ascontiguousarray(m if m.dtype == bool else m != 0)  # no copy of a bool mask
         if m.shape != (h, w):
             raise DeliveryInputError("<mask>", f"mask is {m.shape}, the image {(h, w)}")
         use = True
