@@ -449,6 +449,12 @@ def join_chunks(chunk_paths: Sequence[str | os.PathLike], out: str | os.PathLike
             for _, _, _, packet in heapq.merge(*streams, key=lambda item: item[:3]):
                 output.mux(packet)
             output.close()
+        except av.FFmpegError as exc:
+            try:
+                output.close()
+            except Exception:  # noqa: BLE001 - already failing
+                pass
+            raise EncodeError(out, f"joining the chunks failed: {exc}") from None
         except BaseException:
             try:
                 output.close()

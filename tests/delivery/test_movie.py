@@ -20,6 +20,7 @@ from delivery import (CODECS, MovieDeliverable, available, encode_chunk, encode_
 from delivery.errors import DeliveryInputError, DeliveryWarning, EncodeError, VerificationError
 from delivery.spec import Chunk
 from projections.files import TEMP_MARK
+from projections.imageio import read_image
 
 
 def _movie(codec: str, **kw) -> MovieDeliverable:
@@ -333,3 +334,27 @@ def test_a_movie_failing_verification_is_not_left_under_its_name(png_frames, tmp
 
 def test_chunk_record():
     assert Chunk(3, 30, (31, 32)).name == "003" and len(Chunk(0, 0, (1, 2, 3))) == 3
+
+
+def test_resume_re_encodes_one_changed_chunk_and_joins(png_frames, tmp_path):
+    """Chunks are independent files: after frames 10-19 change, encoding only that chunk again and joining
+    gives a movie that verifies against the new frames; the other chunks' files are not touched."""
+    from projections.imageio import write_image
+
+    movie = _movie("hevc", chunk=10)
+    chunks = plan_chunks(range(30), movie.chunk, movie.gop_frames())
+    paths = [str(tmp_path / movie.chunk_filename(c)) for c in chunks]
+    for c, p in zip(chunks, paths):
+        encode_chunk([png_frames[i] for i in c.frames], p, movie, c.start)
+    before = [os.stat(p).st_mtime_ns for p in paths]
+    changed = list(png_frames)
+    for i in range(10, 20):  # new renders of the middle chunk's frames: darker
+        changed[i] = str(tmp_path / f"new{i:04d}.png")
+        write_image(changed[i], read_image(png_frames[i]).pixels[..., :3] * 0.5, bits=8)
+    old = join_chunks(paths, tmp_path / "old.mp4", movie)
+    assert not verify_movie(old.path, changed, movie).ok  # the stale chunk shows
+    encode_chunk(changed[10:20], paths[1], movie, 10)
+    result = join_chunks(paths, tmp_path / "show.mp4", movie, verify=changed)
+    assert result.report.ok and result.frames == 30
+    after = [os.stat(p).st_mtime_ns for p in paths]
+    assert after[0] == before[0] and after[2] == before[2] and after[1] != before[1]
