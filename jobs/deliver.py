@@ -46,14 +46,16 @@ class FrameImages:
     the face letters of a cube rig); ``size``: their (width, height);
     ``layout``: the ``projections.Assembly`` of the projection they are in
     (fisheye, equirect, …; None for a perspective camera or a stereo pair),
-    for the seam checks; ``linear``: whether
-    the files hold linear light (EXR) rather than display colour.
+    for the seam checks; ``linear``: whether the files hold linear light
+    (EXR) rather than display colour; ``passes``: what they carry (a
+    deliverable needs ``rgb``).
     """
 
     views: tuple[str, ...]
     size: tuple[int, int] | None
     layout: Any
     linear: bool
+    passes: tuple[str, ...] = ("rgb", "alpha")
 
 
 def frame_images(view_section, render_section, fov: float = 60.0) -> FrameImages:
@@ -65,19 +67,23 @@ def frame_images(view_section, render_section, fov: float = 60.0) -> FrameImages
     rig = view_section.rig
     assembly = rig.assembly()
     linear = OUTPUT_FORMATS[render_section.format].extension.lower() in (".exr",)
+    passes = tuple(render_section.passes)
     if assembly is not None and assembly.kind == "stereo_crop":
-        return FrameImages(("L", "R"), (assembly.get("width"), assembly.get("height")), None, linear)
+        return FrameImages(("L", "R"), (assembly.get("width"), assembly.get("height")), None, linear, passes)
     if assembly is not None:
         size = PROJECTIONS[assembly.kind].geometry(assembly).size if assembly.kind in PROJECTIONS else None
-        return FrameImages(("main",), tuple(size) if size else None, assembly, linear)
+        return FrameImages(("main",), tuple(size) if size else None, assembly, linear, passes)
     views = rig.views(Camera(fov=fov))
     sizes = {(v.camera.width, v.camera.height) for v in views}
-    return FrameImages(tuple(v.name for v in views), sizes.pop() if len(sizes) == 1 else None, None, linear)
+    return FrameImages(tuple(v.name for v in views), sizes.pop() if len(sizes) == 1 else None, None, linear, passes)
 
 
 # -- spec -----------------------------------------------------------------------------------------
-def build_deliver(b: Builder, value: Any) -> tuple[tuple[str, Any], ...]:
-    """``deliver:`` → ((kind, deliverable), …); every item is checked, problems at ``deliver[i]…``."""
+def build_deliver(b: Builder, value: Any, images: FrameImages | None = None) -> tuple[tuple[str, Any], ...]:
+    """``deliver:`` → ((kind, deliverable), …); every item is checked, problems at ``deliver[i]…``.
+
+    With ``images`` (what the job makes of each frame; None when the view or render section is bad)
+    each deliverable that built is also checked against it (``check_deliverables``)."""
     from delivery import DELIVERABLES
 
     if isinstance(value, dict):  # one deliverable given without the list
@@ -104,6 +110,9 @@ def build_deliver(b: Builder, value: Any) -> tuple[tuple[str, Any], ...]:
             ok = False
         else:
             seen[d.name] = i
+    if images is not None:
+        built = [(i, e) for i, e in enumerate(out) if e is not None]
+        ok = check_deliverables(b, [e for _, e in built], images, [i for i, _ in built]) and ok
     if not ok:
         raise _Invalid
     return tuple(out)
@@ -152,17 +161,30 @@ def _describe(images: FrameImages) -> str:
     return ", ".join(repr(v) for v in images.views)
 
 
-def check_deliverables(b: Builder, deliver: Sequence[tuple[str, Any]], images: FrameImages) -> None:
-    """What each deliverable needs against what the job renders: the views, and their size for the codec."""
-    for i, (kind, d) in enumerate(deliver):
+def check_deliverables(b: Builder, deliver: Sequence[tuple[str, Any]], images: FrameImages,
+                       indices: Sequence[int] | None = None) -> bool:
+    """What each deliverable needs against what the job renders: the views, and their size for the codec.
+
+    ``indices``: each one's place in the ``deliver:`` list (default 0, 1, …). True when all fit.
+    """
+    ok = True
+    for i, (kind, d) in zip(indices if indices is not None else range(len(deliver)), deliver):
         where = f"deliver[{i}].{kind}"
+        if "rgb" not in images.passes:
+            b.fail(where, f"the job's frames carry no colour (render.passes: [{', '.join(images.passes)}]): "
+                          "a deliverable needs the rgb pass")
+            ok = False
+            continue
         views = chosen_views(d, images)
         if isinstance(views, str):
             b.fail(f"{where}.{'stereo' if d.stereo and d.views is None else 'views'}", views)
+            ok = False
             continue
         if images.size is not None:
             for field, message in d.size_problems(*images.size):
                 b.fail(f"{where}.{field}" if field else where, message)
+                ok = False
+    return ok
 
 
 # -- planning ---------------------------------------------------------------------------------------

@@ -403,6 +403,18 @@ def _check_views(b: Builder, view: ViewSection, fovs: tuple[float, ...], frames:
                          f"render tasks, more than the limit of {MAX_RENDER_TASKS} per job; split the job")
 
 
+def _frame_images(parts: dict):
+    """What the job makes of each frame, for the ``deliver:`` checks (None when view or render is bad)."""
+    from projections import ProjectionError
+
+    if "view" not in parts or "render" not in parts:
+        return None
+    try:
+        return deliver.frame_images(parts["view"], parts["render"])
+    except (ProjectionError, ValueError, ArithmeticError):  # the view's own problem, reported by _check_views
+        return None
+
+
 def load_spec(path: str | os.PathLike, renderers: Mapping[str, type]) -> Spec:
     """Read and validate a YAML job spec; raise SpecValidationError listing every problem."""
     path = os.path.abspath(os.fspath(path))
@@ -547,7 +559,7 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         parts["render"] = RenderSection("builtin", "exr", renderers["builtin"]())
     section("cluster", lambda v: b.build(ClusterSection, v, "cluster"), required=False)
     section("execution", lambda v: b.build(ExecutionSection, v, "execution"), required=False)
-    section("deliver", lambda v: deliver.build_deliver(b, v), required=False)
+    section("deliver", lambda v: deliver.build_deliver(b, v, _frame_images(parts)), required=False)
     section("qc", lambda v: deliver.build_qc(b, v), required=False)
 
     if "output" in parts and os.path.exists(parts["output"]) and not os.path.isdir(parts["output"]):
@@ -567,9 +579,6 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         _check_views(b, parts["view"], fovs, parts.get("frames"))
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
-    if parts.get("deliver") and "view" in parts and "render" in parts:
-        images = deliver.frame_images(parts["view"], parts["render"], min(fovs) if fovs else 60.0)
-        deliver.check_deliverables(b, parts["deliver"], images)
     if b.problems:
         raise SpecValidationError(sorted(b.problems, key=lambda p: p.line or 0))  # in file order
     return Spec(file=os.path.abspath(path), **parts)

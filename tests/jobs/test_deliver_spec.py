@@ -228,3 +228,21 @@ def test_a_bad_qc_section_is_a_problem(tmp_path):
     code, out, lines = validate(tmp_path, BASE + DELIVER + "qc: {flicker: -1, requeu: true}\n")
     assert code == 2
     assert re.search(r"^qc\.flicker: .*>= 0", out, re.M) and re.search(r"^qc\.requeu: .*did you mean 'requeue'", out, re.M), out
+
+
+def test_frames_without_colour_cannot_be_delivered(tmp_path):
+    text = BASE + "render:\n  format: exr\n  passes: [depth]\n" + "deliver:\n  - movie: {name: m, codec: hevc}\n"
+    code, out, lines = validate(tmp_path, text)
+    assert code == 2
+    assert_problem(out, "deliver[0].movie", line_of(lines, "name: m"), "no colour", "rgb pass")
+
+
+def test_every_problem_of_several_deliverables_is_reported_at_once(tmp_path):
+    """A duplicate name does not hide the size check of the others (each item is checked on its own)."""
+    text = BASE.replace("size: 128, face_size: 64", "size: 8192, face_size: 64") + (
+        "deliver:\n  - movie: {name: a, codec: h264}\n  - movie: {name: b, fps: 0}\n  - sequence: {name: a}\n")
+    code, out, lines = validate(tmp_path, text)
+    assert code == 2
+    assert_problem(out, "deliver[0].movie.codec", line_of(lines, "name: a, codec"), "4096")
+    assert_problem(out, "deliver[1].movie.fps", line_of(lines, "fps: 0"), "positive")
+    assert_problem(out, "deliver[2].sequence.name", line_of(lines, "sequence:"), "also named 'a'")
