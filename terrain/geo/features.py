@@ -193,7 +193,12 @@ def segments(features: Features, style: FeatureStyle) -> SegmentSet:
     counts = np.array([len(xy) - 1 for xy, _ in polylines])
     xy0 = np.concatenate([xy[:-1] for xy, _ in polylines]).astype(np.float64)
     xy1 = np.concatenate([xy[1:] for xy, _ in polylines]).astype(np.float64)
-    colours = np.stack([style.rgba_of(props) for _, props in polylines])
+    cache: dict = {}  # one sRGB → linear conversion per distinct colour, not per feature
+    for _, props in polylines:
+        key = style.colour_of(props)
+        if key not in cache:
+            cache[key] = style.rgba_of(props)
+    colours = np.stack([cache[style.colour_of(props)] for _, props in polylines])
     rgba = np.repeat(colours, counts, axis=0).astype(np.float32)
     keep = np.any(xy0 != xy1, axis=1)  # repeated vertices draw nothing
     m = int(keep.sum())

@@ -124,8 +124,12 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
     from pyogrio.errors import DataSourceError
 
     try:
-        names = [str(n) for n, _ in pyogrio.list_layers(path)]
-        found = pyogrio.read_info(path, layer=names[0])["driver"] if names else None
+        if driver == "GeoJSON":  # one layer; listing it would parse the whole file once more
+            info = pyogrio.read_info(path)
+            names, found = [str(info["layer_name"])], info["driver"]
+        else:
+            names = [str(n) for n, _ in pyogrio.list_layers(path)]
+            found = pyogrio.read_info(path, layer=names[0])["driver"] if names else None
     except DataSourceError:
         raise FeatureFileError(path, f"not a {kind} file (GDAL cannot open it as one); expected {kind} as its "
                                      f"extension says") from None
@@ -225,29 +229,29 @@ def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | 
         if wkb is None or len(wkb) == 0:
             continue
         transformer = _transformer(path, meta.get("crs"), implied, kind, georef)
-
-        def local(coords: np.ndarray, where: str) -> np.ndarray:
-            x, y = transformer.transform(coords[:, 0], coords[:, 1])
-            xy = np.column_stack([np.asarray(x, np.float64) - ox, np.asarray(y, np.float64) - oy])
-            if not np.isfinite(xy).all():
-                raise FeatureFileError(path, f"{where} has coordinates that do not project to {georef.crs} "
-                                             f"(outside the CRS's area or not numbers); expected coordinates in "
-                                             f"{meta.get('crs') or implied}")
-            return xy
-
         geoms = shapely.from_wkb(wkb)
+        # one transform for the whole layer (pyproj's per-call cost dominates feature by feature)
+        coords, owner = shapely.get_coordinates(geoms, return_index=True)
+        x, y = transformer.transform(coords[:, 0], coords[:, 1])
+        local = np.column_stack([np.asarray(x, np.float64) - ox, np.asarray(y, np.float64) - oy])
+        bad = ~np.isfinite(local).all(axis=1)
+        if bad.any():
+            raise FeatureFileError(path, f"layer {name!r} feature {int(owner[bad][0])} has coordinates that do not "
+                                         f"project to {georef.crs} (outside the CRS's area or not numbers); expected "
+                                         f"coordinates in {meta.get('crs') or implied}")
+        geoms = shapely.set_coordinates(geoms.copy(), local)
         for k, geom in enumerate(geoms):
             where = f"layer {name!r} feature {k}"
             props = _properties(meta["fields"], field_data, k)
             for part_kind, part in _parts(geom, where, path):
                 if part_kind == "point":
-                    points.append(Point(local(shapely.get_coordinates(part), where), props))
+                    points.append(Point(shapely.get_coordinates(part), props))
                 elif part_kind == "line":
-                    xy = local(shapely.get_coordinates(part), where)
+                    xy = shapely.get_coordinates(part)
                     if len(xy) < 2:
                         raise FeatureFileError(path, f"{where} is a line of one point; expected at least two")
                     lines.append(Line(xy, props))
                 else:
                     rings = [part.exterior, *part.interiors]
-                    polygons.append(Polygon(tuple(local(shapely.get_coordinates(r), where) for r in rings), props))
+                    polygons.append(Polygon(tuple(shapely.get_coordinates(r) for r in rings), props))
     return Features(tuple(lines), tuple(polygons), tuple(points), path)

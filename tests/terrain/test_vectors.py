@@ -2,6 +2,7 @@
 checked against pyproj run independently; styles, segments and polygon fills against hand-computed areas."""
 from __future__ import annotations
 
+import contextlib
 import json
 import pickle
 
@@ -315,3 +316,25 @@ def test_the_features_doc_module_table_names_exist():
         mod = importlib.import_module(module)
         for name in re.findall(r"`(\w+)`", re.sub(r"\([^)]*\)", "", names)):
             assert hasattr(mod, name), f"{module}.{name}"
+
+
+def test_an_overlay_from_yaml_resolves_its_path_and_reports_bad_style_keys(tmp_path):
+    from jobs.schema import Builder
+    from jobs.yamlsource import load_located
+
+    write_geojson(tmp_path / "roads.geojson", [({"type": "LineString", "coordinates": ROAD}, {"kind": "road"})])
+    spec = tmp_path / "job.yaml"
+    spec.write_text("overlay: {path: roads.geojson, layer: roads,\n"
+                    "          style: {colour: [1, 0.5, 0], width: 3, units: m, by: kind, colours: {road: [1, 1, 0]}}}\n"
+                    "bad: {path: roads.geojson, style: {width: -2, units: pt, colour: [1, 1]}}\n")
+    doc = load_located(spec.read_text(), str(spec))
+    b = Builder(doc, str(tmp_path))
+    ov = b.build(Overlay, doc.data["overlay"], "overlay")
+    assert not b.problems and ov.path == str(tmp_path / "roads.geojson") and ov.validate() == []
+    assert ov.style.colour == (1.0, 0.5, 0.0) and ov.style.colour_of({"kind": "road"}) == (1, 1, 0)
+    f = ov.read(GEO)
+    assert segments(f, ov.style).pixels.tolist() == [False, False]
+    with contextlib.suppress(Exception):  # the builder stops at the first bad mapping once it has noted it
+        b.build(Overlay, doc.data["bad"], "bad")
+    text = "\n".join(str(p) for p in b.problems)
+    assert "bad.style.units" in text and "bad.style.colour" in text and "bad.style.width" in text, text
