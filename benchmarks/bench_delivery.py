@@ -12,8 +12,9 @@
 
 Goals (issue 15): chunked 2×1 ≤ 0.6 × chunked 1×1, and no slower than the one ffmpeg process; the
 joined file has exactly the frame count and timestamps of the one-process file. Timings are wall
-clock, best of ``--repeat``, variants alternating (the machine is shared). Verification of the joined
-movie (``verify_movie``) is timed apart.
+clock, best of ``--repeat``, variants alternating (the machine is shared), with the CPU seconds each
+spent (workers' and children's included) so that a run on a busy machine still shows the work.
+Verification of the joined movie (``verify_movie``) is timed apart.
 
     python benchmarks/bench_delivery.py [--frames 300] [--size 2048] [--preset fast] [--chunk 30] [--repeat 1]
     python benchmarks/bench_delivery.py --frames 60 --size 512          # a quick run
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -62,20 +64,27 @@ def make_frames(folder: str, frames: int, size: int) -> str:
     return os.path.join(folder, "f%05d.png")
 
 
-def chunked(client, paths: list[str], movie: MovieDeliverable, work: str, out: str) -> float:
-    """Encode the chunks on the cluster (one thread each), join them here; wall seconds."""
+def timed_chunk(frames: list[str], out: str, movie: MovieDeliverable, first: int) -> tuple[str, float]:
+    """``encode_chunk`` with one encoder thread, on a worker; (path, CPU seconds of the worker process)."""
+    cpu = time.process_time()
+    result = encode_chunk(frames, out, movie, first, threads=1)
+    return result.path, time.process_time() - cpu
+
+
+def chunked(client, paths: list[str], movie: MovieDeliverable, work: str, out: str) -> tuple[float, float]:
+    """Encode the chunks on the cluster (one thread each), join them here; (wall, CPU) seconds."""
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
     chunks = plan_chunks(range(len(paths)), movie.chunk, movie.gop_frames())
-    start = time.perf_counter()
-    futures = [client.submit(encode_chunk, [paths[i] for i in c.frames], os.path.join(work, movie.chunk_filename(c)),
-                             movie, c.start, threads=1, pure=False) for c in chunks]
+    start, cpu = time.perf_counter(), time.process_time()
+    futures = [client.submit(timed_chunk, [paths[i] for i in c.frames], os.path.join(work, movie.chunk_filename(c)),
+                             movie, c.start, pure=False) for c in chunks]
     results = client.gather(futures)
-    join_chunks([r.path for r in results], out, movie)
-    return time.perf_counter() - start
+    join_chunks([path for path, _ in results], out, movie)
+    return time.perf_counter() - start, sum(c for _, c in results) + time.process_time() - cpu
 
 
-def ffmpeg_one_process(pattern: str, movie: MovieDeliverable, out: str) -> float:
+def ffmpeg_one_process(pattern: str, movie: MovieDeliverable, out: str) -> tuple[float, float]:
     gop = movie.gop_frames()
     cmd = ["ffmpeg", "-v", "error", "-y", "-framerate", str(movie.rate()), "-i", pattern,
            "-c:v", "libx265", "-preset", movie.preset or movie.spec.preset, "-crf", str(movie.crf or movie.spec.crf),
@@ -83,17 +92,20 @@ def ffmpeg_one_process(pattern: str, movie: MovieDeliverable, out: str) -> float
            "-x265-params", f"keyint={gop}:min-keyint={gop}:scenecut=0:open-gop=0:log-level=error",
            "-color_primaries", "bt709", "-color_trc", "iec61966-2-1", "-colorspace", "bt709", "-color_range", "tv",
            "-tag:v", "hvc1", out]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(cmd, check=True)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
 
 
-def pyav_one_process(paths: list[str], movie: MovieDeliverable, out: str) -> float:
+def pyav_one_process(paths: list[str], movie: MovieDeliverable, out: str) -> tuple[float, float]:
     """One process, one chunk, threads left to x265 (and swscale)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     encode_chunk(paths, out + ".part.mp4", movie, 0, threads=0)  # every frame in one chunk
     join_chunks([out + ".part.mp4"], out, movie)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def timestamps(path: str) -> list[Fraction]:
@@ -117,6 +129,8 @@ def main() -> None:
 
     from distributed import Client, LocalCluster
 
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+
     root = args.workdir or tempfile.mkdtemp(prefix="bench_delivery-")
     t0 = time.perf_counter()
     pattern = make_frames(os.path.join(root, f"frames_{args.size}_{args.frames}"), args.frames, args.size)
@@ -132,6 +146,7 @@ def main() -> None:
     have_ffmpeg = shutil.which("ffmpeg") is not None
     outs = {k: os.path.join(root, f"{k}.mp4") for k in ("two", "one", "ffmpeg", "pyav")}
     best: dict[str, float] = {}
+    cpu: dict[str, float] = {}
     clusters = {}
     try:
         for workers in (2, 1):
@@ -145,9 +160,10 @@ def main() -> None:
             if have_ffmpeg:
                 runs.insert(2, ("ffmpeg", lambda: ffmpeg_one_process(pattern, movie, outs["ffmpeg"])))
             for name, run in runs:
-                seconds = run()
-                best[name] = min(best.get(name, seconds), seconds)
-                print(f"  {name:7s} {seconds:8.2f} s", flush=True)
+                seconds, cpu_seconds = run()
+                if seconds < best.get(name, float("inf")):
+                    best[name], cpu[name] = seconds, cpu_seconds
+                print(f"  {name:7s} {seconds:8.2f} s wall {cpu_seconds:8.2f} s CPU", flush=True)
     finally:
         for cluster, client in clusters.values():
             client.close()
@@ -155,11 +171,11 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} after (other processes share these cores)")
     peer = "ffmpeg" if have_ffmpeg else "pyav"
     fps = {k: args.frames / v for k, v in best.items()}
-    print(f"chunked 2 workers × 1 thread : {best['two']:8.2f} s  {fps['two']:6.2f} frames/s")
-    print(f"chunked 1 worker  × 1 thread : {best['one']:8.2f} s  {fps['one']:6.2f} frames/s")
-    if have_ffmpeg:
-        print(f"one ffmpeg process ({os.cpu_count()} cores): {best['ffmpeg']:8.2f} s  {fps['ffmpeg']:6.2f} frames/s")
-    print(f"one PyAV process (x265 threads): {best['pyav']:6.2f} s  {fps['pyav']:6.2f} frames/s")
+    names = {"two": "chunked, 2 workers × 1 thread", "one": "chunked, 1 worker × 1 thread",
+             "ffmpeg": f"one ffmpeg process (x265 threads)", "pyav": "one PyAV process (x265 threads)"}
+    for key in ("two", "one", "ffmpeg", "pyav"):
+        if key in best:
+            print(f"{names[key]:34s} {best[key]:8.2f} s  {fps[key]:6.2f} frames/s  {cpu[key]:8.2f} CPU-s")
     print(f"ratio 2×1 / 1×1   = {best['two'] / best['one']:.2f}  (goal <= 0.6)")
     print(f"ratio 2×1 / {peer:6s} = {best['two'] / best[peer]:.2f}  (goal <= 1.0)")
     if have_ffmpeg:

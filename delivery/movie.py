@@ -201,8 +201,8 @@ def _first_path(sources) -> str:
     return os.fspath(sources if isinstance(sources, (str, os.PathLike)) else sources[0])
 
 
-def _check_codec(movie: MovieDeliverable) -> None:
-    problems = movie.validate()
+def _check_codec(movie: MovieDeliverable, *, skip: tuple[str, ...] = ()) -> None:
+    problems = [p for p in movie.validate() if p[0] not in skip]
     if problems:
         field, message = problems[0]
         raise DeliverySpecError(field, message)
@@ -215,7 +215,7 @@ def encode_chunk(frame_paths: Sequence, out: str | os.PathLike, movie: MovieDeli
     ``first_frame`` is the job's number of the first frame (kept in the file's metadata and in errors).
     ``threads`` overrides ``movie.threads``. The chunk's timestamps start at 0; ``join_chunks`` places it.
     """
-    _check_codec(movie)
+    _check_codec(movie, skip=("audio",))  # a chunk needs no audio (the worker may not even see the track)
     if not frame_paths:
         raise DeliverySpecError("frames", f"chunk from frame {first_frame} has no frames")
     out = os.fspath(out)

@@ -17,7 +17,7 @@ import pytest
 
 from delivery import (CODECS, MovieDeliverable, available, encode_chunk, encode_movie, join_chunks, plan_chunks,
                       verify_movie)
-from delivery.errors import DeliveryInputError, DeliveryWarning, EncodeError, VerificationError
+from delivery.errors import DeliveryInputError, DeliverySpecError, DeliveryWarning, EncodeError, VerificationError
 from delivery.spec import Chunk
 from projections.files import TEMP_MARK
 from projections.imageio import read_image
@@ -249,11 +249,14 @@ def test_flac_track_within_a_frame_is_muxed_silently(png_frames, tmp_path):
 
 
 def test_missing_audio_file_is_an_input_error(png_frames, tmp_path):
-    movie = _movie("h264")
-    encode_chunk(png_frames[:10], tmp_path / "c.mp4", movie)
+    movie = _movie("h264", audio=str(tmp_path / "gone.wav"))
+    encode_chunk(png_frames[:10], tmp_path / "c.mp4", movie)  # a chunk needs no audio
     with pytest.raises(DeliveryInputError, match="no such file") as info:
-        join_chunks([tmp_path / "c.mp4"], tmp_path / "m.mp4", movie, audio=tmp_path / "gone.wav")
+        join_chunks([tmp_path / "c.mp4"], tmp_path / "m.mp4", _movie("h264"), audio=tmp_path / "gone.wav")
     assert info.value.path.endswith("gone.wav")
+    with pytest.raises(DeliverySpecError, match="no such file"):
+        join_chunks([tmp_path / "c.mp4"], tmp_path / "m.mp4", movie)
+    assert not (tmp_path / "m.mp4").exists()
 
 
 # ---------------------------------------------------------------- verification catches
