@@ -137,6 +137,8 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
         raise FeatureFileError(path, f"not a {kind} file: it reads as {found or 'nothing GDAL knows'}; expected {kind} "
                                      f"as its extension says")
     if layer is None:
+        if driver == "GPX":  # route_points and track_points repeat the routes' and tracks' vertices as points
+            return [n for n in names if n not in ("route_points", "track_points")]
         return names
     if layer not in names:
         raise FeatureFileError(path, f"no layer {layer!r}; the file's layers: {', '.join(names) or '(none)'}")
@@ -200,11 +202,29 @@ def _parts(geom, where: str, path: str):
                                      "line or polygon")
 
 
+def _decode(wkb, path: str, layer: str):
+    """Shapely geometries of the layer's WKB; one GEOS refuses (a line of one point) is named."""
+    import shapely
+    from shapely.errors import GEOSException
+
+    try:
+        return shapely.from_wkb(wkb)
+    except GEOSException:
+        for k, item in enumerate(wkb):
+            try:
+                shapely.from_wkb(item)
+            except GEOSException as exc:
+                raise FeatureFileError(path, f"layer {layer!r} feature {k} has an invalid geometry ({str(exc).strip()}); "
+                                             f"expected a point, a line of at least two points or a polygon") from None
+        raise
+
+
 def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | None = None) -> Features:
     """The file's features in the terrain's local metres (see the module text).
 
     ``georef`` is the terrain's :class:`terrain.geo.GeoRef` (its ``crs`` and ``offset``). ``layer``
-    picks one layer (GPX: ``waypoints``, ``routes``, ``tracks``, …); by default every layer is read.
+    picks one layer (GPX: ``waypoints``, ``routes``, ``tracks``, ``route_points``, ``track_points``); by
+    default every layer is read (of a GPX file: waypoints, routes and tracks, not their points again).
     Raises :class:`~terrain.errors.FeatureFileError` naming the file: an unknown extension, a file
     that is not what its extension says, no or an unknown CRS, an empty or unsupported geometry,
     coordinates that do not project.
@@ -229,7 +249,7 @@ def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | 
         if wkb is None or len(wkb) == 0:
             continue
         transformer = _transformer(path, meta.get("crs"), implied, kind, georef)
-        geoms = shapely.from_wkb(wkb)
+        geoms = _decode(wkb, path, name)
         # one transform for the whole layer (pyproj's per-call cost dominates feature by feature)
         coords, owner = shapely.get_coordinates(geoms, return_index=True)
         x, y = transformer.transform(coords[:, 0], coords[:, 1])

@@ -142,8 +142,9 @@ def test_gpx_track_and_waypoint(tmp_path):
     w = read_features(path, GEO, layer="waypoints")
     assert [p.properties["name"] for p in w.points] == ["summit"]
     np.testing.assert_allclose(w.points[0].xy, expected_local([-84.26], [36.55]), atol=1e-6)
-    everything = read_features(path, GEO)  # every layer: the track points come as points too
-    assert len(everything.lines) == 1 and len(everything.points) >= 1
+    everything = read_features(path, GEO)  # waypoints, routes and tracks; not the track's vertices again
+    assert len(everything.lines) == 1 and len(everything.points) == 1
+    assert len(read_features(path, GEO, layer="track_points").points) == 3
     labels = point_labels(w, FeatureStyle(label="name"))
     assert [(l.text, round(l.x, 6)) for l in labels] == [("summit", round(float(w.points[0].xy[0, 0]), 6))]
 
@@ -204,6 +205,10 @@ def test_empty_and_degenerate_geometries_name_the_feature(tmp_path):
                                                         (None, {"name": "nowhere"})])
     with pytest.raises(FeatureFileError, match=r"empty\.geojson: layer '\w+' feature 1 has an empty geometry"):
         read_features(empty, GEO)
+    one = write_geojson(tmp_path / "one.geojson", [({"type": "Point", "coordinates": [-84.3, 36.5]}, {}),
+                                                    ({"type": "LineString", "coordinates": [[-84.3, 36.5]]}, {})])
+    with pytest.raises(FeatureFileError, match=r"one\.geojson: layer 'one' feature 1 has an invalid geometry .*at least two"):
+        read_features(one, GEO)
     err = pickle.loads(pickle.dumps(FeatureFileError("a.gpkg", "m")))
     assert (type(err), err.path, err.message, err.retryable) == (FeatureFileError, "a.gpkg", "m", False)
     assert isinstance(err, TerrainError)
