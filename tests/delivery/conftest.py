@@ -60,6 +60,12 @@ def png16_frames(tmp_path_factory) -> list[str]:
 
 
 @pytest.fixture(scope="session")
+def tiff16_frames(tmp_path_factory) -> list[str]:
+    """4 16-bit sRGB TIFF frames, 64×64."""
+    return write_frames(tmp_path_factory.mktemp("tif16"), 4, ext=".tif", bits=16)
+
+
+@pytest.fixture(scope="session")
 def wide_frames(tmp_path_factory) -> list[str]:
     """8 PNG frames of 256×128 (DNxHR takes nothing smaller than 256×120)."""
     return write_frames(tmp_path_factory.mktemp("wide"), 8, width=256, height=128)

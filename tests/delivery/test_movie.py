@@ -176,8 +176,11 @@ def test_frames_of_another_size_are_refused(png_frames, wide_frames, tmp_path):
 
 # ---------------------------------------------------------------- sources
 
-def test_ffv1_is_exact_from_16bit_png_exr_and_8bit(png16_frames, exr_frames, png_frames, tmp_path):
-    for name, frames, pix in (("p16", png16_frames, None), ("exr", exr_frames[:8], None), ("p8", png_frames[:8], "bgr0")):
+def test_ffv1_is_exact_from_16bit_png_tiff_exr_and_8bit(png16_frames, tiff16_frames, exr_frames, png_frames,
+                                                        tmp_path):
+    tiff16 = tiff16_frames
+    for name, frames, pix in (("p16", png16_frames, None), ("t16", tiff16, None), ("exr", exr_frames[:8], None),
+                              ("p8", png_frames[:8], "bgr0")):
         movie = MovieDeliverable(name=name, codec="ffv1", pix_fmt=pix, chunk=4)
         report = encode_movie(frames, tmp_path / movie.filename(), movie).report
         assert report.ok and all(math.isinf(v) for _, v in report.psnr), (name, report.problems)
