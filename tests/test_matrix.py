@@ -155,6 +155,33 @@ def terrain_choices() -> list[tuple[str, str | None]]:
     return [(s, e) for s in terrain.SOURCES for e in [None, *terrain.ERODERS]]
 
 
+def _features_gpkg(tmp: Path) -> str:
+    """A road, a lake and a labelled peak in EPSG:3857 whose coordinates are an unreferenced terrain's local metres."""
+    import pyogrio.raw
+    import shapely
+
+    path = tmp / "features.gpkg"
+    for layer, geom, kind in (("roads", shapely.LineString([(0, 300), (960, 500)]), "LineString"),
+                              ("lakes", shapely.Polygon([(300, 300), (600, 300), (600, 600)]), "Polygon"),
+                              ("peaks", shapely.Point(480, 480), "Point")):
+        pyogrio.raw.write(str(path), np.array([shapely.to_wkb(geom)], dtype=object), [np.array([layer], dtype=object)],
+                          fields=["name"], layer=layer, driver="GPKG", crs="EPSG:3857", geometry_type=kind,
+                          append=path.exists())
+    return str(path)
+
+
+# The builtin renderer's styles and drawings (render.style, overlays, …), dealt out over the cases in turn.
+RENDER_OPTIONS: list[typing.Callable[[Path], dict]] = [
+    lambda tmp: {},
+    lambda tmp: {"style": {"hypsometric": {"ramp": "gist_earth", "legend": True},
+                           "contours": {"interval": 50.0, "bands": True}}},
+    lambda tmp: {"style": {"terrace": 40.0, "contours": {"interval": 40.0}}, "earth_curvature": True},
+    lambda tmp: {"style": {"mesh": {"draw": "wireframe", "level": 2}}, "show_filled": True},
+    lambda tmp: {"style": {"mesh": {"draw": "flat", "level": 2}}},
+    lambda tmp: {"overlays": [{"path": _features_gpkg(tmp), "style": {"label": "name", "width": 2.0}}]},
+]
+
+
 @dataclasses.dataclass(frozen=True)
 class Case:
     source: str
@@ -164,11 +191,13 @@ class Case:
     rig_config: tuple
     fmt: str
     passes: tuple[str, ...] | None
+    render: int = 0  # which RENDER_OPTIONS
 
     @property
     def id(self) -> str:
         passes = "+".join(self.passes) if self.passes else "default"
-        return f"{self.source}{'+' + self.eroder if self.eroder else ''}/{self.rig_label}/{self.fmt}-{passes}"
+        style = f"/render{self.render}" if self.render else ""
+        return f"{self.source}{'+' + self.eroder if self.eroder else ''}/{self.rig_label}/{self.fmt}-{passes}{style}"
 
 
 def cases() -> list[Case]:
@@ -180,7 +209,7 @@ def cases() -> list[Case]:
     for i in range(n):
         (label, rig, config), (fmt, passes) = outputs[i % len(outputs)]
         source, eroder = terrains[i % len(terrains)]
-        out.append(Case(source, eroder, label, rig, tuple(sorted(config.items())), fmt, passes))
+        out.append(Case(source, eroder, label, rig, tuple(sorted(config.items())), fmt, passes, i % len(RENDER_OPTIONS)))
     return out
 
 
@@ -196,7 +225,7 @@ def spec_text(case: Case, tmp: Path) -> str:
         "terrain": {case.source: source_config(case.source, tmp)},
         "camera": {"keyframes": KEYFRAMES if per_frame else KEYFRAMES[:1]},
         "view": {case.rig: dict(case.rig_config)},
-        "render": {"engine": "builtin", "format": case.fmt, "samples": 1},
+        "render": {"engine": "builtin", "format": case.fmt, "samples": 1, **RENDER_OPTIONS[case.render](tmp)},
         "execution": {"retries": 0},
     }
     if case.eroder:
@@ -260,6 +289,7 @@ def test_the_design_covers_every_registered_combination():
     assert {c.rig for c in CASES} == set(projections.RIGS) and {"mono", "stereo"} <= set(projections.RIGS)
     assert set(IMAGE_EXTENSIONS) == set(OUTPUT_FORMATS)  # every spec format has a layout, and no other
     assert len(CASES) == max(len(got_terrain), len(got_output))
+    assert {c.render for c in CASES} == set(range(len(RENDER_OPTIONS)))
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
