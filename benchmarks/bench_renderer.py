@@ -2,6 +2,7 @@
 
     python benchmarks/bench_renderer.py            # 1024² views of a rough 1025² terrain, and a dome master
     python benchmarks/bench_renderer.py --quick    # 256² views of a 257² terrain (well under a minute)
+    python benchmarks/bench_renderer.py --drape    # only: 10 000 line features draped on 1024² views, vs plain
 
 Two views: 2000 m above the ground pitched down 60°, and 20 m above the ground
 looking horizontally across it; the sun 12° high so that shadows are long.
@@ -11,6 +12,10 @@ and inside the full renderer (shading, sky, haze), and
 the reference (half-cell steps, then bisection, with shadow rays marched the
 same way), with the share of pixels whose hit distance differs by more than 1%.
 Then a complete antialiased dome master: five 90° faces and the stitch.
+
+``--drape`` renders the same views plain and with 10 000 line features
+(random-walk polylines of 4 to 16 segments, 2 px wide) drawn on the ground, the
+two alternating in one process, and prints the extra render time.
 """
 from __future__ import annotations
 
@@ -86,9 +91,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="256² views of a 257² terrain")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--drape", action="store_true", help="only the draped-lines comparison")
     args = ap.parse_args(argv)
     n, size = (257, 256) if args.quick else (1025, 1024)
     hf = rough_terrain(n)
+    if args.drape:
+        return drape(hf, size, args.repeat)
     prep = prepare(hf)
     acc = prep.accel
     sun = sun_direction(*SUN)
@@ -138,6 +146,64 @@ def main(argv=None) -> int:
               f"shadow differs from the reference's: {(l_acc != l_ref)[both].sum()} pixels; "
               f"sun bounds vs full walks: {(l_acc != l_full)[ground].sum()} pixels")
     dome(hf, prep, settings, 256 if args.quick else 1024, args.repeat)
+    return 0
+
+
+def random_lines(hf: Heightfield, count: int, seed: int = 11):
+    """``count`` random-walk polylines (4 to 16 steps of 20 to 200 m) spread over the terrain, as one SegmentSet."""
+    from terrain.geo.features import SegmentSet
+
+    rng = np.random.default_rng(seed)
+    x1, y1 = hf.extent[2], hf.extent[3]
+    steps = rng.integers(4, 17, count)
+    xy0, xy1 = [], []
+    for k in range(count):
+        start = rng.uniform((0.0, 0.0), (x1, y1))
+        turn = np.cumsum(rng.normal(0.0, 0.4, steps[k])) + rng.uniform(0.0, 2 * math.pi)
+        walk = start + np.cumsum(rng.uniform(20.0, 200.0, steps[k])[:, None] * np.c_[np.cos(turn), np.sin(turn)], axis=0)
+        pts = np.vstack([start, walk])
+        xy0.append(pts[:-1])
+        xy1.append(pts[1:])
+    xy0, xy1 = np.concatenate(xy0), np.concatenate(xy1)
+    m = len(xy0)
+    rgba = np.tile(np.array([0.9, 0.7, 0.1, 1.0], np.float32), (m, 1))
+    return SegmentSet(xy0, xy1, rgba, np.full(m, 2.0, np.float32), np.ones(m, bool))
+
+
+def drape(hf: Heightfield, size: int, repeat: int) -> int:
+    """Plain renders and renders with 10 000 draped lines, alternating, per view: the extra time."""
+    from farm.renderers.builtin.drawings import Drawings
+
+    prep = prepare(hf)
+    settings = BuiltinRenderer(sun_heading=SUN[0], sun_elevation=SUN[1], shadows=True)
+    t = time.perf_counter()
+    lines = Drawings(random_lines(hf, 10_000))
+    made = time.perf_counter() - t
+    print(f"terrain {hf.shape[1]}x{hf.shape[0]} at {hf.spacing:g} m; images {size}x{size}; 10000 lines = "
+          f"{len(lines.segments)} segments, 2 px wide (made in {made:.2f} s); load average {os.getloadavg()[0]:.1f}")
+    for name, cam in views(hf, size).items():
+        render_heightfield(prep, cam.replace(width=8, height=8), settings, drawings=lines)  # compile, sun bounds
+        render_heightfield(prep, cam, settings)
+        t = time.perf_counter()
+        p = render_heightfield(prep, cam, settings, drawings=lines)  # the first: builds the segment grid
+        first = time.perf_counter() - t
+        plain_w, drape_w, plain_c, drape_c = [], [], [], []
+        for _ in range(repeat):  # alternate, so that load changes hit both alike
+            w, c = best_of(lambda: render_heightfield(prep, cam, settings), 1)
+            plain_w += w
+            plain_c += c
+            w, c = best_of(lambda: render_heightfield(prep, cam, settings, drawings=lines), 1)
+            drape_w += w
+            drape_c += c
+        plain = render_heightfield(prep, cam, settings)
+        drawn = np.any(np.abs(p["rgb"] - plain["rgb"]) > 1e-6, axis=-1).mean()
+        print(f"\n{name}: {drawn * 100:.1f}% of pixels show a line; first render with them "
+              f"(segment grid built) {first * 1000:.0f} ms wall")
+        for what, pw, dw in (("wall", plain_w, drape_w), ("CPU (all threads)", plain_c, drape_c)):
+            a, b = min(pw), min(dw)
+            print(f"  {what:18s}: plain {a * 1000:8.1f} ms, with 10 000 lines {b * 1000:8.1f} ms: "
+                  f"{(b / a - 1) * 100:+.1f}% (best of {repeat}); medians {np.median(pw) * 1000:.1f} vs "
+                  f"{np.median(dw) * 1000:.1f} ms: {(np.median(dw) / np.median(pw) - 1) * 100:+.1f}%")
     return 0
 
 

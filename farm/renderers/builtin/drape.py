@@ -57,9 +57,8 @@ def segment_block(xy0: np.ndarray, xy1: np.ndarray, rgba: np.ndarray, width: np.
     lo = np.minimum(xy0, xy1).min(axis=0) - hw_m
     hi = np.maximum(xy0, xy1).max(axis=0) + hw_m
     ext = np.maximum(hi - lo, 1e-6)
-    length = np.hypot(*(xy1 - xy0).T)
-    # about one segment per cell, cells no smaller than a typical segment, and at most MAX_CELLS a side
-    cs = max(math.sqrt(ext[0] * ext[1] / m), float(np.median(length)), float(ext.max()) / MAX_CELLS, 1e-6)
+    # about one segment per cell (a long segment enters several), and at most MAX_CELLS a side
+    cs = max(math.sqrt(ext[0] * ext[1] / m), float(ext.max()) / MAX_CELLS, 1e-6)
     nx = min(int(ext[0] // cs) + 1, MAX_CELLS)
     ny = min(int(ext[1] // cs) + 1, MAX_CELLS)
     starts, items = _fill_grid(xy0, xy1, lo[0], lo[1], cs, nx, ny)

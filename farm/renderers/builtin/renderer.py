@@ -22,7 +22,7 @@ from .scene import EARTH_RADIUS, Prepared, cached_terrain, curved_terrain, prepa
 from .settings import BuiltinRenderer
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
 from .styles import ramp_colours
-from terrain.geo.features import srgb_to_linear
+from terrain.geo.features import SegmentSet, srgb_to_linear
 from .sunmap import NO_BOUNDS, build_sun_bounds
 
 __all__ = ["BuiltinRenderer", "render_heightfield", "render_layers", "sample_offsets", "warm_up", "write_passes"]
@@ -280,6 +280,17 @@ def _painted_texture(cmap: np.ndarray, paint: np.ndarray, hf: Heightfield, P: np
     return got
 
 
+_SEGMENT_BLOCKS: "weakref.WeakKeyDictionary[SegmentSet, tuple[dict, np.ndarray]]" = weakref.WeakKeyDictionary()
+
+
+def _segment_block(seg: SegmentSet) -> tuple[dict, np.ndarray]:
+    """The segments' records and cell grid for ``P``, built once per segment set (not per view)."""
+    got = _SEGMENT_BLOCKS.get(seg)
+    if got is None:
+        got = _SEGMENT_BLOCKS[seg] = segment_block(seg.xy0, seg.xy1, seg.rgba, seg.width, seg.pixels)
+    return got
+
+
 def _styled_params(P: np.ndarray, settings: BuiltinRenderer, hf: Heightfield, pixel_angle: float,
                    drawings: Drawings, curvature_at: tuple[float, float] | None) -> np.ndarray:
     """P with the style's scalars set and its blocks (ramp, segments) appended."""
@@ -312,7 +323,7 @@ def _styled_params(P: np.ndarray, settings: BuiltinRenderer, hf: Heightfield, pi
         P[L.CONT_BANDS] = float(con.bands)
     seg = drawings.segments
     if len(seg):
-        append(*segment_block(seg.xy0, seg.xy1, seg.rgba, seg.width, seg.pixels), (L.SEG_OFF, L.GRID_OFF))
+        append(*_segment_block(seg), (L.SEG_OFF, L.GRID_OFF))
     if curvature_at is not None:
         P[L.CURV] = 1.0 / (2.0 * EARTH_RADIUS)
         P[L.CURV_X], P[L.CURV_Y] = curvature_at

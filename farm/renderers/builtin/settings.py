@@ -109,6 +109,14 @@ class BuiltinRenderer:
                 problems += [(f"overlays[{i}].{name}", message) for name, message in overlay.validate()]
         return problems
 
+    def inputs(self) -> tuple[str, ...]:
+        """The files rendering reads besides the terrain (colour map, water mask, orthophoto, overlays), for a
+        planner's task inputs: a changed file renders again."""
+        files = [p for p in (self.colormap, self.water_mask, self.orthophoto) if p]
+        for overlay in self.overlays:
+            files += overlay.inputs()
+        return tuple(files)
+
     @staticmethod
     def prepare() -> None:
         """Called once by the farm before it starts local workers: compile the kernels into numba's cache."""

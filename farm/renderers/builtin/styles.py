@@ -153,6 +153,10 @@ class Style:
     terrace: float | None = field(default=None, metadata={"doc": "vertical contouring: step the terrain every this many metres (flat terraces at multiples of it)"})
     mesh: MeshStyle | None = field(default=None, metadata={"doc": "the terrain mesh at a level of detail, as wireframe or flat triangles"})
 
+    def __repr__(self) -> str:  # the spec reference shows the default as Style() rather than every None
+        parts = ", ".join(f"{k}={v!r}" for k, v in self.__dict__.items() if v is not None)
+        return f"Style({parts})"
+
     @property
     def active(self) -> bool:
         return any(v is not None for v in (self.hypsometric, self.contours, self.terrace, self.mesh))
