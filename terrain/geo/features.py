@@ -206,26 +206,32 @@ def segments(features: Features, style: FeatureStyle) -> SegmentSet:
                       np.full(m, style.units == "px", bool))
 
 
-def _ring_path(rings) -> "Path":
-    """A matplotlib Path of a polygon's rings, the exterior counter-clockwise and the holes clockwise."""
+def _rings_path(polygons) -> "Path | None":
+    """One matplotlib Path of every ring of ``polygons``: exteriors counter-clockwise, holes clockwise, so
+    the non-zero rule fills their union and keeps each hole open (a hole overlapped by another polygon
+    is filled by it)."""
     from matplotlib.path import Path
 
-    verts, codes = [], []
-    for k, ring in enumerate(rings):
-        ring = np.asarray(ring, np.float64)
-        if len(ring) < 3:
-            continue
-        x, y = ring[:, 0], ring[:, 1]
-        area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-        if (area2 < 0) == (k == 0):  # exterior must be CCW (positive), holes CW
-            ring = ring[::-1]
-        if not np.array_equal(ring[0], ring[-1]):
-            ring = np.vstack([ring, ring[:1]])
-        verts.append(ring)
-        codes.append(np.r_[Path.MOVETO, np.full(len(ring) - 2, Path.LINETO), Path.CLOSEPOLY])
-    if not verts:
+    rings = [(np.asarray(r, np.float64), k == 0) for p in polygons for k, r in enumerate(p.xy) if len(r) >= 3]
+    if not rings:
         return None
-    return Path(np.concatenate(verts), np.concatenate(codes).astype(Path.code_type))
+    # every ring closed by repeating its first point (a zero-length edge where it was already closed)
+    xy = np.concatenate([np.vstack([r, r[:1]]) for r, _ in rings])
+    lengths = np.array([len(r) + 1 for r, _ in rings])
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    x, y = xy[:, 0], xy[:, 1]
+    nxt = np.arange(1, len(xy) + 1)
+    nxt[starts + lengths - 1] = starts  # the last point's successor is its ring's first
+    area2 = np.add.reduceat(x * y[nxt] - x[nxt] * y, starts)
+    exterior = np.array([e for _, e in rings])
+    flip = np.repeat((area2 < 0) == exterior, lengths)  # exteriors must be CCW (positive area), holes CW
+    first = np.repeat(starts, lengths)
+    index = np.arange(len(xy))
+    index = np.where(flip, first + np.repeat(lengths, lengths) - 1 - (index - first), index)
+    codes = np.full(len(xy), Path.LINETO, Path.code_type)
+    codes[starts] = Path.MOVETO
+    codes[starts + lengths - 1] = Path.CLOSEPOLY
+    return Path(xy[index], codes)
 
 
 def polygon_mask(features: Features, style: FeatureStyle, shape: tuple[int, int], spacing: float,
@@ -234,7 +240,8 @@ def polygon_mask(features: Features, style: FeatureStyle, shape: tuple[int, int]
 
     Texel (j, i) is the ``spacing``-wide square centred on grid point (origin[0] + i·spacing,
     origin[1] + j·spacing), as a Heightfield's grid. RGB is linear and premultiplied by alpha; alpha
-    is each texel's covered area times the opacity, later polygons composited over earlier ones.
+    is each texel's covered area times the opacity. Polygons of one colour are filled as their union;
+    the colours are composited over each other in the order they first appear.
     ``supersample`` renders that many times finer and averages (Agg's coverage is exact already; more
     only refines its 8-bit steps).
     """
@@ -247,31 +254,34 @@ def polygon_mask(features: Features, style: FeatureStyle, shape: tuple[int, int]
     if ny < 1 or nx < 1 or k < 1 or not spacing > 0:
         raise TerrainParameterError("shape", f"expected a positive shape, spacing and supersample, got {shape}, "
                                              f"{spacing}, {supersample}")
-    out = np.zeros((ny, nx, 4), np.float32)
+    planes = np.zeros((4, ny, nx), np.float32)  # R, G, B, A, each contiguous
     if not style.fill or not features.polygons:
-        return out
+        return np.stack(planes, axis=-1)
     # world → Agg pixels: texel i spans x_i ± spacing/2; Agg's y runs up from the bottom row
     to_px = Affine2D().translate(-(origin[0] - spacing / 2), -(origin[1] - spacing / 2)).scale(k / spacing)
     groups: dict[tuple, list] = {}  # one Agg pass per colour: overlaps within a colour are one fill
     for p in features.polygons:
-        groups.setdefault(tuple(style.rgba_of(p.properties).tolist()), []).append(p)
-    for rgba, polys in groups.items():
+        groups.setdefault(style.colour_of(p.properties), []).append(p)
+    for colour, polys in groups.items():
+        rgba = style.rgba_of(polys[0].properties)
+        path = _rings_path(polys)
+        if path is None:
+            continue
         renderer = RendererAgg(nx * k, ny * k, 72)
         gc = renderer.new_gc()
         gc.set_linewidth(0)
         gc.set_antialiased(True)
         gc.set_snap(False)
-        for p in polys:
-            path = _ring_path(p.xy)
-            if path is not None:
-                renderer.draw_path(gc, path, to_px, (1.0, 1.0, 1.0, 1.0))
+        renderer.draw_path(gc, path, to_px, (1.0, 1.0, 1.0, 1.0))
         cover = np.asarray(renderer.buffer_rgba())[::-1, :, 3].astype(np.float32) / 255.0
         if k > 1:
             cover = cover.reshape(ny, k, nx, k).mean(axis=(1, 3))
-        a = cover * rgba[3]
-        out[..., :3] = np.asarray(rgba[:3], np.float32) * a[..., None] + out[..., :3] * (1 - a[..., None])
-        out[..., 3] = a + out[..., 3] * (1 - a)
-    return out
+        at = np.flatnonzero(cover)  # composite only where this colour covers anything
+        a = cover.ravel()[at] * np.float32(rgba[3])
+        for c in range(4):
+            plane = planes[c].reshape(-1)
+            plane[at] = (np.float32(rgba[c]) if c < 3 else np.float32(1.0)) * a + plane[at] * (1 - a)
+    return np.stack(planes, axis=-1)
 
 
 @dataclass(frozen=True)

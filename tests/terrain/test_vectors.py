@@ -167,6 +167,7 @@ def test_the_shipped_jacksboro_features_lie_on_the_jacksboro_dem():
 
 # --- bad input ------------------------------------------------------------------------------------
 
+@pytest.mark.filterwarnings("ignore:File .* has GPKG application_id, but non conformant file extension")
 def test_a_file_that_is_not_what_its_extension_says(tmp_path):
     fake = tmp_path / "roads.geojson"
     fake.write_bytes(b"PK\x03\x04 not geojson at all")
