@@ -344,3 +344,16 @@ def test_an_overlay_from_yaml_resolves_its_path_and_reports_bad_style_keys(tmp_p
         b.build(Overlay, doc.data["bad"], "bad")
     text = "\n".join(str(p) for p in b.problems)
     assert "bad.style.units" in text and "bad.style.colour" in text and "bad.style.width" in text, text
+
+
+def test_polygons_of_one_colour_fill_their_union():
+    ring = np.array([[0.0, 0], [6, 0], [6, 6], [0, 6], [0, 0]])
+    hole = np.array([[2.0, 2], [4, 2], [4, 4], [2, 4], [2, 2]])
+    patch = np.array([[2.5, 2.5], [3.5, 2.5], [3.5, 3.5], [2.5, 3.5], [2.5, 2.5]]) + np.array([0.0, 0.0])
+    f = Features(polygons=(Polygon((ring, hole), {}), Polygon((ring + 1.0,), {}), Polygon((patch,), {})))
+    a = polygon_mask(f, FeatureStyle(opacity=0.5), (10, 10), 1.0, origin=(0.5, 0.5))[..., 3]
+    # texels span whole metres: (row j, col i) covers x i..i+1, y j..j+1
+    assert a[0, 0] == pytest.approx(0.5, abs=1 / 255)  # one polygon, half opacity
+    assert a[3, 3] == pytest.approx(0.5, abs=1 / 255)  # in the first one's hole, covered by the second
+    assert a[2, 2] == pytest.approx(0.5, abs=1 / 255)  # the hole of one, inside the shifted ring: once, not twice
+    assert a.sum() == pytest.approx(0.5 * (36 + 36 - 25), rel=0.01)  # the union's area, each texel once
