@@ -115,4 +115,25 @@ def engrave_pass(hf: Heightfield, m: Model, s: MillSettings, lines: Iterable, re
                 qx, qy = p[:, :1] + ox[None, :], p[:, 1:] + oy[None, :]
                 tip[a:a + 512] = (surface(qx, qy) - prof[None, :]).max(axis=1) - s.engrave_depth
             cuts.append(np.column_stack([part, tip]))
-    return cuts
+    return _nearest_first(cuts)
+
+
+def _nearest_first(cuts: list[np.ndarray]) -> list[np.ndarray]:
+    """The cuts in a greedy nearest-neighbour order from X0 Y0, each run from whichever end is nearer
+    (rapids between many short roads add up; the order changes no cut)."""
+    if len(cuts) < 2:
+        return cuts
+    ends = np.array([[c[0, 0], c[0, 1], c[-1, 0], c[-1, 1]] for c in cuts])
+    left = np.ones(len(cuts), bool)
+    pos = np.zeros(2)
+    out = []
+    for _ in range(len(cuts)):
+        d0 = np.where(left, np.hypot(ends[:, 0] - pos[0], ends[:, 1] - pos[1]), np.inf)
+        d1 = np.where(left, np.hypot(ends[:, 2] - pos[0], ends[:, 3] - pos[1]), np.inf)
+        k0, k1 = int(np.argmin(d0)), int(np.argmin(d1))
+        k, backwards = (k1, True) if d1[k1] < d0[k0] else (k0, False)
+        left[k] = False
+        cut = cuts[k][::-1] if backwards else cuts[k]
+        out.append(cut)
+        pos = cut[-1, :2]
+    return out

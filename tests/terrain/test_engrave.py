@@ -269,3 +269,21 @@ def test_cli_bad_engraving_input_exits_2_and_writes_nothing(tmp_path):
         assert "Traceback" not in res.output
         assert not out.exists()
     assert json.loads(geo.read_text())["type"] == "FeatureCollection"  # the input it refused to overwrite
+
+
+def test_many_short_lines_are_engraved_nearest_first():
+    from terrain.milling.engrave import _nearest_first
+
+    rng = np.random.default_rng(3)
+    cuts = [np.column_stack([rng.uniform(0, 100, 2), rng.uniform(0, 100, 2), [-1.0, -1.0]]) for _ in range(200)]
+    ordered = _nearest_first(cuts)
+    assert sorted(map(lambda c: tuple(np.sort(c[:, 0])), ordered)) == sorted(map(lambda c: tuple(np.sort(c[:, 0])), cuts))
+
+    def rapids(cs):
+        pos, total = np.zeros(2), 0.0
+        for c in cs:
+            total += float(np.hypot(*(c[0, :2] - pos)))
+            pos = c[-1, :2]
+        return total
+
+    assert rapids(ordered) < 0.5 * rapids(cuts)
