@@ -60,7 +60,7 @@ class FeatureStyle:
         "doc": "Units of width: m (metres on the ground, thinner with distance) or px (screen pixels at any distance)."})
     by: str | None = field(default=None, metadata={
         "doc": "A property name: each feature's colour is colours[its value] (colour when the value is not listed)."})
-    colours: dict = field(default_factory=dict, metadata={
+    colours: dict = field(default_factory=dict, hash=False, metadata={  # hash=False: styles stay hashable
         "doc": "Property value → [r, g, b] (sRGB 0..1), used with by, e.g. {river: [0.1, 0.3, 1], road: [1, 0.8, 0]}."})
     label: str | None = field(default=None, metadata={"doc": "A property name whose value labels each point feature."})
     opacity: float = field(default=1.0, metadata={"doc": "Opacity 0..1 of lines, fills and labels."})

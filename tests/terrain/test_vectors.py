@@ -221,6 +221,7 @@ def test_style_by_property_and_its_problems():
     s = FeatureStyle(colour=(0.5, 0.5, 0.5), by="kind", colours={"river": [0.0, 0.0, 1.0], 3: [1.0, 0.0, 0.0]},
                      width=3.0, units="px", opacity=0.5)
     assert s.validate() == []
+    assert hash(Overlay(path="a.gpkg", style=s)) == hash(Overlay(path="a.gpkg", style=s))  # settings may be cache keys
     assert s.colour_of({"kind": "river"}) == (0.0, 0.0, 1.0)
     assert s.colour_of({"kind": "3"}) == (1.0, 0.0, 0.0) and s.colour_of({"kind": 3}) == (1.0, 0.0, 0.0)
     assert s.colour_of({"kind": "road"}) == (0.5, 0.5, 0.5) and s.colour_of({}) == (0.5, 0.5, 0.5)
