@@ -15,9 +15,11 @@ slope gentler than a V-bit's flank, or curving less than the ball) the tip is
 exactly ``depth`` below the surface; where the surface rises faster than the flank
 beside the line, the tip rises with it, so no point anywhere is cut deeper than
 ``depth`` below the surface. The maximum is taken over the surface sampled every
-``res/2`` mm within the cutter's radius (the path itself is sampled as finely), so
-the bound holds to the slope × res/4 between samples. Outside the cutter's reach of
-the lines nothing is touched.
+``res/2`` mm within the cutter's radius, the path every ``res`` mm (the planner passes
+a quarter of its tool step), so the bound holds to about slope × res/3 between the
+footprint's samples, and where the line crosses a ridge the straight move between
+two path points dips below it by at most the surface's bend over one step (about
+Δslope × res/4). Outside the cutter's reach of the lines nothing is touched.
 
 Lines are given in the terrain's coordinates (metres, the Heightfield's
 origin/spacing frame: :func:`terrain.geo.read_features` gives them so for a
