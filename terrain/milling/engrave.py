@@ -16,7 +16,7 @@ exactly ``depth`` below the surface; where the surface rises faster than the fla
 beside the line, the tip rises with it, so no point anywhere is cut deeper than
 ``depth`` below the surface. The maximum is taken over the surface sampled every
 ``res/2`` mm within the cutter's radius, the path every ``res`` mm (the planner passes
-a quarter of its tool step), so the bound holds to about slope × res/3 between the
+half its tool step), so the bound holds to about slope × res/3 between the
 footprint's samples, and where the line crosses a ridge the straight move between
 two path points dips below it by at most the surface's bend over one step (about
 Δslope × res/4). Outside the cutter's reach of the lines nothing is touched.
