@@ -52,23 +52,31 @@ class _Studio:
     def __init__(self, session: Session, folder: str):
         self.session = session
         self.folder = folder
-        self.view: tuple[int, bytes] | None = None
+        self.views: dict[int, tuple[int, bytes]] = {}  # scale → (revision, PNG)
         self.timings: dict[str, float] = {}
 
-    def view_png(self) -> bytes:
+    def view_png(self, scale: int = 1) -> bytes:
+        """The view as PNG; ``scale`` 2 renders a quarter of the pixels (the quick picture after a stroke)."""
+        from dataclasses import replace
+
         from .png import encode_png
         from .views import render_view
 
         with self.session.lock:
             rev = self.session.revision
-            if self.view is not None and self.view[0] == rev:
-                return self.view[1]
+            got = self.views.get(scale)
+            if got is not None and got[0] == rev:
+                return got[1]
+            cam = self.session.camera
+            if scale > 1:
+                cam = replace(cam, width=max(1, cam.width // scale), height=max(1, cam.height // scale))
             t0 = time.perf_counter()
-            pixels = render_view(self.session.heightfield(), self.session.camera)
+            pixels = render_view(self.session.heightfield(), cam)
             t1 = time.perf_counter()
             data = encode_png(pixels)
-            self.timings.update(render_s=t1 - t0, encode_s=time.perf_counter() - t1)
-            self.view = (rev, data)
+            tag = "" if scale == 1 else f"_{scale}"
+            self.timings.update({f"render{tag}_s": t1 - t0, f"encode{tag}_s": time.perf_counter() - t1})
+            self.views[scale] = (rev, data)
             return data
 
 
@@ -145,7 +153,8 @@ async def get_state(request):
 
 async def get_view(request):
     st = _studio(request)
-    return web.Response(body=await _work(st.view_png), content_type="image/png")
+    scale = int(_query_number(request, "scale", 1, 1, 2))
+    return web.Response(body=await _work(st.view_png, scale), content_type="image/png")
 
 
 async def get_map(request):
@@ -195,9 +204,9 @@ async def post_stroke(request):
         t0 = time.perf_counter()
         edit = st.session.draw(stroke)
         t1 = time.perf_counter()
-        st.view_png()  # the new picture is ready when the answer arrives
+        st.view_png(2)  # the quick picture is ready when the answer arrives; the page asks for the full one next
         st.timings["resolve_s"] = t1 - t0
-        return _state(st, kind=edit.kind, timings=dict(st.timings))
+        return _state(st, kind=edit.kind, quick=True, timings=dict(st.timings))
     return await _work(run)
 
 
@@ -355,6 +364,12 @@ class Server:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._runner: web.AppRunner | None = None
         self._thread = None
+
+    @property
+    def timings(self) -> dict[str, float]:
+        """Seconds the last stroke took to resolve (``resolve_s``), render (``render_s``, ``render_2_s`` for the
+        quick view) and encode."""
+        return dict(self.app[_STATE].timings)
 
     async def start(self) -> None:
         self._runner = web.AppRunner(self.app, access_log=None)

@@ -27,7 +27,8 @@ async function api(path, body) {
 function status(text) { $("status").textContent = text; }
 function message(text, error) {
   const div = document.createElement("div");
-  div.textContent = text; if (error) div.className = "error";
+  div.textContent = text;
+  if (error) { div.className = "error"; document.body.dataset.errors = String(Number(document.body.dataset.errors || 0) + 1); }
   const box = $("messages"); box.prepend(div);
   while (box.childElementCount > 6) box.lastChild.remove();
 }
@@ -60,8 +61,13 @@ async function apply(doc) {
   $("info").textContent = `${S.terrain.shape[1]}×${S.terrain.shape[0]} points, ${S.terrain.spacing} m apart; ` +
     `heights ${r[0].toFixed(1)} … ${r[1].toFixed(1)} m; ${S.strokes.length} strokes` +
     (S.steps > 1 ? ` in ${S.steps} views` : "") + `; base: ${S.terrain.base}` +
-    (doc.timings ? `; stroke ${(doc.timings.resolve_s * 1000).toFixed(0)} ms, render ${(doc.timings.render_s * 1000).toFixed(0)} ms` : "");
+    (doc.timings ? `; stroke ${(doc.timings.resolve_s * 1000).toFixed(0)} ms, quick view ${(doc.timings.render_2_s * 1000).toFixed(0)} ms` : "");
   const rev = S.revision;
+  if (doc.quick) {  // a stroke: the half-size picture first (the img keeps its size), then the full one
+    await loadImage($("view"), url("/api/view.png", {rev, scale: 2}));
+    clearInk();
+    document.body.dataset.quick = String(rev);
+  }
   await Promise.all([loadImage($("view"), url("/api/view.png", {rev})),
                      loadImage(mapImage, url("/api/map.png", {rev}))]);
   clearInk();
