@@ -237,6 +237,9 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
             ))
             continue
         chunk_ids, chunk_outs = [], []
+        # What only the join and its verification use stays out of the chunks' parameters (and so out of
+        # their fingerprints): a new audio track or PSNR floor re-joins, it does not re-encode.
+        encoding = {**common, "deliverable": _encoding_only(d)}
         for chunk in plan_chunks(frames, d.chunk, d.gop_frames()):
             chunk_frames = list(chunk.frames)
             deps = _unique(tid for f in chunk_frames for tid, _ in (finals[f][v] for v in views))
@@ -244,7 +247,7 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
             out = f"{CHUNK_DIR}/{d.name}/{d.name}.{chunk.name}.{d.container()}"
             tasks.append(Task(
                 id=tid, kind="encode", frame=None,
-                params={**common, "frames": tuple(chunk_frames), "first": chunk.start},
+                params={**encoding, "frames": tuple(chunk_frames), "first": chunk.start},
                 inputs=tuple(finals[f][v][1] for f in chunk_frames for v in views), outputs=(out,),
                 deps=(qc_id, *deps), order_only=(qc_id,), intermediate=True, priority=priority,
             ))
@@ -257,6 +260,14 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
             deps=(*chunk_ids, *frame_deps), priority=priority,
         ))
     return tasks
+
+
+def _encoding_only(movie):
+    """The movie's settings as a chunk's encode sees them: no audio, the default verification."""
+    import dataclasses
+
+    defaults = {f.name: f.default for f in dataclasses.fields(movie)}
+    return dataclasses.replace(movie, audio=None, check_every=defaults["check_every"], min_psnr=defaults["min_psnr"])
 
 
 def _sequence_size(d, images: FrameImages) -> tuple[int, int] | None:

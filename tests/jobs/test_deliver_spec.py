@@ -246,3 +246,58 @@ def test_every_problem_of_several_deliverables_is_reported_at_once(tmp_path):
     assert_problem(out, "deliver[0].movie.codec", line_of(lines, "name: a, codec"), "4096")
     assert_problem(out, "deliver[1].movie.fps", line_of(lines, "fps: 0"), "positive")
     assert_problem(out, "deliver[2].sequence.name", line_of(lines, "sequence:"), "also named 'a'")
+
+
+# -- docs/delivery.md ------------------------------------------------------------------------------
+def _doc_blocks(lang: str) -> list[str]:
+    from pathlib import Path
+
+    out, current, inside = [], [], None
+    for line in (Path(__file__).resolve().parents[2] / "docs" / "delivery.md").read_text(encoding="utf-8").splitlines():
+        if line.startswith("```"):
+            if inside is None:
+                inside, current = line[3:].strip(), []
+            else:
+                if inside == lang:
+                    out.append("\n".join(current) + "\n")
+                inside = None
+        elif inside is not None:
+            current.append(line)
+    return out
+
+
+def test_the_docs_example_section_is_the_dome_examples():
+    from pathlib import Path
+
+    example = (Path(__file__).resolve().parents[2] / "examples" / "dome.yaml").read_text(encoding="utf-8")
+    assert _doc_blocks("yaml")[0] == example[example.index("deliver:"):]
+
+
+def test_the_docs_refusals_are_what_farm_validate_prints(tmp_path, monkeypatch):
+    """docs/delivery.md: examples/dome.yaml with size 8192 and the doc's bad deliver: section."""
+    from pathlib import Path
+
+    example = (Path(__file__).resolve().parents[2] / "examples" / "dome.yaml").read_text(encoding="utf-8")
+    bad = next(b for b in _doc_blocks("yaml") if "score.wav" in b)
+    (tmp_path / "examples").mkdir()
+    spec = tmp_path / "examples" / "dome.yaml"
+    spec.write_text(example[:example.index("deliver:")].replace("size: 1024,", "size: 8192,") + bad)
+    monkeypatch.chdir(tmp_path)
+    res = CliRunner().invoke(cli, ["validate", "examples/dome.yaml"])
+    assert res.exit_code == 2
+    shown = next(b for b in _doc_blocks("") if "problems in" in b)
+    assert res.output.replace(f"{tmp_path}/", "") == shown, res.output
+
+
+def test_audio_and_verification_settings_re_join_without_re_encoding(tmp_path):
+    (tmp_path / "a.wav").write_bytes(b"RIFF")  # exists; its content is the join's business
+    (tmp_path / "b.wav").write_bytes(b"RIFF")
+    item = "deliver:\n  - movie: {name: m, codec: hevc, gop: 3, chunk: 3, audio: %s, min_psnr: %s}\n"
+    one = plan(load(tmp_path, BASE + item % ("a.wav", 30)))
+    two = plan(load(tmp_path, BASE + item % ("b.wav", 40)))
+    f1, f2 = fingerprints(one), fingerprints(two)
+    assert f1["encode.m.000"] == f2["encode.m.000"] and f1["encode.m.001"] == f2["encode.m.001"]
+    assert f1["deliver.m"] != f2["deliver.m"]
+    assert one.by_id()["encode.m.000"].params["deliverable"].audio is None
+    deliver = one.by_id()["deliver.m"]
+    assert deliver.params["deliverable"].audio == str(tmp_path / "a.wav") and deliver.inputs[-1] == str(tmp_path / "a.wav")
