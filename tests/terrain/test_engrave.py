@@ -287,3 +287,22 @@ def test_many_short_lines_are_engraved_nearest_first():
         return total
 
     assert rapids(ordered) < 0.5 * rapids(cuts)
+
+
+@pytest.mark.parametrize("tool", ["vbit", "ball"])
+def test_a_line_over_a_sharp_ridge_is_never_cut_deeper_than_asked(tool):
+    n, spacing = 81, 0.5
+    x = np.mgrid[0:n, 0:n][1] * spacing
+    hf = Heightfield((8.0 - np.abs(x - 20.13) * 0.8).astype(np.float32), spacing)  # a roof ridge between grid lines
+    s = MillSettings(stock=(40.0, 40.0, 20.0), tool_radius=0.5, resolution=0.25, stepover=0.25, roughing=False,
+                     base=2.0, engrave_tool=tool, engrave_angle=90.0, engrave_radius=1.0, engrave_depth=0.4)
+    job = plan_milling(hf, s, engrave=[np.array([[4.0, 20.0], [36.0, 20.0]])])
+    shape = (int(round(s.stock[1] / RES)) + 1, int(round(s.stock[0] / RES)) + 1)
+    surface, _ = terrain_mm(hf, s, shape)
+    both = simulate(job, shape=shape)
+    assert np.nanmin(both - (surface - s.engrave_depth)) >= -0.005
+    row = int(round(20.0 / RES))
+    xs = np.arange(shape[1]) * RES
+    away = (np.abs(xs - 20.13) > 2.0) & (xs > 6.0) & (xs < 34.0)  # along the line, off the ridge: at depth
+    depth = (surface[row - 20:row + 21] - both[row - 20:row + 21]).max(axis=0)[away]
+    np.testing.assert_allclose(depth, s.engrave_depth, atol=0.01)
