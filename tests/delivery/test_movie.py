@@ -364,3 +364,10 @@ def test_resume_re_encodes_one_changed_chunk_and_joins(png_frames, tmp_path):
     assert result.report.ok and result.frames == 30
     after = [os.stat(p).st_mtime_ns for p in paths]
     assert after[0] == before[0] and after[2] == before[2] and after[1] != before[1]
+
+
+def test_verification_checks_the_profile_of_a_master(png_frames, tmp_path):
+    hq = _movie("prores_422hq")
+    path = tmp_path / hq.filename()
+    encode_movie(png_frames[:7], path, _movie("prores_4444"), verify=False)  # a 4444 file where HQ was asked
+    assert "profile is 4444, expected HQ" in verify_movie(path, png_frames[:7], hq).problems
