@@ -580,7 +580,7 @@ def _qc_section(st: JobStatus) -> str:
         stats = info.last_done.meta.get("qc") if info.state == "done" and info.last_done is not None else None
         if not isinstance(stats, dict) or "mean_luminance" not in stats or tid.startswith("qc."):
             continue
-        frame = kind_frame_of(tid)
+        frame = _frame_of(tid)
         problems = stats.get("problems") or []
         cells = [_num(stats.get("mean_luminance")), _num(stats.get("min")), _num(stats.get("max")),
                  f'{stats.get("nan", 0)} / {stats.get("inf", 0)}', _pct(stats.get("black_share")),
@@ -595,7 +595,7 @@ def _qc_section(st: JobStatus) -> str:
     return "".join(out)
 
 
-def kind_frame_of(tid: str) -> int | None:
+def _frame_of(tid: str) -> int | None:
     parts = tid.split(".")
     return int(parts[1]) if len(parts) > 1 and parts[1].isdigit() else None
 
@@ -603,7 +603,11 @@ def kind_frame_of(tid: str) -> int | None:
 def _qc_report_table(tid: str, root: str, rel: str, state: str) -> str:
     import json
 
+    from .tasks.qc import failed_report_path
+
     e = html.escape
+    if state != "done" and os.path.exists(output_path(root, failed_report_path(rel))):
+        rel = failed_report_path(rel)  # the report of the run that failed, not an earlier good one
     try:
         with open(output_path(root, rel), encoding="utf-8") as fh:
             data = json.load(fh)

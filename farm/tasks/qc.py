@@ -10,7 +10,10 @@ writes the JSON report atomically: ``task.outputs[0]`` when the plan names
 one, else ``qc/<deliverable>.json`` in the job's output folder
 (:func:`report_path`). When a check fails and ``qc.block`` is set the task
 fails (not retried: the frames would fail again), so every deliverable that
-waits on it is blocked and the rest of the job goes on; the report stays.
+waits on it is blocked and the rest of the job goes on; its report is then
+written beside, as ``<name>.failed.json`` (:func:`failed_report_path`): the
+output's own name holds only a report the deliverable may go ahead on (the
+worker puts back a previous good output when a task fails).
 
 ``frame_qc(task, pixels, mask)`` is what the render and assemble tasks call on
 the image they deliver: its ``frame_stats`` go into the task's metadata
@@ -27,7 +30,7 @@ import os
 from ..errors import FrameQcError, QcFailedError, TaskInputError
 from .paths import output_path
 
-__all__ = ["run_qc", "frame_qc", "report_path", "TASK_ATTEMPT", "QC_DIR"]
+__all__ = ["run_qc", "frame_qc", "report_path", "failed_report_path", "TASK_ATTEMPT", "QC_DIR"]
 
 #: Where the qc task writes its report when the plan names no output (relative to the job's output folder).
 QC_DIR = "qc"
@@ -71,6 +74,12 @@ def report_path(task, root: str) -> str:
     return output_path(root, f"{QC_DIR}/{name}.json")
 
 
+def failed_report_path(path: str) -> str:
+    """Where a failing report goes: ``qc/dome.json`` → ``qc/dome.failed.json``."""
+    stem, ext = os.path.splitext(path)
+    return f"{stem}.failed{ext or '.json'}"
+
+
 def run_qc(task, root: str) -> dict:
     """Run one qc task (see the module docstring); returns small metadata (the checks' numbers)."""
     from delivery.errors import DeliveryInputError, DeliverySpecError
@@ -103,12 +112,15 @@ def run_qc(task, root: str) -> dict:
     out = report_path(task, root)
     passed = all(r.passed for r in reports.values())
     data = {"task": task.id, "passed": passed, "views": {v: r.to_json() for v, r in reports.items()}}
-    write_qc_report(data, out)
-    meta = {"qc": {"passed": passed, "report": os.path.relpath(out, root).replace(os.sep, "/"),
-                   "checks": {f"{v}.{c.name}" if len(views) > 1 else c.name: c.value
-                              for v, r in reports.items() for c in r.checks}}}
+    failed = failed_report_path(out)
     if not passed and qc.block:
+        write_qc_report(data, failed)
         lines = [f"{v}: {line}" if len(views) > 1 else line for v, r in reports.items() for line in r.failures()]
         more = f" (and {len(lines) - 6} more)" if len(lines) > 6 else ""
-        raise QcFailedError(out, "the frames fail the picture checks: " + "; ".join(lines[:6]) + more)
-    return meta
+        raise QcFailedError(failed, "the frames fail the picture checks: " + "; ".join(lines[:6]) + more)
+    write_qc_report(data, out)
+    if os.path.exists(failed):  # an earlier run's verdict, no longer true
+        os.unlink(failed)
+    return {"qc": {"passed": passed, "report": os.path.relpath(out, root).replace(os.sep, "/"),
+                   "checks": {f"{v}.{c.name}" if len(views) > 1 else c.name: c.value
+                              for v, r in reports.items() for c in r.checks}}}

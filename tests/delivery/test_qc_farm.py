@@ -14,7 +14,7 @@ from farm import Journal, execute, load_spec
 from farm.errors import FrameQcError
 from farm.events import Blocked, Done, Failed
 from farm.layout import state_dir
-from farm.tasks.qc import TASK_ATTEMPT, frame_qc, report_path
+from farm.tasks.qc import TASK_ATTEMPT, failed_report_path, frame_qc, report_path
 from jobs import plan
 from jobs.graph import Task, TaskGraph
 
@@ -106,7 +106,8 @@ def test_a_clean_rendered_dome_sequence_passes(dome):
 
 
 def test_qc_task_failure_blocks_and_keeps_the_report(dome, tmp_path):
-    """A sequence with a black frame: the qc task fails (not retried), its report says which frame."""
+    """A sequence with a black frame: the qc task fails (not retried), its report (beside the output's name,
+    which a previous good report keeps) says which frame; once the frames are good the failed report goes."""
     from farm.worker import TaskFailed, run_task
     from projections.imageio import read_image, write_frame
 
@@ -125,9 +126,14 @@ def test_qc_task_failure_blocks_and_keeps_the_report(dome, tmp_path):
     with pytest.raises(TaskFailed) as info:
         run_task(task, root)
     assert not info.value.retryable and "frame 3: black" in info.value.message
-    report = json.loads(open(report_path(task, root)).read())
+    assert not os.path.exists(report_path(task, root))
+    report = json.loads(open(failed_report_path(report_path(task, root))).read())
     black = next(c for c in report["views"]["main"]["checks"] if c["name"] == "black")
     assert [f["frame"] for f in black["flagged"]] == [3] and black["value"] == 1.0
+    good = dataclasses.replace(task, inputs=tuple(p for p in paths if "0003" not in p), params={**task.params,
+                               "frames": (0, 1, 4, 5)})
+    assert run_task(good, root)["meta"]["qc"]["passed"] is True
+    assert os.path.exists(report_path(task, root)) and not os.path.exists(failed_report_path(report_path(task, root)))
 
 
 def test_frame_qc_policy_by_attempt():
