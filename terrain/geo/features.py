@@ -124,6 +124,14 @@ class Overlay:
             out.append(("path", f"{self.path}: expected a feature file ({', '.join(sorted(FEATURE_FORMATS))})"))
         elif not os.path.isfile(self.path):
             out.append(("path", f"no such file: {self.path}"))
+        else:  # the headers as the reader checks them: format, layer, CRS
+            from ..errors import FeatureFileError
+            from .vectors import check_feature_file
+
+            try:
+                check_feature_file(self.path, layer=self.layer)
+            except FeatureFileError as exc:
+                out.append(("layer" if "no layer" in exc.message else "path", str(exc)))
         style = self.style if isinstance(self.style, FeatureStyle) else None
         if style is not None:
             out += [(f"style.{name}", message) for name, message in style.validate()]

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..errors import FeatureFileError
 
-__all__ = ["Line", "Polygon", "Point", "Features", "read_features", "FEATURE_FORMATS"]
+__all__ = ["Line", "Polygon", "Point", "Features", "read_features", "check_feature_file", "FEATURE_FORMATS"]
 
 #: extension → (GDAL/OGR driver, the format's name in messages, the CRS its standard fixes or None)
 FEATURE_FORMATS: dict[str, tuple[str, str, str | None]] = {
@@ -145,8 +145,9 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
     return [layer]
 
 
-def _transformer(path: str, file_crs: str | None, implied: str | None, kind: str, georef: _GeoRefLike):
-    from pyproj import CRS, Transformer
+def _source_crs(path: str, file_crs: str | None, implied: str | None, kind: str):
+    """The pyproj CRS of the file's coordinates (its own, or the one its format implies)."""
+    from pyproj import CRS
     from pyproj.exceptions import CRSError
 
     if not file_crs:
@@ -162,11 +163,38 @@ def _transformer(path: str, file_crs: str | None, implied: str | None, kind: str
     if not (src.is_geographic or src.is_projected):
         raise FeatureFileError(path, f"the CRS {src.name!r} is not tied to the Earth (a local engineering CRS); "
                                      f"expected a geographic or projected CRS")
+    return src
+
+
+def _transformer(path: str, file_crs: str | None, implied: str | None, kind: str, georef: _GeoRefLike):
+    from pyproj import CRS, Transformer
+    from pyproj.exceptions import CRSError
+
+    src = _source_crs(path, file_crs, implied, kind)
     try:
         dst = CRS.from_user_input(georef.crs)
     except CRSError as exc:
         raise FeatureFileError(path, f"the terrain's CRS {georef.crs!r} is unknown: {exc}") from None
     return Transformer.from_crs(src, dst, always_xy=True)
+
+
+def check_feature_file(path: str | os.PathLike, *, layer: str | None = None) -> None:
+    """Raise :class:`~terrain.errors.FeatureFileError` if :func:`read_features` would refuse the file for
+    its format, its layers or its CRS; reads headers only (no geometry), for a spec's validation."""
+    import pyogrio
+    from pyogrio.errors import DataSourceError, DataLayerError
+
+    path = os.fspath(path)
+    driver, kind, implied = _format(path)
+    if not os.path.isfile(path):
+        raise FeatureFileError(path, f"no such file; expected a {kind} file")
+    for name in _layers(path, driver, kind, layer):
+        try:
+            info = pyogrio.read_info(path, layer=name)
+        except (DataSourceError, DataLayerError) as exc:
+            raise FeatureFileError(path, f"layer {name!r} cannot be read: {exc}") from None
+        if info.get("features", 1):
+            _source_crs(path, info.get("crs"), implied, kind)
 
 
 def _properties(fields, field_data, k: int) -> dict:

@@ -358,3 +358,22 @@ def test_polygons_of_one_colour_fill_their_union():
     assert a[3, 3] == pytest.approx(0.5, abs=1 / 255)  # in the first one's hole, covered by the second
     assert a[2, 2] == pytest.approx(0.5, abs=1 / 255)  # the hole of one, inside the shifted ring: once, not twice
     assert a.sum() == pytest.approx(0.5 * (36 + 36 - 25), rel=0.01)  # the union's area, each texel once
+
+
+@pytest.mark.filterwarnings("ignore:File .* has GPKG application_id, but non conformant file extension")
+def test_overlay_validation_reads_the_headers_as_the_reader_checks_them(tmp_path):
+    good = write_geojson(tmp_path / "good.geojson", [({"type": "LineString", "coordinates": ROAD}, {})])
+    assert Overlay(path=str(good)).validate() == []
+    gpkg = write_layer(tmp_path / "real.gpkg", [shapely.Point(740000, 4040000)], {}, UTM17, "GPKG", "Point",
+                       layer="peaks")
+    renamed = tmp_path / "renamed.geojson"
+    renamed.write_bytes(gpkg.read_bytes())
+    (field, message), = Overlay(path=str(renamed)).validate()
+    assert field == "path" and "renamed.geojson: not a GeoJSON file: it reads as GPKG" in message
+    (field, message), = Overlay(path=str(gpkg), layer="roads").validate()
+    assert field == "layer" and "no layer 'roads'; the file's layers: peaks" in message
+    shp = write_layer(tmp_path / "r.shp", [shapely.LineString([(0, 0), (1, 1)])], {}, UTM17, "ESRI Shapefile",
+                      "LineString")
+    (tmp_path / "r.prj").unlink()
+    (field, message), = Overlay(path=str(shp)).validate()
+    assert field == "path" and "r.shp: the Shapefile file has no CRS" in message
