@@ -64,8 +64,8 @@ def _check_method(problems: list, method, strips, bands) -> None:
         problems.append(("method", f"must be 'direct' or 'slit', got {method!r}"))
     if not isinstance(strips, int) or not 8 <= strips <= MAX_STRIPS:
         problems.append(("strips", f"must be an integer from 8 to {MAX_STRIPS}, got {strips!r}"))
-    if not isinstance(bands, int) or not 3 <= bands <= 64:
-        problems.append(("bands", f"must be an integer from 3 to 64, got {bands!r}"))
+    if not isinstance(bands, int) or not 1 <= bands <= 64:
+        problems.append(("bands", f"must be an integer from 1 to 64, got {bands!r}"))
 
 
 def _ray_camera(camera: Camera, rays: RayImage) -> RayCamera:
@@ -93,7 +93,8 @@ class OdsRig:
                                  "joined by the assembly (any renderer, Terragen)"))
     strips: int = field(default=256, **_doc("slit method: strips around the head per eye (docs/projections.md "
                                             "says how many a scene needs)"))
-    bands: int = field(default=8, **_doc("slit method: elevation bands per strip (each a pinhole tile)"))
+    bands: int = field(default=8, **_doc("slit method: elevation bands in each polar cap (from the falloff's start, "
+                                         "at most 60 degrees, to the pole; each band of each strip is one pinhole tile)"))
     keep_faces: bool = field(default=False, **_doc("slit method: keep the tiles after assembly"))
 
     def validate(self) -> list[tuple[str, str]]:
@@ -169,3 +170,12 @@ def _slit_params(rays: RayImage, strips: int, bands: int) -> dict:
     return {"width": rays.width, "height": rays.height, "layout": rays.eye, "ipd": rays.ipd,
             "zero_parallax": rays.zero_parallax if rays.zero_parallax is not None else 0.0,
             "falloff": rays.falloff if rays.falloff is not None else 90.0, "strips": strips, "bands": bands}
+
+
+def slit_assembly_rays(assembly: Assembly) -> tuple[RayImage, int, int]:
+    """(the ODS image, strips, bands) of an ``ods_slit`` assembly (``OdsRig(method="slit").assembly()``)."""
+    a = assembly
+    zp, fall = float(a["zero_parallax"]), float(a["falloff"])
+    rays = RayImage("equirect", int(a["width"]), int(a["height"]), eye=a["layout"], ipd=float(a["ipd"]),
+                    zero_parallax=zp if zp > 0 else None, falloff=fall if fall < 90.0 else None)
+    return rays, int(a["strips"]), int(a["bands"])

@@ -115,6 +115,8 @@ def assemble_images(assembly: Assembly, images: Mapping[str, Image], paths: Mapp
     wanted = [p for p in PASSES if p in passes and p != "alpha"]
     if assembly.kind == "stereo_crop":
         return _stereo(assembly, images, paths, wanted)
+    if assembly.kind == "ods_slit":
+        return _ods_slit(assembly, images, paths, wanted)
     _check_faces(images, paths, assembly.get("face_size"))
     layers = _layers(images, paths, wanted)
     faces = {v: _stack(ls, wanted, images[v].pixels.shape[:2]) for v, ls in layers.items()}
@@ -155,6 +157,18 @@ def _stereo(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str,
     layers = _layers(images, paths, wanted)
     lc, rc = stereo_crop(_stack(layers["L"], wanted, (lh, lw)), _stack(layers["R"], wanted, (lh, lw)), int(crop))
     return [_split(np.ascontiguousarray(lc), wanted), _split(np.ascontiguousarray(rc), wanted)]
+
+
+def _ods_slit(assembly: Assembly, images: Mapping[str, Image], paths: Mapping[str, str], wanted: list[str]):
+    """An ODS panorama from its slit tiles (projections/slit.py)."""
+    from projections.ods import slit_assembly_rays
+    from projections.slit import assemble_slits
+
+    rays, strips, bands = slit_assembly_rays(assembly)
+    layers = _layers(images, paths, wanted)
+    tiles = {v: _stack(ls, wanted, images[v].pixels.shape[:2]) for v, ls in layers.items()}
+    pixels, _ = assemble_slits(rays, strips, bands, tiles)
+    return [_split(pixels, wanted)]
 
 
 def _views(params: Mapping, assembly: Assembly, n: int) -> tuple[str, ...]:

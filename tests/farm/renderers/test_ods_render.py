@@ -23,7 +23,9 @@ from farm.tasks.render import run_render
 from jobs import plan
 from jobs.graph import Task
 from projections import read_image
+from projections.camera import Camera
 from projections.rays import RayCamera, RayImage
+from projections.slit import assemble_slits, slit_tiles, tile_camera
 from projections.rigs import face_camera
 from projections.stitch import cube_to_fisheye
 from terrain.heightfield import Heightfield
@@ -119,6 +121,25 @@ def test_a_pinhole_only_renderer_refuses_per_pixel_rays(tmp_path):
         run_render(task, str(tmp_path))
 
 
+def test_assembled_tiles_match_the_direct_render(rough_hf):
+    # the slit route's tiles are ordinary pinhole renders; joined, they are the per-pixel-ray image
+    s = BuiltinRenderer(shadows=False, haze_distance=None)
+    img = RayImage("equirect", 128, 128, eye="top_bottom", ipd=60.0, zero_parallax=1500.0)
+    cam = Camera((1900.0, 1800.0, 950.0), heading=30.0)
+    direct = render_heightfield(rough_hf, RayCamera(position=cam.position, heading=30.0, width=128, height=128, rays=img), s)
+    tiles = {}
+    for t in slit_tiles(img, 32, 2):
+        p = render_heightfield(rough_hf, tile_camera(cam, t), s)
+        tiles[t.name] = np.concatenate([p["rgb"], p["depth"][..., None]], axis=-1)
+    out, inside = assemble_slits(img, 32, 2, tiles)
+    assert (inside == 1).all()
+    ground_px = np.isfinite(direct["depth"]) & np.isfinite(out[..., 3])
+    assert ground_px.mean() > 0.3 and (np.isfinite(direct["depth"]) == np.isfinite(out[..., 3])).mean() > 0.99
+    rel = np.abs(out[..., 3][ground_px] - direct["depth"][ground_px]) / direct["depth"][ground_px]
+    assert np.median(rel) < 2e-3
+    assert np.abs(out[..., :3] - direct["rgb"]).mean() < 0.03 * direct["rgb"].mean()
+
+
 SPEC = """\
 name: {name}
 output: out
@@ -173,3 +194,25 @@ def test_farm_run_renders_the_ods_rig(tmp_path, name):
                 [images[0].pixels[:, :64], images[0].pixels[:, 64:]] if name == "ods_sbs" else
                 [im.pixels for im in images])
         assert np.abs(eyes[0] - eyes[1]).max() > 0  # two eyes, not one image twice
+
+
+def test_farm_run_slit_route_matches_the_direct_route(tmp_path):
+    out = {}
+    for method in ("direct", "slit"):
+        d = tmp_path / method
+        d.mkdir()
+        view = f"ods: {{width: 64, ipd: 40, zero_parallax: 1500, method: {method}, strips: 16, bands: 2}}"
+        (d / "job.yaml").write_text(SPEC.format(name="pano", view=view).replace("frames: 0-1", "frames: 0")
+                                    .replace("format: png", "format: exr").replace("samples: 2", "samples: 1"))
+        graph = plan(load_spec(d / "job.yaml"))
+        kinds = sorted({t.kind for t in graph.tasks})
+        assert kinds == (["render", "terrain"] if method == "direct" else ["assemble", "render", "terrain"])
+        run = subprocess.run([sys.executable, "-m", "farm.cli", "run", "job.yaml"], capture_output=True, text=True,
+                             cwd=d, timeout=600)
+        assert run.returncode == 0, run.stdout + run.stderr
+        out[method] = read_image(str(d / "out" / "pano.0000.exr")).pixels
+        if method == "slit":
+            assert not os.listdir(d / "out" / "views")  # the tiles go once the panorama is written
+    assert out["slit"].shape == out["direct"].shape == (64, 64, 4)
+    diff = np.abs(out["slit"][..., :3] - out["direct"][..., :3])
+    assert diff.mean() < 0.05 * out["direct"][..., :3].mean()
