@@ -8,7 +8,7 @@ grid (:class:`Grid`) is planned from the files' headers alone:
 - **CRS**: ``auto`` keeps a file already projected in metres (nothing is
   resampled) and takes any other to the UTM zone of its centre
   (:func:`~terrain.geo.georef.utm_crs_for`); a named CRS must be projected in metres.
-- **Spacing**: the source cell's size at the centre, measured in the output CRS
+- **Spacing**: the source cell's size at the centre (of the crop, with a bbox), measured in the output CRS
   (its ground size, within UTM's scale factor of 0.9996..1.001), the finer of
   east–west and north–south so no detail is lost; ``spacing`` or ``size`` override it.
 - **Extent**: the largest north-up rectangle inside the data (a lon/lat grid is a
@@ -98,16 +98,28 @@ def _pixel_xy(header: Raster, cols, rows):
     return t.a * cols + t.b * rows + t.c, t.d * cols + t.e * rows + t.f
 
 
-def _centre_and_steps(header: Raster, crs_out: str):
-    """The centre pixel and its east and south neighbours, in ``crs_out``."""
+def _centre_and_steps(header: Raster, crs_out: str, centre: tuple[float, float] | None = None):
+    """The centre pixel (or the pixel at ``centre``, (column, row)) and its east and south neighbours, in ``crs_out``."""
     ny, nx = header.shape
-    c, r = nx / 2.0, ny / 2.0
+    c, r = centre if centre is not None else (nx / 2.0, ny / 2.0)
     x, y = _pixel_xy(header, [c, c + 1, c], [r, r, r + 1])
     return _transform_points(header.crs, crs_out, x, y)
 
 
+def _pixel_of(header: Raster, crs: str, x: float, y: float) -> tuple[float, float]:
+    """The (column, row) of the source pixel at (x, y) in ``crs``."""
+    sx, sy = _transform_points(crs, header.crs, [x], [y])
+    col, row = ~header.transform @ (float(sx[0]), float(sy[0]))
+    return col, row
+
+
 def _target_crs(header: Raster, src, crs_in) -> str:
     lon, lat = (float(v[0]) for v in _centre_and_steps(header, LONLAT))
+    if src.bbox is not None and src.bbox_crs != "target":  # the UTM zone of the place asked for
+        w, s, e, n = (float(v) for v in src.bbox)
+        bx, by = _transform_points(src.bbox_crs, LONLAT, [(w + e) / 2], [(s + n) / 2])
+        if np.isfinite(bx[0]) and np.isfinite(by[0]):
+            lon, lat = float(bx[0]), float(by[0])
     if src.crs == "auto":
         return header.crs if _is_metric(crs_in) else utm_crs_for(lon, lat)
     if src.crs == "utm":
@@ -198,7 +210,8 @@ def plan_grid(header: Raster, src) -> Grid:
         if src.spacing is not None:
             s = float(src.spacing)
         else:
-            x, y = _centre_and_steps(header, target)
+            # the source's cell size where the terrain is: at the centre of the (cropped) extent
+            x, y = _centre_and_steps(header, target, _pixel_of(header, target, (W + E) / 2, (S + N) / 2))
             s = min(math.hypot(x[1] - x[0], y[1] - y[0]), math.hypot(x[2] - x[0], y[2] - y[0]))
             s = float(f"{s:.4g}") if s < 1000 else round(s)  # a round number a little finer than the source
         x0, y0 = round(math.ceil(W / s - _EPS) * s, 6), round(math.ceil(S / s - _EPS) * s, 6)
@@ -238,11 +251,11 @@ def load_dem(src) -> Heightfield:
     raster = _read_data(src)
     path = raster.path
     z = raster.data
-    void = raster.void_mask(src.nodata)
-    voids = int(np.count_nonzero(void))
+    voids = raster.void_count(src.nodata)  # counted in bands: no full-size mask when there are none
     filled_src = None
     src_nodata = raster.nodata if raster.nodata is not None and np.issubdtype(z.dtype, np.floating) else None
     if voids:
+        void = raster.void_mask(src.nodata)
         z = z.astype(np.float32)  # a copy: the file's array is not changed
         z[void] = np.nan
         src_nodata = float("nan")
@@ -268,14 +281,18 @@ def load_dem(src) -> Heightfield:
     scale = vertical_factor(unit, path) * float(src.exaggeration)
     if scale != 1.0:
         out *= np.float32(scale)
-    holes = np.isnan(out)
+    holes = np.isnan(out) if _any_nan(out) else None
     meta: dict = {"source": "dem", "georef": grid.georef,
                   "dem": {"paths": list(src.paths), "crs": grid.crs, "voids": voids, "units": unit or "m",
                           "exaggeration": float(src.exaggeration)}}
     if filled is not None and filled.any():
         meta["filled"] = np.ascontiguousarray(filled[::-1])
         meta["dem"]["filled"] = int(np.count_nonzero(filled))
-    return Heightfield(out[::-1], grid.spacing, (0.0, 0.0), holes[::-1] if holes.any() else None, meta)
+    return Heightfield(out[::-1], grid.spacing, (0.0, 0.0), None if holes is None else holes[::-1], meta)
+
+
+def _any_nan(z: np.ndarray, band: int = 256) -> bool:
+    return any(np.isnan(z[r:r + band]).any() for r in range(0, z.shape[0], band))
 
 
 def read_dem(path: str | os.PathLike | list | tuple, **options) -> Heightfield:

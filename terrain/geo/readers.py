@@ -64,15 +64,20 @@ class Raster:
     nodata: float | None = None
     units: str | None = None
 
-    def void_mask(self, nodata: float | None = None) -> np.ndarray:
+    def void_mask(self, nodata: float | None = None, rows: slice = slice(None)) -> np.ndarray:
         """True where there is no height: the file's nodata (or ``nodata``), NaN, and −32768 in int16 data."""
-        z = self.data
+        z = self.data[rows]
         void = np.zeros(z.shape, bool) if not np.issubdtype(z.dtype, np.floating) else np.isnan(z)
         for value in {v for v in (self.nodata, nodata) if v is not None and not np.isnan(v)}:
             void |= z == value
         if z.dtype == np.int16:
             void |= z == HGT_VOID
         return void
+
+    def void_count(self, nodata: float | None = None, band: int = 256) -> int:
+        """How many cells :meth:`void_mask` marks, a band of rows at a time (no full-size mask)."""
+        return sum(int(np.count_nonzero(self.void_mask(nodata, slice(r, r + band))))
+                   for r in range(0, self.data.shape[0], band))
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:

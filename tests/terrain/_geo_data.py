@@ -60,3 +60,29 @@ def write_tif(path, z: np.ndarray, transform, crs: str | None = "EPSG:4326", nod
         if units:
             ds.set_band_unit(1, units)
     return str(path)
+
+
+def _hills(lon: np.ndarray, lat: np.ndarray) -> np.ndarray:
+    return 450 + 250 * np.sin(lon * 9.0) * np.cos(lat * 7.0) + 120 * np.sin(lon * 23.0 + lat * 17.0)
+
+
+def srtm_tiles(folder) -> tuple[str, str]:
+    """N36W085.hgt and N36W084.hgt (3″, 1201²): smooth synthetic hills, with the real Jacksboro DEM in its place
+    in N36W085 (its 3″ cells are the SRTM grid's: row 321, column 704 of the tile is its north-west cell)."""
+    import os
+
+    from terrain.geo import write_hgt
+
+    z, t = jacksboro()
+    row0, col0 = round((37 - (t.f - JACKSBORO_STEP / 2)) * 1200), round((t.c + JACKSBORO_STEP / 2 + 85) * 1200)
+    assert (row0, col0) == (321, 704)
+    paths = []
+    for west in (-85, -84):
+        rows, cols = np.mgrid[0:1201, 0:1201]
+        tile = _hills(west + cols / 1200, 37 - rows / 1200).astype(np.int16)
+        if west == -85:
+            tile[row0:row0 + z.shape[0], col0:col0 + z.shape[1]] = z
+        path = os.path.join(str(folder), f"N36W{-west:03d}.hgt")
+        write_hgt(path, tile)
+        paths.append(path)
+    return paths[0], paths[1]

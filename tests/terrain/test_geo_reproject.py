@@ -143,9 +143,11 @@ def test_heights_in_feet_are_converted(tmp_path, jacksboro_tif):
 def test_bbox_crop_in_lon_lat_and_in_metres(jacksboro_tif):
     w, s, e, n = -84.3, 36.5, -84.2, 36.6
     full = read_dem(jacksboro_tif)
-    hf = read_dem(jacksboro_tif, bbox=(w, s, e, n))
+    own = read_dem(jacksboro_tif, bbox=(w, s, e, n))  # its spacing: the ground resolution at the crop's centre
+    assert abs(own.spacing - full.spacing) < 0.1
+    hf = read_dem(jacksboro_tif, bbox=(w, s, e, n), spacing=full.spacing)
     g, sp = hf.metadata["georef"], hf.spacing
-    assert sp == full.spacing and g.crs == full.metadata["georef"].crs
+    assert g.crs == full.metadata["georef"].crs
     to_utm = Transformer.from_crs("EPSG:4326", g.crs, always_xy=True)
     k = np.linspace(0, 1, 50)
     ex, ey = to_utm.transform(np.r_[w + 0 * k, e + 0 * k, w + (e - w) * k, w + (e - w) * k],
