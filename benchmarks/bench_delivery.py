@@ -71,6 +71,13 @@ def timed_chunk(frames: list[str], out: str, movie: MovieDeliverable, first: int
     return result.path, time.process_time() - cpu
 
 
+def warm_up() -> None:
+    import av  # noqa: F401
+
+    import delivery.movie  # noqa: F401
+    import projections.imageio  # noqa: F401
+
+
 def chunked(client, paths: list[str], movie: MovieDeliverable, work: str, out: str) -> tuple[float, float]:
     """Encode the chunks on the cluster (one thread each), join them here; (wall, CPU) seconds."""
     shutil.rmtree(work, ignore_errors=True)
@@ -152,7 +159,9 @@ def main() -> None:
         for workers in (2, 1):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.ERROR)
-            clusters[workers] = (cluster, Client(cluster))
+            client = Client(cluster)
+            client.run(warm_up)  # imports (PyAV, OpenImageIO) out of the timed runs
+            clusters[workers] = (cluster, client)
         for _ in range(args.repeat):
             runs = [("two", lambda: chunked(clusters[2][1], paths, movie, os.path.join(root, "c2"), outs["two"])),
                     ("one", lambda: chunked(clusters[1][1], paths, movie, os.path.join(root, "c1"), outs["one"])),

@@ -119,11 +119,12 @@ def resize(codes: np.ndarray, width: int, height: int) -> np.ndarray:
 
 
 def picture(sources: str | os.PathLike | Sequence[str | os.PathLike], *, transfer: str, bits: int,
-            stereo: str | None = None, size: tuple[int, int] | None = None) -> np.ndarray:
+            stereo: str | None = None, size: tuple[int, int] | None = None, native: bool = False) -> np.ndarray:
     """The delivered picture of one frame: read each view, to display RGB, pack, quantise to ``bits``, scale.
 
     ``sources``: a path, or one path per view (left, right for stereo). ``size``: (width, height) after packing.
-    Returns (H, W, 3) uint8 (bits <= 8) or uint16.
+    Returns (H, W, 3) uint8 (bits <= 8) or uint16. ``native``: an opaque 8-bit sRGB file stays uint8 even
+    for ``bits`` 16 (the encoder's converter widens it itself; half the bytes through memory).
     """
     from projections.errors import ImageIOError
     from projections.imageio import read_image
@@ -133,7 +134,7 @@ def picture(sources: str | os.PathLike | Sequence[str | os.PathLike], *, transfe
     for p in paths:
         linear = os.fspath(p).lower().endswith((".exr", ".hdr"))
         try:
-            codes = None if linear or transfer != "srgb" else _opaque_codes(p, bits)
+            codes = None if linear or transfer != "srgb" else _opaque_codes(p, bits, native)
             if codes is not None:
                 eyes.append(codes)
                 continue
@@ -141,6 +142,8 @@ def picture(sources: str | os.PathLike | Sequence[str | os.PathLike], *, transfe
         except ImageIOError as exc:
             raise DeliveryInputError(exc.path, exc.message) from None
         eyes.append(quantise(display_rgb(image.pixels, image.channels, linear=linear, transfer=transfer), bits))
+    if len({e.dtype for e in eyes}) > 1:  # an 8-bit eye beside a 16-bit one: both 16
+        eyes = [e.astype(np.uint16) * np.uint16(257) if e.dtype == np.uint8 else e for e in eyes]
     codes = pack_stereo(eyes, stereo)
     if size is not None:
         codes = resize(codes, *size)
@@ -158,7 +161,7 @@ def _rgb_of(pixels: np.ndarray, channels: Sequence[str]) -> np.ndarray | None:
     return None
 
 
-def _opaque_codes(path, bits: int) -> np.ndarray | None:
+def _opaque_codes(path, bits: int, native: bool = False) -> np.ndarray | None:
     """An opaque 8/16-bit sRGB file delivered as sRGB, in integers: its code values as they are (8 → 16 bits
     is × 257, exactly what the float route rounds to), without the float round trip of every pixel. None
     where the float route is needed (alpha below 1, 16 → 8 bits, other channel layouts)."""
@@ -174,7 +177,7 @@ def _opaque_codes(path, bits: int) -> np.ndarray | None:
     names = [c.upper() for c in image.channels]
     if "A" in names and not np.all(image.pixels[..., names.index("A")] == np.iinfo(stored).max):
         return None
-    if stored == "uint8" and bits > 8:
+    if stored == "uint8" and bits > 8 and not native:
         return rgb.astype(np.uint16) * np.uint16(257)
     return np.ascontiguousarray(rgb)
 

@@ -184,7 +184,7 @@ def _pictures(frame_paths: Sequence, movie: MovieDeliverable, bits: int) -> Iter
 
     first = size = None
     for sources in frame_paths:
-        codes = picture(sources, transfer=movie.colour, bits=bits, stereo=movie.stereo)
+        codes = picture(sources, transfer=movie.colour, bits=bits, stereo=movie.stereo, native=True)
         packed = (codes.shape[1], codes.shape[0])
         if first is None:
             first = packed

@@ -171,7 +171,8 @@ def _view_size(codes: np.ndarray, stereo: str | None) -> tuple[int, int]:
 
 
 def _expected_size(frame_paths: Sequence, movie: MovieDeliverable) -> tuple[int, int]:
-    first = picture(frame_paths[0], transfer=movie.colour, bits=movie.bits(), stereo=movie.stereo)
+    first = picture(frame_paths[0], transfer=movie.colour, bits=movie.bits(), stereo=movie.stereo,
+                    native=True)
     return movie.output_size(*_view_size(first, movie.stereo))
 
 
@@ -179,7 +180,8 @@ def _frame_psnr(frame, sources, movie: MovieDeliverable, pix: str, size: tuple[i
     """PSNR of a decoded frame against its source, both in the coded format's planes (as ffmpeg's psnr filter
     measures: the chosen chroma subsampling is the format's, not the encoder's loss; the BT.709 matrix
     itself is checked in tests/delivery/test_colour.py)."""
-    source = resize(picture(sources, transfer=movie.colour, bits=movie.bits(), stereo=movie.stereo), *size)
+    source = resize(picture(sources, transfer=movie.colour, bits=movie.bits(), stereo=movie.stereo,
+                    native=True), *size)
     if is_rgb(pix):  # RGB formats differ from the source's by a lossless shuffle only (bgr0's spare byte aside)
         want = [source]
         got = [frame.reformat(format="rgb24" if source.dtype == np.uint8 else "rgb48le").to_ndarray()]
