@@ -368,10 +368,12 @@ def write_contours_svg(path: str | os.PathLike, cs: ContourSet, *, width: int = 
     return placed
 
 
-def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_every: int = 5) -> None:
+def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_every: int = 5, georef=None) -> None:
     """A GeoJSON FeatureCollection: one MultiLineString Feature per level that has lines.
 
-    Coordinates are metres on the project's local axes, rounded to the millimetre.
+    Coordinates are metres on the project's local axes, rounded to the millimetre; with the terrain's
+    ``georef`` (:class:`terrain.geo.GeoRef`) they are its CRS's (local + offset) and the file names the
+    CRS in a ``crs`` member (an OGC URN for an EPSG code), so GIS software places the lines.
 
     Example
     -------
@@ -382,6 +384,7 @@ def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_eve
     >>> json.load(open(p))["features"][0]["properties"]["level"]
     4.0
     """
+    shift = np.zeros(2) if georef is None else np.asarray(georef.offset, np.float64)
     features = []
     for i, (lev, lines) in enumerate(zip(cs.levels, cs.lines)):
         if not lines:
@@ -390,14 +393,24 @@ def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_eve
             "type": "Feature",
             "properties": {"level": float(lev), "index": cs.is_index(i, index_every)},
             "geometry": {"type": "MultiLineString",
-                         "coordinates": [np.round(l, 3).tolist() for l in lines]},
+                         "coordinates": [np.round(l + shift, 3).tolist() for l in lines]},
         })
     doc = {"type": "FeatureCollection",
-           "properties": {"units": "m", "crs": "local (tgs-farm docs/conventions.md)",
+           "properties": {"units": "m", "crs": "local (tgs-farm docs/conventions.md)" if georef is None else georef.crs,
                           "interval": cs.interval, "extent": list(cs.extent)},
            "features": features}
+    if georef is not None:
+        doc["crs"] = {"type": "name", "properties": {"name": _crs_name(georef.crs)}}
     with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
         json.dump(doc, fh, separators=(",", ":"))
+
+
+def _crs_name(crs: str) -> str:
+    """A CRS as GeoJSON's (2008) ``crs`` member names it: an OGC URN for an EPSG code, else as given."""
+    from pyproj import CRS
+
+    code = CRS.from_user_input(crs).to_epsg()
+    return f"urn:ogc:def:crs:EPSG::{code}" if code else crs
 
 
 def write_contour_map(path: str | os.PathLike, hf: Heightfield, cs: ContourSet, *, width: int = 1200,

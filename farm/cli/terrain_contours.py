@@ -43,7 +43,8 @@ def command(terrain_in, outs, interval, levels, base, width, index_every, labels
     .svg: the lines, north up, index contours heavier and labelled with their
     elevation (rotated to the line, the line cut under the text, never on a
     tight bend); .geojson/.json: a FeatureCollection, one MultiLineString per
-    level; .png (or .jpg/.tif): a height-tinted contour map, labelled the same way.
+    level (in the terrain's CRS when IN is georeferenced, else local metres);
+    .png (or .jpg/.tif): a height-tinted contour map, labelled the same way.
     """
     from terrain import read_heightfield
     from terrain.contours import contour_lines, write_contour_map, write_contours_geojson, write_contours_svg
@@ -68,7 +69,7 @@ def command(terrain_in, outs, interval, levels, base, width, index_every, labels
         if kind == "svg":
             placed = write_contours_svg(out, cs, width=width, **label)
         elif kind == "geojson":
-            write_contours_geojson(out, cs, index_every=index_every)
+            write_contours_geojson(out, cs, index_every=index_every, georef=hf.metadata.get("georef"))
         else:
             placed = write_contour_map(out, hf, cs, width=width, **label)
         click.echo(f"{out}: {len(cs.levels)} levels, {cs.n_lines} lines" + (f", {len(placed)} labels" if placed else ""))

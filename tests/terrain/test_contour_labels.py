@@ -190,3 +190,28 @@ def test_cli_labels(tmp_path):
     res = CliRunner().invoke(cli, ["terrain", "contours", sunset, str(tmp_path / "x.svg"), "-i", "20",
                                    "--labels", "some"])
     assert res.exit_code == 2 and "Traceback" not in res.output and not (tmp_path / "x.svg").exists()
+
+
+def test_contours_of_a_georeferenced_dem_are_written_in_its_crs(tmp_path):
+    """GDAL (through read_features) reads the GeoJSON back at the terrain's place: local + offset in its CRS."""
+    from pathlib import Path
+
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+    from terrain import read_heightfield
+    from terrain.geo.vectors import read_features
+
+    tif = Path(__file__).resolve().parents[2] / "examples" / "data" / "jacksboro.tif"
+    out = tmp_path / "c.geojson"
+    res = CliRunner().invoke(cli, ["terrain", "contours", str(tif), str(out), "-i", "100"])
+    assert res.exit_code == 0, res.output
+    hf = read_heightfield(str(tif))
+    georef = hf.metadata["georef"]
+    back = read_features(out, georef)  # the file's own CRS member, reprojected to the terrain's: the identity
+    cs = contour_lines(hf, interval=100.0)
+    assert len(back.lines) == cs.n_lines
+    np.testing.assert_allclose(back.lines[0].xy, cs.lines[next(k for k, ls in enumerate(cs.lines) if ls)][0], atol=2e-3)
+    import pyogrio
+
+    assert pyogrio.read_info(str(out))["crs"] == georef.crs
