@@ -230,3 +230,46 @@ def test_bad_requests_name_their_field_and_errors_pickle():
 def test_stroke_points_are_kept_to_a_hundredth_of_a_pixel():
     s = parse_stroke({"mode": "river", "points": [[1.23456, 2.0], [3.0, 4.56789]], "width": 40})
     assert s.points == ((1.23, 2.0), (3.0, 4.57)) and s.width == 40.0
+
+
+def test_a_sketch_spec_reopens_with_its_strokes_and_flight(tmp_path):
+    """`farm studio SPEC`: the spec's sketch (base, camera, strokes, noise) and camera keys come back."""
+    from studio.start import open_session
+
+    s = Session.fbm(3, size=97, cell=20.0, height=60.0, view=VIEW)
+    s.draw(RIDGE)
+    s.draw(RIVER)
+    s.set_noise(True, 4.0, 0.9, 2)
+    s.set_plan([{"frame": 0, "position": [100.0, 100.0, 200.0]}, {"frame": 9, "position": [900.0, 800.0, 210.0]}],
+               "linear", True)
+    exports.save(s, str(tmp_path), "spec", "job")
+    again = open_session(str(tmp_path / "job.yaml"))
+    assert [st for _, st in again.strokes()] == [RIDGE, RIVER] and again.noise_on and again.noise.seed == 2
+    np.testing.assert_array_equal(again.heightfield().heights, s.heightfield().heights)
+    assert again.plan.interpolation == "linear" and again.plan.constant_speed
+    assert [k.position for k in again.plan.keys] == [k.position for k in s.plan.keys]
+    assert again.undo()  # the reopened strokes are the page's own, undoable
+    assert [st for _, st in again.strokes()] == [RIDGE]
+
+
+def test_a_terrain_file_and_a_plain_spec_are_bases(tmp_path):
+    from studio.start import open_session
+    from terrain.formats import write_heightfield
+
+    hf = Session.fbm(8, size=65, cell=15.0, height=90.0).base_hf
+    write_heightfield(str(tmp_path / "t.exr"), hf)
+    s = open_session(str(tmp_path / "t.exr"))
+    assert s.base.kind == "file" and s.name == "t"
+    np.testing.assert_array_equal(s.heightfield().heights, hf.heights)
+    (tmp_path / "plain.yaml").write_text(
+        "name: plain\nframes: 0-4\nterrain: {fbm: {seed: 2, size: 65, cell: 30, height: 300, octaves: 5}}\n"
+        "camera: {keyframes: [{frame: 0, position: [100, 100, 500]}, {frame: 4, position: [900, 900, 500]}]}\n"
+        "view: {mono: {width: 32, height: 18}}\n")
+    p = open_session(str(tmp_path / "plain.yaml"))
+    assert p.base.kind == "built" and [k.frame for k in p.plan.keys] == [0, 4]
+    import farm
+
+    np.testing.assert_array_equal(p.base_hf.heights, farm.load_spec(tmp_path / "plain.yaml").terrain.source.build().heights)
+    exports.save(p, str(tmp_path), "spec", "again")  # the built base is written beside the spec
+    np.testing.assert_array_equal(farm.load_spec(tmp_path / "again.yaml").terrain.source.build().heights,
+                                  p.heightfield().heights)
