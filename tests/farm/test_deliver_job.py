@@ -207,3 +207,51 @@ def test_bad_deliverables_stop_farm_run_before_anything_renders(tmp_path, item, 
     match = re.search(rf"^\s*{re.escape(path)}: (.*)\(\S*job\.yaml:{line}\)$", res.output, re.M)
     assert match and all(w in match.group(1) for w in words), res.output
     assert not (tmp_path / "out").exists()  # nothing rendered, nothing written
+
+
+STEREO = """\
+name: pair
+output: out
+frames: 0-3
+terrain:
+  fbm: {seed: 3, size: 65, cell: 30, height: 600}
+camera:
+  keyframes:
+    - {frame: 0, position: [200, 150, 1100], heading: 40, pitch: -25, fov: 70}
+    - {frame: 3, position: [1200, 900, 1000], heading: 60, pitch: -20, fov: 70}
+view:
+  stereo: {width: 64, height: 48, eye_separation: 80, zero_parallax: 1500}
+render:
+  format: png
+cluster:
+  local: {workers: 2, threads: 1}
+deliver:
+  - movie: {name: sbs, codec: h264, stereo: side_by_side, gop: 4, chunk: 4, colour: srgb}
+  - sequence: {name: tb, stereo: top_bottom, format: tiff, bits: 16}
+qc: {flicker: 1.0}   # four frames of a turning camera: their light changes for real
+"""
+
+
+def test_a_stereo_pair_is_packed_left_eye_left_and_on_top(tmp_path):
+    from delivery.verify import psnr
+    from projections import read_image
+
+    (tmp_path / "job.yaml").write_text(STEREO)
+    run = farm_run(tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = tmp_path / "out"
+    eyes = {e: read_image(str(out / f"pair.0002.{e}.png"), dtype=np.uint8).pixels[..., :3] for e in "LR"}
+    assert psnr(eyes["L"], eyes["R"]) < 30  # the eyes differ, so a swap would show
+    tb = read_image(str(out / "deliver" / "tb" / "tb_00002.tif"), dtype=np.uint16).pixels
+    assert tb.shape == (96, 64, 3) and tb.dtype == np.uint16
+    assert np.array_equal(tb[:48], eyes["L"].astype(np.uint16) * 257)  # 8-bit sources, exactly, left on top
+    assert np.array_equal(tb[48:], eyes["R"].astype(np.uint16) * 257)
+    import av
+
+    with av.open(str(out / "deliver" / "sbs.mp4")) as c:
+        frames = [f.to_ndarray(format="rgb24") for f in c.decode(c.streams.video[0])]
+    assert len(frames) == 4 and frames[2].shape == (48, 128, 3)
+    left, right = frames[2][:, :64], frames[2][:, 64:]
+    # the decoder's own YUV → RGB is not the encoder's inverse to the code value: compare which eye is nearer
+    assert psnr(left, eyes["L"]) > psnr(left, eyes["R"]) + 3
+    assert psnr(right, eyes["R"]) > psnr(right, eyes["L"]) + 3
