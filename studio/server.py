@@ -8,7 +8,7 @@ beyond). The heavy work (resolving a stroke, rendering) runs in a worker thread
 under the session's lock, so the event loop keeps answering.
 
 API (JSON bodies and answers): ``GET /api/state``; ``GET /api/view.png``, ``/api/map.png``,
-``/api/preview.png?frame=&rig=&tilt=…``; ``POST /api/stroke``, ``undo``, ``redo``, ``clear``,
+``/api/preview.png?frame=&rig=&tilt=…``; ``POST /api/stroke``, ``undo``, ``redo``, ``clear``, ``remove``,
 ``noise``, ``camera``, ``keys``, ``save``, ``import``.
 """
 from __future__ import annotations
@@ -221,6 +221,16 @@ def _simple(method: str):
     return handler
 
 
+async def post_remove(request):
+    st = _studio(request)
+    doc = await _body(request)
+
+    def run():
+        st.session.remove(doc.get("index"))
+        return _state(st)
+    return await _work(run)
+
+
 async def post_noise(request):
     st = _studio(request)
     doc = await _body(request)
@@ -322,6 +332,7 @@ def make_app(session: Session, folder: str, token: str, *, max_body: int = MAX_B
     app.router.add_post("/api/stroke", post_stroke)
     for name in ("undo", "redo", "clear"):
         app.router.add_post(f"/api/{name}", _simple(name))
+    app.router.add_post("/api/remove", post_remove)
     app.router.add_post("/api/noise", post_noise)
     app.router.add_post("/api/camera", post_camera)
     app.router.add_post("/api/keys", post_keys)

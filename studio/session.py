@@ -293,9 +293,10 @@ class Session:
                 if detail:
                     self.steps.pop()
                 self._redo.append(("stroke", (step.camera, edit.stroke)))
-            else:  # a clear: the steps as they were
-                self.steps = detail
-                self._redo.append(("clear", None))
+            else:  # a clear or a removal: the steps as they were
+                old, redo = detail
+                self.steps = old
+                self._redo.append(redo)
             self._changed()
             return True
 
@@ -306,6 +307,8 @@ class Session:
             kind, detail = self._redo.pop()
             if kind == "stroke":
                 self._draw(*detail)
+            elif kind == "remove":
+                self._remove(detail)
             else:
                 self._clear()
             return True
@@ -316,8 +319,45 @@ class Session:
             self._redo.clear()
 
     def _clear(self) -> None:
-        self._history.append(("clear", self.steps))
+        self._history.append(("steps", (self.steps, ("clear", None))))
         self.steps = [Step(self.camera, Sketch(self.base_hf, self.camera.camera()))]
+        self._changed()
+
+    def remove(self, index: int) -> None:
+        """Take one stroke out of the list; the others are replayed (so the saved strokes still rebuild the terrain).
+
+        Later strokes are resolved afresh over the terrain without it, as a replay of the saved list would
+        resolve them; when one of them no longer lands on the terrain the removal is refused.
+        """
+        with self.lock:
+            self._remove(index)
+            self._redo.clear()
+
+    def _remove(self, index: int) -> None:
+        from terrain.sketch import SketchError
+
+        where = [(i, j) for i, st in enumerate(self.steps) for j in range(len(st.sketch.edits))]
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(where):
+            raise StudioInputError("index", f"expected a stroke number 0..{len(where) - 1}, got {_short(index)}")
+        si, ej = where[index]
+        kept = [(st.camera, [e.stroke for k, e in enumerate(st.sketch.edits) if (i, k) != (si, ej)])
+                for i, st in enumerate(self.steps)]
+        kept = [(cam, strokes) for n, (cam, strokes) in enumerate(kept) if strokes or n == 0]
+        steps, base, done = [], self.base_hf, 0
+        try:
+            for cam, strokes in kept:
+                sketch = Sketch(base, cam.camera())
+                for stroke in strokes:
+                    sketch.draw(stroke)
+                    done += 1
+                steps.append(Step(cam, sketch))
+                base = sketch.heightfield()
+        except SketchError as exc:
+            later = done + (1 if done >= index else 0)
+            raise StudioInputError("index", f"without stroke {index}, stroke {later} no longer works "
+                                            f"({exc.message}); keeping it") from None
+        self._history.append(("steps", (self.steps, ("remove", index))))
+        self.steps = steps
         self._changed()
 
     def set_noise(self, enabled: bool, noise_strength: float, terrain_strength: float, seed: int) -> None:

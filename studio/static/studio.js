@@ -71,7 +71,7 @@ async function apply(doc) {
   await Promise.all([loadImage($("view"), url("/api/view.png", {rev})),
                      loadImage(mapImage, url("/api/map.png", {rev}))]);
   clearInk();
-  drawMap(); drawKeysTable(); drawTimeline();
+  drawMap(); drawKeysTable(); drawTimeline(); drawStrokes();
   document.body.dataset.revision = String(rev);
   document.body.dataset.updates = String(++updates);  // for tests and scripts: one more answer shown
 }
@@ -148,6 +148,19 @@ $("noise-on").onchange = () => sendNoise();
 $("terrain-strength").onchange = () => sendNoise();
 $("noise-strength").onchange = () => sendNoise();
 $("noise-seed").onclick = () => sendNoise({enabled: true, seed: (S.noise.seed + 1) % 100000});
+
+function drawStrokes() {
+  const list = $("strokes");
+  list.textContent = "";
+  S.strokes.forEach((s, i) => {
+    const li = document.createElement("li"), del = document.createElement("button");
+    li.textContent = s.mode + (S.steps > 1 ? ` (view ${s.step + 1})` : "");
+    del.textContent = "×"; del.title = "take this stroke out (the others are replayed)";
+    del.dataset.stroke = i;
+    del.onclick = async () => apply(await api("/api/remove", {index: i}));
+    li.appendChild(del); list.appendChild(li);
+  });
+}
 
 // --- the map and the flight -------------------------------------------------------------------------
 const mapImage = new Image();

@@ -145,6 +145,11 @@ def test_undo_restores_the_heights_bit_for_bit_and_redo_the_stroke(page, studio)
     np.testing.assert_array_equal(session.heightfield().heights, before)
     click(page, "#redo")
     np.testing.assert_array_equal(session.heightfield().heights, after)
+    click(page, '#strokes button[data-stroke="0"]')  # the stroke list's ×: that stroke out
+    assert session.strokes() == []
+    np.testing.assert_array_equal(session.heightfield().heights, before)
+    click(page, "#undo")
+    np.testing.assert_array_equal(session.heightfield().heights, after)
     click(page, "#clear")
     np.testing.assert_array_equal(session.heightfield().heights, before)
 

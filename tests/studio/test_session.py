@@ -273,3 +273,35 @@ def test_a_terrain_file_and_a_plain_spec_are_bases(tmp_path):
     exports.save(p, str(tmp_path), "spec", "again")  # the built base is written beside the spec
     np.testing.assert_array_equal(farm.load_spec(tmp_path / "again.yaml").terrain.source.build().heights,
                                   p.heightfield().heights)
+
+
+def test_removing_one_stroke_replays_the_others_and_undoes(tmp_path):
+    import farm
+    from terrain.sketch import Sketch
+
+    s = Session.fbm(5, size=97, cell=25.0, height=40.0, view=VIEW)
+    for st in (RIDGE, VALLEY, RIVER):
+        s.draw(st)
+    h3 = s.heightfield().heights.copy()
+    s.remove(1)
+    assert [st for _, st in s.strokes()] == [RIDGE, RIVER]
+    want = Sketch.replay(s.base_hf, s.camera.camera(), [RIDGE, RIVER]).heightfield().heights
+    np.testing.assert_array_equal(s.heightfield().heights, want)
+    exports.save(s, str(tmp_path), "spec", "r")  # what is saved rebuilds what is shown
+    np.testing.assert_array_equal(farm.load_spec(tmp_path / "r.yaml").terrain.source.build().heights, want)
+    assert s.undo()
+    np.testing.assert_array_equal(s.heightfield().heights, h3)
+    assert s.redo() and [st for _, st in s.strokes()] == [RIDGE, RIVER]
+    with pytest.raises(StudioInputError, match="index: expected a stroke number 0..1"):
+        s.remove(2)
+
+
+def test_a_removal_that_would_strand_a_later_stroke_is_refused():
+    s = Session.flat(size=129, cell=10.0, view=VIEW)
+    s.draw(RIDGE)
+    s.draw(Stroke("smooth", ((150.0, 60.0), (170.0, 60.0))))  # brushed on the new mountain, above the horizon
+    before = s.heightfield().heights.copy()
+    with pytest.raises(StudioInputError, match="without stroke 0, stroke 1 no longer works"):
+        s.remove(0)
+    np.testing.assert_array_equal(s.heightfield().heights, before)
+    assert len(s.strokes()) == 2
