@@ -395,12 +395,12 @@ def write_contours_geojson(path: str | os.PathLike, cs: ContourSet, *, index_eve
             "geometry": {"type": "MultiLineString",
                          "coordinates": [np.round(l + shift, 3).tolist() for l in lines]},
         })
-    doc = {"type": "FeatureCollection",
-           "properties": {"units": "m", "crs": "local (tgs-farm docs/conventions.md)" if georef is None else georef.crs,
-                          "interval": cs.interval, "extent": list(cs.extent)},
-           "features": features}
-    if georef is not None:
+    doc: dict = {"type": "FeatureCollection"}
+    if georef is not None:  # before the features, where readers look for it
         doc["crs"] = {"type": "name", "properties": {"name": _crs_name(georef.crs)}}
+    doc["properties"] = {"units": "m", "crs": "local (tgs-farm docs/conventions.md)" if georef is None else georef.crs,
+                         "interval": cs.interval, "extent": list(cs.extent)}
+    doc["features"] = features
     with atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
         json.dump(doc, fh, separators=(",", ":"))
 

@@ -145,11 +145,41 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
     return [layer]
 
 
+def _declared_crs(path: str, kind: str) -> str | None:
+    """A CRS the file declares beside what GDAL reports, or None: a Shapefile's .prj text, a GeoJSON
+    ``crs`` member's name near the top of the file. GDAL passes over one it cannot parse (no CRS for
+    the .prj, WGS 84 for the GeoJSON); checked here, such a file is refused instead of misplaced."""
+    import re
+
+    if kind == "Shapefile":
+        prj = os.path.splitext(path)[0] + ".prj"
+        if os.path.isfile(prj):
+            with open(prj, encoding="utf-8", errors="replace") as fh:
+                return fh.read(1_000_000).strip() or None
+        return None
+    if kind == "GeoJSON":
+        with open(path, "rb") as fh:
+            head = fh.read(1 << 20).decode("utf-8", errors="replace")
+        m = re.search(r'"crs"\s*:\s*\{.{0,200}?"name"\s*:\s*"([^"]{1,500})"', head, re.S)
+        return m.group(1) if m else None
+    return None
+
+
 def _source_crs(path: str, file_crs: str | None, implied: str | None, kind: str):
     """The pyproj CRS of the file's coordinates (its own, or the one its format implies)."""
     from pyproj import CRS
     from pyproj.exceptions import CRSError
 
+    declared = _declared_crs(path, kind)
+    if declared is not None:
+        try:
+            src = CRS.from_user_input(declared)
+        except CRSError as exc:
+            what = "its .prj" if kind == "Shapefile" else "its crs member"
+            raise FeatureFileError(path, f"{what} names an unknown CRS {declared[:80]!r} ({str(exc)[:120]}); "
+                                         f"expected a CRS pyproj knows (EPSG:…, WKT, a PROJ string)") from None
+        if not file_crs:
+            file_crs = src.to_wkt()
     if not file_crs:
         if implied is None:
             hint = " (a .shp needs its .prj beside it)" if kind == "Shapefile" else ""

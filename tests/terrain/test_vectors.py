@@ -116,8 +116,11 @@ def test_shapefile_with_prj_in_web_mercator_and_without_prj(tmp_path):
     (tmp_path / "roads.prj").unlink()
     with pytest.raises(FeatureFileError, match=r"roads\.shp: the Shapefile file has no CRS \(a \.shp needs its \.prj"):
         read_features(shp, GEO)
-    (tmp_path / "roads.prj").write_text("this is not a CRS")
-    with pytest.raises(FeatureFileError, match=r"roads\.shp: .*(no CRS|unknown CRS)"):
+    (tmp_path / "roads.prj").write_text("this is not a CRS")  # GDAL passes over it: no CRS at all
+    with pytest.raises(FeatureFileError, match=r"roads\.shp: its \.prj names an unknown CRS 'this is not a CRS'"):
+        read_features(shp, GEO)
+    (tmp_path / "roads.prj").write_text('LOCAL_CS["arbitrary",UNIT["metre",1]]')
+    with pytest.raises(FeatureFileError, match=r"roads\.shp: the CRS 'arbitrary' is not tied to the Earth"):
         read_features(shp, GEO)
 
 
@@ -194,8 +197,15 @@ def test_an_unknown_crs_and_coordinates_that_do_not_project(tmp_path):
     bogus.write_text(json.dumps({"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:999999"}},
                                  "features": [{"type": "Feature", "properties": {},
                                                "geometry": {"type": "Point", "coordinates": [1, 2]}}]}))
-    with pytest.raises(FeatureFileError, match=r"bogus\.geojson: .*CRS"):
+    # GDAL falls back to WGS 84 for a crs member it cannot parse; the reader refuses it instead
+    with pytest.raises(FeatureFileError, match=r"bogus\.geojson: its crs member names an unknown CRS 'EPSG:999999'"):
         read_features(bogus, GEO)
+    # a crs member pyproj knows is honoured (GeoJSON 2008): UTM 17N coordinates land as they are
+    named = tmp_path / "named.geojson"
+    named.write_text(json.dumps({"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:32617"}},
+                                 "features": [{"type": "Feature", "properties": {},
+                                               "geometry": {"type": "Point", "coordinates": [741000.0, 4041000.0]}}]}))
+    np.testing.assert_allclose(read_features(named, GEO).points[0].xy, [[1000.0, 1000.0]], atol=1e-6)
     off = write_geojson(tmp_path / "off.geojson", [({"type": "Point", "coordinates": [-84.0, 123.0]}, {})])
     with pytest.raises(FeatureFileError, match=r"off\.geojson: .*feature 0 .*do not project"):
         read_features(off, GEO)
