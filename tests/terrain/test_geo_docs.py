@@ -6,6 +6,7 @@ place and N36W084.hgt, synthetic hills. Commands are found by tests/test_docs_co
 """
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import os
 import re
@@ -89,3 +90,26 @@ def test_the_benchmark_command_runs(work):
     out = _run(command.replace("python ", f"{shlex.quote(sys.executable)} ", 1) + " --repeat 1", ROOT)
     assert out.returncode == 0, out.stderr
     assert re.search(r"time ratio ours/bare [\d.]+ .*our peak [\d.]+ x the output", out.stdout), out.stdout
+
+
+def test_the_docs_module_table_names_what_terrain_geo_exports():
+    import terrain.geo
+
+    text = (ROOT / DOC).read_text(encoding="utf-8")
+    table = text[text.index("| module | public names |"):].split("\n\n")[0].splitlines()[2:]
+    found = 0
+    for row in table:
+        module, names = (c.strip() for c in row.strip().strip("|").split("|"))
+        home = importlib.import_module(module.strip("`"))
+        for name in re.findall(r"`([A-Za-z_]\w*)`", re.sub(r"\([^)]*\)", "", names)):
+            assert getattr(terrain.geo, name) is getattr(home, name), f"terrain.geo.{name} is not {module}.{name}"
+            found += 1
+    assert found >= 18
+
+
+def test_import_terrain_geo_is_light():
+    code = ("import sys, terrain.geo, terrain.geo.georef; "
+            "print(sorted(m for m in ('rasterio', 'pyproj', 'pyogrio', 'shapely') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
