@@ -81,7 +81,23 @@ def _sketch(tmp: Path) -> dict:
             "strokes": str(strokes), "cell": 30.0}
 
 
+def _dem(tmp: Path) -> dict:
+    """A small lon/lat GeoTIFF of 3″ cells from 0°N 0°E (reprojected to UTM 31N by the dem source): the
+    unreferenced terrains' local metres in EPSG:3857 of _features_gpkg land on it too."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    path = tmp / "dem.tif"
+    if not path.exists():
+        z = 400 + 300 * np.sin(np.arange(48)[:, None] / 7.0) * np.cos(np.arange(48)[None, :] / 9.0)
+        with rasterio.open(path, "w", driver="GTiff", width=48, height=48, count=1, dtype="float32", crs="EPSG:4326",
+                           transform=from_origin(0.0, 0.04, 1 / 1200, 1 / 1200)) as ds:
+            ds.write(z.astype(np.float32), 1)
+    return {"path": str(path)}
+
+
 INPUTS: dict[str, typing.Callable[[Path], dict]] = {
+    "dem": _dem,
     "file": lambda tmp: {"path": str(DATA / "sunset.ter")},  # a real Terragen file (castle-game), 257×257
     "points": _points,
     "morph": lambda tmp: {"from": _tiny_ter(tmp), "to": 7, "cell": 30.0},
