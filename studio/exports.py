@@ -371,6 +371,9 @@ def import_spec(text: str, name: str, folder: str, spacing: float) -> tuple[tupl
         cam = None
     if b.problems or cam is None:
         raise StudioInputError(name, "; ".join(str(p) for p in b.problems) or "the camera section is not valid")
+    if getattr(cam, "geo_keyframes", lambda: ())():
+        raise StudioInputError(name, "geo keyframes ([longitude, latitude, altitude]) need the spec's terrain: "
+                                     "open the spec itself with farm studio SPEC")
     if cam.tgs:
         try:
             keys = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)

@@ -36,6 +36,7 @@ __all__ = ["BaseTerrain", "Step", "Session", "FlightPlan", "MAX_KEYS", "MAX_PATH
 MAX_KEYS = 1000
 MAX_PATH_FRAMES = 100_000
 _MAX_STROKE_POINTS = 20_000
+_MAX_DRAWN = 4000  # path points sent to the page
 
 
 @dataclass(frozen=True)
@@ -454,6 +455,9 @@ class Session:
             hf = self.heightfield()
             lo, hi = hf.height_range()
             path = self.plan.path()
+            if len(path) > _MAX_DRAWN:  # a long flight is drawn from every k-th frame (and the last)
+                k = math.ceil(len(path) / _MAX_DRAWN)
+                path = path[::k] + ([path[-1]] if (len(path) - 1) % k else [])
             cam = self.camera
             return {
                 "revision": self.revision,

@@ -86,10 +86,10 @@ def _sketch_base(src) -> BaseTerrain:
 
 def _spec_keys(spec, spacing: float) -> list:
     import tgs
+    from jobs.plan import _keyframe_positions  # geo keyframes ([lon, lat, alt]) in terrain metres, as the plan has them
 
     cam = spec.camera
     if cam.tgs:
         return tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)
-    return [tgs.CameraKey(frame=k.frame, position=tuple(float(v) for v in k.position), heading=k.heading,
-                          pitch=k.pitch, bank=k.bank, fov=fov) for k, fov in zip(cam.keyframes, cam.fovs())]
-
+    return [tgs.CameraKey(frame=k.frame, position=pos, heading=k.heading, pitch=k.pitch, bank=k.bank, fov=fov)
+            for k, pos, fov in zip(cam.keyframes, _keyframe_positions(spec), cam.fovs())]
