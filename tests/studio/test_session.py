@@ -305,3 +305,13 @@ def test_a_removal_that_would_strand_a_later_stroke_is_refused():
         s.remove(0)
     np.testing.assert_array_equal(s.heightfield().heights, before)
     assert len(s.strokes()) == 2
+
+
+@pytest.mark.parametrize("module", ["studio.errors", "studio.png", "studio.views", "studio.session",
+                                    "studio.exports", "studio.server"])
+def test_docstring_examples(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0
