@@ -270,8 +270,9 @@ def save(session: Session, folder: str, what: str, name: str, *, fmt: str = ".te
             atomic_write_bytes(path, encode_png(pixels, level=6))
             return [path]
         if what == "spec":
-            written = _save_strokes(session, folder, name)
             path = safe_path(folder, name, ".yaml")
+            _check_not_input(session, [path])
+            written = _save_strokes(session, folder, name)
             text = spec_yaml(session, folder, name, view)
             atomic_write_text(path, text)
             return written + [path]
@@ -299,17 +300,21 @@ def _save_strokes(session: Session, folder: str, name: str) -> list[str]:
             written.append(f["terrain"])
     if session.base.kind == "fbm" or session.base.kind == "built":
         base = safe_path(folder, name + "-base", ".exr")
+        _check_not_input(session, [base])
         write_heightfield(base, session.base_hf)
         written.append(base)
     return written
 
 
 def _check_not_input(session: Session, outputs: list[str]) -> None:
+    """Refuse to write over what the session was opened from (its base terrain, spec, stroke file)."""
     from projections.files import overlapping_paths
 
-    if session.base.kind == "file" and overlapping_paths(outputs, [session.base.path]):
-        raise StudioInputError("name", f"saving would overwrite the base terrain {session.base.path}; "
-                                       "choose another name")
+    inputs = [p for p in (*session.inputs, session.base.path if session.base.kind == "file" else None) if p]
+    clash = overlapping_paths(outputs, inputs)
+    if clash:
+        raise StudioInputError("name", f"saving would overwrite {clash[0][1]}, which this session was opened "
+                                       "from; choose another name")
 
 
 def _save_terrain(session: Session, folder: str, name: str, fmt: str) -> str:

@@ -210,6 +210,7 @@ class Session:
         self.base = base
         self.camera = camera
         self.name = name
+        self.inputs: tuple[str, ...] = ()  # the files the session was opened from: never saved over
         self.noise = noise or SketchNoise()
         self.noise_on = noise is not None
         self.plan = plan
@@ -240,7 +241,9 @@ class Session:
         from terrain.formats import read_heightfield
 
         hf = read_heightfield(path)
-        return cls(hf, BaseTerrain("file", path=os.path.abspath(path)), views.default_camera(hf, *view))
+        s = cls(hf, BaseTerrain("file", path=os.path.abspath(path)), views.default_camera(hf, *view))
+        s.inputs = (os.path.abspath(path),)
+        return s
 
     @classmethod
     def _over(cls, base: BaseTerrain, view) -> "Session":

@@ -70,6 +70,8 @@ def _from_spec(path: str) -> Session:
 
             cam = default_camera(hf)
         s = Session(hf, BaseTerrain("built", path=None), cam)
+    s.inputs = tuple(os.path.abspath(str(p)) for p in (path, getattr(src, "strokes", None), getattr(src, "base", None),
+                                                              getattr(src, "path", None)) if isinstance(p, str))
     keys = _spec_keys(spec, terrain_spacing(src))
     s.set_plan([key_json(k) for k in keys], spec.camera.interpolation, spec.camera.constant_speed)
     return s

@@ -250,6 +250,13 @@ def test_a_sketch_spec_reopens_with_its_strokes_and_flight(tmp_path):
     assert [k.position for k in again.plan.keys] == [k.position for k in s.plan.keys]
     assert again.undo()  # the reopened strokes are the page's own, undoable
     assert [st for _, st in again.strokes()] == [RIDGE]
+    # what it was opened from is never saved over (and nothing is written when refused)
+    before = sorted(os.listdir(tmp_path))
+    for what in ("spec", "strokes"):
+        with pytest.raises(StudioInputError, match="which this session was opened from"):
+            exports.save(again, str(tmp_path), what, "job")
+    assert sorted(os.listdir(tmp_path)) == before
+    exports.save(again, str(tmp_path), "spec", "job2")
 
 
 def test_a_terrain_file_and_a_plain_spec_are_bases(tmp_path):
