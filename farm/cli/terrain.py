@@ -83,6 +83,29 @@ def info(files, source_crs):
             click.echo(dem_info(path, source_crs=source_crs).describe())
         else:
             click.echo(read_info(path).describe())
+            if path.lower().endswith(".exr"):
+                for line in _exr_georef_lines(path):
+                    click.echo(line)
+
+
+def _exr_georef_lines(path: str) -> list[str]:
+    """Where a terrain EXR that terrain.geo wrote lies (its tgsfarm:georef) and how many points were filled."""
+    import numpy as np
+
+    from terrain import read_exr
+    from terrain.geo import local_to_lonlat
+
+    hf = read_exr(path)
+    g = hf.metadata.get("georef")
+    if g is None:
+        return []
+    x0, y0, x1, y1 = hf.extent
+    lon, lat = local_to_lonlat(g, np.array([x0, x1, x0, x1]), np.array([y0, y0, y1, y1]))
+    out = [f"crs       {g.crs}, grid point (0, 0) at {g.offset[0]:.3f}, {g.offset[1]:.3f}",
+           f"lon/lat   longitude {lon.min():.6f} .. {lon.max():.6f}, latitude {lat.min():.6f} .. {lat.max():.6f}"]
+    if "filled" in hf.metadata:
+        out.append(f"filled    {int(np.count_nonzero(hf.metadata['filled']))} points (voids filled)")
+    return out
 
 
 #: The formats that keep a terrain's georef (CRS and place) and its filled-voids mask.

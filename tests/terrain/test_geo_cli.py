@@ -48,6 +48,12 @@ def test_convert_reprojects_and_keeps_the_georef(tif, tmp_path):
     assert "in EPSG:32617" in r.output
     hf = read_exr(out)
     assert hf.metadata["georef"].crs == "EPSG:32617" and 74 < hf.spacing < 76
+    info = run("info", out)  # the terrain EXR says where it lies
+    lon = re.search(r"lon/lat   longitude (-[\d.]+) \.\. (-[\d.]+), latitude ([\d.]+) \.\. ([\d.]+)", info.output)
+    assert info.exit_code == 0 and "crs       EPSG:32617" in info.output and lon, info.output
+    w, e, s_, n = map(float, lon.groups())
+    # the grid is the bbox's outline in UTM 17N, turned about 1.9° there: it covers the box, a little more
+    assert -84.31 < w <= -84.3 + 0.001 and -84.2 - 0.001 <= e < -84.19 and 36.49 < s_ <= 36.501 and 36.599 <= n < 36.61
     r = run("convert", tif, tmp_path / "j.ter")
     assert r.exit_code == 0 and "not kept: the georef (EPSG:32616" in r.output
 
