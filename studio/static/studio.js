@@ -210,8 +210,12 @@ let dragKey = null;
 $("map").addEventListener("pointerdown", (e) => {
   if (!S) return;
   const [u, v] = mapXY(e);
-  const hit = keys.findIndex((k) => { const [ku, kv] = toMap(k.position[0], k.position[1]); return Math.hypot(ku - u, kv - v) <= 7; });
-  dragKey = {index: hit, start: [u, v], moved: false};
+  const tip = (k) => { const [ku, kv] = toMap(k.position[0], k.position[1]), a = k.heading * Math.PI / 180;
+                       return [ku + 14 * Math.sin(a), kv - 14 * Math.cos(a)]; };
+  const turn = keys.findIndex((k) => { const [tu, tv] = tip(k); return Math.hypot(tu - u, tv - v) <= 4; });
+  const hit = turn >= 0 ? turn : keys.findIndex((k) => {
+    const [ku, kv] = toMap(k.position[0], k.position[1]); return Math.hypot(ku - u, kv - v) <= 7; });
+  dragKey = {index: hit, start: [u, v], moved: false, heading: turn >= 0};
   $("map").setPointerCapture(e.pointerId);
 });
 $("map").addEventListener("pointermove", (e) => {
@@ -219,8 +223,14 @@ $("map").addEventListener("pointermove", (e) => {
   const [u, v] = mapXY(e);
   if (Math.hypot(u - dragKey.start[0], v - dragKey.start[1]) < 2 && !dragKey.moved) return;
   dragKey.moved = true;
-  const [x, y] = toWorld(u, v), k = keys[dragKey.index];
-  k.position[0] = round2(x); k.position[1] = round2(y);
+  const k = keys[dragKey.index];
+  if (dragKey.heading) {  // the heading handle: the key turns to face the pointer
+    const [ku, kv] = toMap(k.position[0], k.position[1]);
+    k.heading = round2((Math.atan2(u - ku, kv - v) * 180 / Math.PI + 360) % 360);
+  } else {
+    const [x, y] = toWorld(u, v);
+    k.position[0] = round2(x); k.position[1] = round2(y);
+  }
   drawMap();
 });
 $("map").addEventListener("pointerup", async (e) => {

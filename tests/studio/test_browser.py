@@ -241,6 +241,18 @@ def test_a_keyframe_drags_its_fields_edit_and_an_imported_tgs_replaces_the_fligh
     frame = MapFrame(**studio.session.state()["map"])
     moved = studio.session.plan.keys[1]
     assert np.allclose(frame.to_map(*moved.position[:2]), (250.0, 200.0), atol=1.0)
+    # the heading handle: the end of a key's line turns it to face the pointer (east of it: heading 90)
+    k0 = studio.session.plan.keys[0]
+    u0, v0 = frame.to_map(*k0.position[:2])
+    a = np.radians(k0.heading)
+    before = _updates(page)
+    page.mouse.move(box["x"] + u0 + 14 * np.sin(a), box["y"] + v0 - 14 * np.cos(a))
+    page.mouse.down()
+    page.mouse.move(box["x"] + u0 + 30, box["y"] + v0, steps=6)
+    page.mouse.up()
+    _wait_update(page, before)
+    assert studio.session.plan.keys[0].heading == pytest.approx(90.0, abs=2.0)
+    assert studio.session.plan.keys[0].position == k0.position
     # the heading field of the second key
     before = _updates(page)
     page.fill('#keys input[data-key="1"][data-field="heading"]', "123.5")
