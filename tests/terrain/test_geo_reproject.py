@@ -138,6 +138,10 @@ def test_heights_in_feet_are_converted(tmp_path, jacksboro_tif):
     assert np.allclose(tagged.heights, metres.heights, rtol=1e-5) and tagged.metadata["dem"]["units"] == "ft"
     asked = read_dem(write_tif(tmp_path / "plain.tif", feet, t), units="ft", exaggeration=2.0)
     assert np.allclose(asked.heights, 2 * metres.heights, rtol=1e-5)
+    # a compound CRS whose vertical part is NAVD88 in US survey feet (EPSG:6360): 1 ftUS = 1200/3937 m
+    us = (z.astype(np.float64) * 3937 / 1200).astype(np.float32)
+    navd = read_dem(write_tif(tmp_path / "navd.tif", us, t, crs="EPSG:4326+6360"))
+    assert np.allclose(navd.heights, metres.heights, rtol=1e-5) and navd.metadata["georef"].crs == "EPSG:32616"
 
 
 def test_bbox_crop_in_lon_lat_and_in_metres(jacksboro_tif):
