@@ -107,3 +107,22 @@ def test_a_bad_dem_is_a_spec_problem_at_its_path(tmp_path):
     (tmp_path / "N36W085.hgt").write_bytes(b"\0" * 99)
     r = _validate(tmp_path, SPEC.replace("path: jacksboro.tif", "path: N36W085.hgt"))
     assert r.exit_code == 2 and "terrain.dem.path:" in r.output and "2,884,802 bytes" in r.output, r.output
+
+
+def test_a_mosaic_of_tiles_in_the_spec(tmp_path):
+    from rasterio.transform import from_origin
+
+    from farm import load_spec
+
+    z, t = jacksboro()
+    write_tif(tmp_path / "west.tif", np.ascontiguousarray(z[:, :201]), t)
+    write_tif(tmp_path / "east.tif", np.ascontiguousarray(z[:, 200:]), from_origin(t.c + 200 * t.a, t.f, t.a, -t.e))
+    text = SPEC.replace("path: jacksboro.tif", "path: [west.tif, east.tif]")
+    r = _validate(tmp_path, text)
+    assert r.exit_code == 0, r.output
+    spec = load_spec(tmp_path / "s.yaml")
+    assert spec.terrain.source.paths == (str(tmp_path / "west.tif"), str(tmp_path / "east.tif"))
+    from jobs import plan
+
+    terrain_task = next(task for task in plan(spec).tasks if task.kind == "terrain")
+    assert terrain_task.inputs == spec.terrain.source.paths
