@@ -174,3 +174,8 @@ def test_importing_delivery_loads_no_media_library():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "False"]
     assert "plan_chunks" in dir(delivery)
+
+
+def test_every_public_name_resolves():
+    for name in delivery.__all__:
+        assert getattr(delivery, name) is not None, name
