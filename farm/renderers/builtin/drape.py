@@ -20,8 +20,8 @@ import numba as nb
 import numpy as np
 
 from .layout import (
-    CAM_FX, CAM_FY, CAM_FZ, CAM_RX, CAM_RY, CAM_RZ, CAM_UX, CAM_UY, CAM_UZ, CONT_A, CONT_B, CONT_G, CONT_INDEX, CONT_INDEX_W, CONT_R, CONT_STEP, CONT_WIDTH, GRID_CS, GRID_NX,
-    GRID_NY, GRID_OFF, GRID_X0, GRID_Y0, RAMP_HI, RAMP_LO, RAMP_N, RAMP_OFF, SEG_HW_M, SEG_HW_PX, SEG_N, SEG_OFF,
+    CAM_FX, CAM_FY, CAM_FZ, CAM_RX, CAM_RY, CAM_RZ, CAM_UX, CAM_UY, CAM_UZ, CONT_A, CONT_B, CONT_G, CONT_INDEX, CONT_INDEX_W, CONT_R, CONT_STEP, CONT_WIDTH, GRID_LEVEL,
+    GRID_LEVELS, GRID_OFF, GRID_X0, GRID_Y0, RAMP_HI, RAMP_LO, RAMP_N, RAMP_OFF, SEG_HW_M, SEG_HW_PX, SEG_N, SEG_OFF,
     SEG_REC,
 )
 
@@ -50,21 +50,42 @@ def segment_block(xy0: np.ndarray, xy1: np.ndarray, rgba: np.ndarray, width: np.
     rgba = np.asarray(rgba, np.float64).reshape(m, 4)
     half = np.asarray(width, np.float64).reshape(m) / 2.0
     pixels = np.asarray(pixels, bool).reshape(m)
-    rec = np.empty((m, SEG_REC))
-    rec[:, 0:2], rec[:, 2:4], rec[:, 4:8], rec[:, 8], rec[:, 9] = xy0, xy1, rgba, half, pixels
     hw_m = float(half[~pixels].max()) if (~pixels).any() else 0.0
     hw_px = float(half[pixels].max()) if pixels.any() else 0.0
     lo = np.minimum(xy0, xy1).min(axis=0) - hw_m
     hi = np.maximum(xy0, xy1).max(axis=0) + hw_m
     ext = np.maximum(hi - lo, 1e-6)
-    # about one segment per cell (a long segment enters several), and at most MAX_CELLS a side
-    cs = max(math.sqrt(ext[0] * ext[1] / m), float(ext.max()) / MAX_CELLS, 1e-6)
+    # the finest level: small cells (a pixel's search box is a few metres across; most cells then hold no
+    # segment or one), about 16 per segment where they are few, at most MAX_CELLS a side; each coarser
+    # level 4 times as wide, for the wide search boxes of far, grazing pixels
+    cs = max(math.sqrt(ext[0] * ext[1] / m) / 4.0, float(ext.max()) / MAX_CELLS, 1e-6)
+    mid = (xy0 + xy1) / 2.0
     nx = min(int(ext[0] // cs) + 1, MAX_CELLS)
     ny = min(int(ext[1] // cs) + 1, MAX_CELLS)
-    starts, items = _fill_grid(xy0, xy1, lo[0], lo[1], cs, nx, ny)
-    block = np.concatenate([rec.ravel(), starts.astype(np.float64), items.astype(np.float64)])
-    scalars = {SEG_N: float(m), SEG_OFF: 0.0, GRID_OFF: float(rec.size), GRID_NX: float(nx), GRID_NY: float(ny),
-               GRID_X0: float(lo[0]), GRID_Y0: float(lo[1]), GRID_CS: float(cs), SEG_HW_M: hw_m, SEG_HW_PX: hw_px}
+    # records in the order of their finest cells (rows of cells, by the segment's middle), so that a
+    # pixel's neighbours read neighbouring memory; each keeps its place in the input for the drawing order
+    cell = (np.clip(((mid[:, 1] - lo[1]) // cs), 0, ny - 1) * nx + np.clip(((mid[:, 0] - lo[0]) // cs), 0, nx - 1))
+    order = np.argsort(cell, kind="stable")
+    rec = np.empty((m, SEG_REC))
+    rec[:, 0:2], rec[:, 2:4], rec[:, 4:8], rec[:, 8], rec[:, 9] = xy0[order], xy1[order], rgba[order], half[order], pixels[order]
+    rec[:, 10] = order
+    levels = []
+    while True:
+        nx = min(int(ext[0] // cs) + 1, MAX_CELLS)
+        ny = min(int(ext[1] // cs) + 1, MAX_CELLS)
+        levels.append((nx, ny, cs, *_fill_grid(xy0[order], xy1[order], lo[0], lo[1], cs, nx, ny)))
+        if max(nx, ny) <= 4 or len(levels) == 6:
+            break
+        cs *= 4.0
+    table = np.zeros(len(levels) * GRID_LEVEL)
+    parts, at = [], table.size
+    for k, (nx, ny, cs_k, starts, items) in enumerate(levels):
+        table[k * GRID_LEVEL:(k + 1) * GRID_LEVEL] = (at, nx, ny, cs_k)
+        parts += [starts.astype(np.float64), items.astype(np.float64)]
+        at += starts.size + items.size
+    block = np.concatenate([rec.ravel(), table, *parts])
+    scalars = {SEG_N: float(m), SEG_OFF: 0.0, GRID_OFF: float(rec.size), GRID_LEVELS: float(len(levels)),
+               GRID_X0: float(lo[0]), GRID_Y0: float(lo[1]), SEG_HW_M: hw_m, SEG_HW_PX: hw_px}
     return scalars, block
 
 
@@ -78,25 +99,41 @@ def _cells_of(ax, ay, bx, by, x0, y0, cs, nx, ny):
 
 
 @nb.njit(cache=True)
-def _seg_cell_dist2(ax, ay, bx, by, cx0, cy0, cs):
-    """Squared distance from a segment to a square cell's centre, less than (half diagonal)² if it may cross."""
-    px = cx0 + 0.5 * cs
-    py = cy0 + 0.5 * cs
-    vx = bx - ax
-    vy = by - ay
-    ll = vx * vx + vy * vy
-    t = 0.0 if ll <= 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
-    qx = ax + t * vx - px
-    qy = ay + t * vy - py
-    return qx * qx + qy * qy
+def _crosses(ax, ay, bx, by, cx0, cy0, cs):
+    """Whether the segment a-b meets the square cell [cx0, cx0+cs] × [cy0, cy0+cs] (Liang–Barsky clipping,
+    the cell grown by a hair so that a segment along an edge belongs to both cells)."""
+    e = 1e-9 * cs
+    t0 = 0.0
+    t1 = 1.0
+    for k in range(4):
+        if k == 0:
+            p, q = -(bx - ax), ax - (cx0 - e)
+        elif k == 1:
+            p, q = bx - ax, (cx0 + cs + e) - ax
+        elif k == 2:
+            p, q = -(by - ay), ay - (cy0 - e)
+        else:
+            p, q = by - ay, (cy0 + cs + e) - ay
+        if p == 0.0:
+            if q < 0.0:
+                return False
+        else:
+            r = q / p
+            if p < 0.0:
+                t0 = max(t0, r)
+            else:
+                t1 = min(t1, r)
+            if t0 > t1:
+                return False
+    return True
 
 
 @nb.njit(cache=True)
 def _fill_grid(xy0, xy1, x0, y0, cs, nx, ny):
-    """CSR cell lists: each segment in every cell it passes near (its line within the cell's circumcircle)."""
+    """CSR cell lists: each segment in every cell it passes through (a point's nearest segments are then
+    in the cells its search box covers)."""
     m = xy0.shape[0]
     counts = np.zeros(nx * ny + 1, np.int64)
-    lim = 0.5 * cs * cs * 1.0001  # (half diagonal)²
     for pass_ in range(2):
         if pass_ == 1:
             for c in range(nx * ny):
@@ -108,7 +145,7 @@ def _fill_grid(xy0, xy1, x0, y0, cs, nx, ny):
             ix0, ix1, iy0, iy1 = _cells_of(ax, ay, bx, by, x0, y0, cs, nx, ny)
             for cy in range(iy0, iy1 + 1):
                 for cx in range(ix0, ix1 + 1):
-                    if (ix1 > ix0 or iy1 > iy0) and _seg_cell_dist2(ax, ay, bx, by, x0 + cx * cs, y0 + cy * cs, cs) > lim:
+                    if (ix1 > ix0 or iy1 > iy0) and not _crosses(ax, ay, bx, by, x0 + cx * cs, y0 + cy * cs, cs):
                         continue
                     c = cy * nx + cx
                     if pass_ == 0:
@@ -167,18 +204,27 @@ def _cover(d, hw, F):
 @nb.njit(cache=True, error_model="numpy")
 def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
     """(r, g, b, weight) of the segment covering the most of this pixel at ground point (px, py); weight 0: none."""
-    gnx = int(P[GRID_NX])
-    gny = int(P[GRID_NY])
-    cs = P[GRID_CS]
     x0 = P[GRID_X0]
     y0 = P[GRID_Y0]
     dn = abs(dx * nx + dy * ny + dz * nz)
     fmax = fp * (1.0 + math.sqrt(max(dx * dx + dy * dy, 0.0)) / max(dn, MAX_DN))
-    rad = max(P[SEG_HW_M], P[SEG_HW_PX] * fmax) + fmax
-    ix0 = int(math.floor((px - rad - x0) / cs))
-    ix1 = int(math.floor((px + rad - x0) / cs))
-    iy0 = int(math.floor((py - rad - y0) / cs))
-    iy1 = int(math.floor((py + rad - y0) / cs))
+    rad = max(P[SEG_HW_M], P[SEG_HW_PX] * fmax) + 0.5 * fmax  # beyond it no segment reaches the pixel's box
+    # the finest grid level whose cells are as wide as the search radius (at most 2×2 cells to read)
+    tab = int(P[GRID_OFF])
+    lv = tab
+    for k in range(int(P[GRID_LEVELS])):
+        lv = tab + k * GRID_LEVEL
+        if P[lv + 3] >= rad:
+            break
+    go = tab + int(P[lv])
+    gnx = int(P[lv + 1])
+    gny = int(P[lv + 2])
+    cs = P[lv + 3]
+    ic = 1.0 / cs
+    ix0 = int(math.floor((px - rad - x0) * ic))
+    ix1 = int(math.floor((px + rad - x0) * ic))
+    iy0 = int(math.floor((py - rad - y0) * ic))
+    iy1 = int(math.floor((py + rad - y0) * ic))
     if ix1 < 0 or iy1 < 0 or ix0 >= gnx or iy0 >= gny:
         return 0.0, 0.0, 0.0, 0.0
     ix0 = max(ix0, 0)
@@ -186,7 +232,6 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
     ix1 = min(ix1, gnx - 1)
     iy1 = min(iy1, gny - 1)
     so = int(P[SEG_OFF])
-    go = int(P[GRID_OFF])
     it = go + gnx * gny + 1
     best = 0.0
     bi = -1
@@ -204,9 +249,11 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
                 t = 0.0 if ll <= 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
                 ux = px - (ax + t * vx)
                 uy = py - (ay + t * vy)
-                d = math.sqrt(ux * ux + uy * uy)
-                if d - fmax * 0.5 > max(P[r + 8] * (fmax if P[r + 9] > 0.5 else 1.0), 0.0):
+                reach = P[r + 8] * (fmax if P[r + 9] > 0.5 else 1.0) + fmax * 0.5
+                d2 = ux * ux + uy * uy
+                if d2 > reach * reach:
                     continue
+                d = math.sqrt(d2)
                 if d > 0.0:
                     ux /= d
                     uy /= d
@@ -220,7 +267,7 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
                 F = _footprint(P, fp, ux, uy, 0.0, dx, dy, dz, nx, ny, nz)
                 hw = P[r + 8] * (F if P[r + 9] > 0.5 else 1.0)
                 cov = _cover(d, hw, F) * P[r + 7]
-                if cov > best or (cov == best and cov > 0.0 and i > bi):
+                if cov > best or (cov == best and cov > 0.0 and P[r + 10] > P[so + bi * SEG_REC + 10]):
                     best = cov
                     bi = i
     if bi < 0:

@@ -24,8 +24,8 @@ LIFT = 2.0  # metres above the ground the anchor sits, so that it is not hidden 
 
 @functools.lru_cache(maxsize=512)
 def text_sprite(text: str, size: float = FONT_PX) -> np.ndarray:
-    """(h, w) float32 coverage 0..1 of ``text`` in a white, dark-outlined sprite's alpha; and its halo in a second
-    plane: returns (2, h, w): [text, halo]."""
+    """(2, h, w) float32 coverage 0..1 of ``text`` ``size`` pixels high: the glyphs, then their outline (a halo
+    drawn dark under the text so that it reads on any ground)."""
     from matplotlib.backends.backend_agg import RendererAgg
     from matplotlib.font_manager import FontProperties
     from matplotlib.textpath import TextPath

@@ -14,12 +14,10 @@ PIX_ANGLE = NPARAMS  # radians per pixel on axis (footprint = distance × this);
 # line segments draped on the ground (overlays, mesh wireframe)
 SEG_N = NPARAMS + 1  # number of segments (0: none)
 SEG_OFF = NPARAMS + 2  # offset of the segment records (SEG_REC floats each)
-GRID_OFF = NPARAMS + 3  # offset of the cells' start indices (GRID_NX·GRID_NY + 1), then the items
-GRID_NX = NPARAMS + 4
-GRID_NY = NPARAMS + 5
-GRID_X0 = NPARAMS + 6  # the grid's south-west corner (local metres) and cell size
+GRID_OFF = NPARAMS + 3  # offset of the grid levels' table (GRID_LEVEL floats each, finest first)
+GRID_LEVELS = NPARAMS + 4  # how many levels (cells 4 times as wide each)
+GRID_X0 = NPARAMS + 6  # the grids' south-west corner (local metres)
 GRID_Y0 = NPARAMS + 7
-GRID_CS = NPARAMS + 8
 SEG_HW_M = NPARAMS + 9  # largest half width in metres, and in pixels
 SEG_HW_PX = NPARAMS + 10
 # hypsometric tint: a ramp of RAMP_N linear colours from RAMP_LO to RAMP_HI metres
@@ -44,5 +42,8 @@ CAM_UX, CAM_UY, CAM_UZ = NPARAMS + 32, NPARAMS + 33, NPARAMS + 34
 CAM_FX, CAM_FY, CAM_FZ = NPARAMS + 35, NPARAMS + 36, NPARAMS + 37
 NSCALARS = NPARAMS + 38
 
-#: floats per segment record: x0 y0 x1 y1 r g b a half-width pixels(0/1)
-SEG_REC = 10
+#: floats per grid level in its table: offset (from the table) of its cells' start indices (nx·ny + 1, then
+#: the items: segment numbers), nx, ny, cell size
+GRID_LEVEL = 4
+#: floats per segment record: x0 y0 x1 y1 r g b a half-width pixels(0/1) index (its place in the input)
+SEG_REC = 11
