@@ -23,7 +23,7 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from projections.files import atomic_path
+from projections.files import atomic_path, overlapping_paths
 
 from .codecs import CODECS, bit_depth, is_rgb
 from .colour import coded_frame, colour_tags, picture
@@ -197,6 +197,17 @@ def _pictures(frame_paths: Sequence, movie: MovieDeliverable, bits: int) -> Iter
         yield codes if size == packed else resize(codes, *size)
 
 
+def _flat(frame_paths: Sequence) -> list[str]:
+    return [os.fspath(p) for sources in frame_paths
+            for p in ([sources] if isinstance(sources, (str, os.PathLike)) else sources)]
+
+
+def _refuse_overlap(out: str, inputs: Sequence[str]) -> None:
+    clash = overlapping_paths([out], inputs)
+    if clash:
+        raise DeliveryInputError(out, f"is also an input ({clash[0][1]}); write the movie elsewhere")
+
+
 def _first_path(sources) -> str:
     return os.fspath(sources if isinstance(sources, (str, os.PathLike)) else sources[0])
 
@@ -219,6 +230,7 @@ def encode_chunk(frame_paths: Sequence, out: str | os.PathLike, movie: MovieDeli
     if not frame_paths:
         raise DeliverySpecError("frames", f"chunk from frame {first_frame} has no frames")
     out = os.fspath(out)
+    _refuse_overlap(out, _flat(frame_paths))
     threads = movie.threads if threads is None else threads
     ext = movie.chunk_extension()
     with atomic_path(out, keep_extension=False) as tmp:
@@ -422,6 +434,7 @@ def join_chunks(chunk_paths: Sequence[str | os.PathLike], out: str | os.PathLike
     audio = os.fspath(audio) if audio is not None else movie.audio
     if audio is not None and not os.path.isfile(audio):
         raise DeliveryInputError(audio, "no such file (the movie's audio)")
+    _refuse_overlap(out, paths + ([audio] if audio else []) + (_flat(verify) if verify is not None else []))
     rate = movie.rate()
     ext = movie.container()
     notes: list[str] = []

@@ -81,6 +81,9 @@ def write_sequence(frame_paths: Sequence, root: str | os.PathLike, seq: Sequence
     root = os.fspath(root)
     final = os.path.join(root, seq.name)
     numbers = _numbers(seq, len(frame_paths), frame_numbers)
+    inside = [p for p in _flat(frame_paths) if _within(p, final)]
+    if inside:  # the folder is replaced whole: its own files cannot be the show's sources
+        raise DeliveryInputError(inside[0], f"is inside the show folder {final} that this sequence replaces")
     os.makedirs(root, exist_ok=True)
     work = os.path.join(root, f".{seq.name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}")
     os.makedirs(work)
@@ -98,6 +101,16 @@ def write_sequence(frame_paths: Sequence, root: str | os.PathLike, seq: Sequence
         shutil.rmtree(work, ignore_errors=True)
         raise
     return SequenceResult(final, tuple(os.path.join(final, n) for n in names))
+
+
+def _flat(frame_paths: Sequence) -> list[str]:
+    return [os.fspath(p) for sources in frame_paths
+            for p in ([sources] if isinstance(sources, (str, os.PathLike)) else sources)]
+
+
+def _within(path: str, folder: str) -> bool:
+    path, folder = os.path.realpath(path), os.path.realpath(folder)
+    return os.path.commonpath([path, folder]) == folder
 
 
 def _replace_folder(new: str, final: str) -> None:

@@ -371,3 +371,15 @@ def test_verification_checks_the_profile_of_a_master(png_frames, tmp_path):
     path = tmp_path / hq.filename()
     encode_movie(png_frames[:7], path, _movie("prores_4444"), verify=False)  # a 4444 file where HQ was asked
     assert "profile is 4444, expected HQ" in verify_movie(path, png_frames[:7], hq).problems
+
+
+def test_an_output_that_is_an_input_is_refused(png_frames, tmp_path):
+    movie = _movie("h264")
+    chunk = tmp_path / "c.mp4"
+    encode_chunk(png_frames[:10], chunk, movie)
+    before = chunk.read_bytes()
+    with pytest.raises(DeliveryInputError, match="is also an input"):
+        join_chunks([chunk], chunk, movie)
+    assert chunk.read_bytes() == before
+    with pytest.raises(DeliveryInputError, match="is also an input"):
+        encode_chunk(png_frames[:10], png_frames[3], movie)

@@ -99,3 +99,11 @@ def test_non_square_frames_are_not_dome_masters(tmp_path, wide_frames):
         write_sequence(wide_frames[:1], tmp_path, SequenceDeliverable(name="w", size=1024))
     assert not os.path.exists(tmp_path / "w") and not _leftovers(tmp_path)
     assert picture(wide_frames[0], transfer="srgb", bits=8).shape == (128, 256, 3)
+
+
+def test_sources_inside_the_show_folder_are_refused(png_frames, tmp_path):
+    seq = SequenceDeliverable(name="s")
+    files = write_sequence(png_frames[:2], tmp_path, seq).files
+    with pytest.raises(DeliveryInputError, match="inside the show folder"):
+        write_sequence(list(files), tmp_path, seq)
+    assert all(os.path.exists(f) for f in files)
