@@ -25,6 +25,7 @@ __all__ = ["DemSource", "RESAMPLING"]
 
 #: Resampling names (rasterio.enums.Resampling members).
 RESAMPLING = ("bilinear", "cubic", "cubic_spline", "lanczos", "nearest", "average")
+_UNITS = ("auto", "m", "ft", "us-ft")
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,14 @@ class DemSource:
             out.append(("max_fill_distance", f"must be a positive number of cells, got {self.max_fill_distance}"))
         if not (self.exaggeration > 0 and math.isfinite(self.exaggeration)):
             out.append(("exaggeration", f"must be a positive factor, got {self.exaggeration}"))
-        if self.bbox is not None:
+        if self.resampling not in RESAMPLING:
+            out.append(("resampling", f"expected one of {', '.join(RESAMPLING)}, got {self.resampling!r}"))
+        if self.units not in _UNITS:
+            out.append(("units", f"expected one of {', '.join(_UNITS)}, got {self.units!r}"))
+        if self.bbox is not None and (len(self.bbox) != 4 or not all(isinstance(v, (int, float)) and math.isfinite(v)
+                                                                     for v in self.bbox)):
+            out.append(("bbox", f"expected [west, south, east, north] (four numbers), got {self.bbox!r}"))
+        elif self.bbox is not None:
             w, s, e, n = self.bbox
             if not (w < e and s < n):
                 out.append(("bbox", f"expected [west, south, east, north] with west < east and south < north, "

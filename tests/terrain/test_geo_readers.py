@@ -219,3 +219,15 @@ def test_the_terrain_exr_keeps_georef_and_filled(tmp_path):
     assert np.array_equal(back.heights, z) and back.spacing == pytest.approx(74.6)
     write_exr(tmp_path / "plain.exr", Heightfield(z))
     assert "georef" not in read_exr(tmp_path / "plain.exr").metadata
+
+
+@pytest.mark.parametrize("options, field", [({"resampling": "bicubic"}, "resampling"), ({"units": "yards"}, "units"),
+                                            ({"bbox": (1, 2, 3)}, "bbox"), ({"bbox": (3, 2, 1, 4)}, "bbox"),
+                                            ({"size": 1}, "size"), ({"exaggeration": 0}, "exaggeration"),
+                                            ({"spacing": -5.0}, "spacing"), ({"colour": "red"}, "options")])
+def test_bad_settings_are_parameter_errors_naming_the_setting(tmp_path, options, field):
+    z, t = jacksboro()
+    p = write_tif(tmp_path / "j.tif", z, t)
+    with pytest.raises(TerrainParameterError) as err:
+        read_dem(p, **options)
+    assert err.value.name == field
