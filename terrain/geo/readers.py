@@ -272,7 +272,8 @@ def _read_gdal(path: str, source_crs: str | None, header: bool) -> Raster:
             try:
                 data = ds.read(1)
             except RasterioIOError as exc:
-                raise TerrainFormatError(path, f"cannot read its heights ({exc})") from None
+                why = exc.__cause__ or exc.__context__ or exc  # GDAL's own message is the cause
+                raise TerrainFormatError(path, f"cannot read its heights: truncated or corrupt? ({why})") from None
         return Raster(path, (ds.height, ds.width), ds.transform, crs_text, data, ds.nodata, _units_of(ds, crs_text))
 
 

@@ -183,6 +183,11 @@ def test_bad_dem_files_name_the_file_and_what_was_expected(tmp_path):
         read_dem(good, crs="EPSG:4326")
     with pytest.raises(TerrainFormatError, match="dem.bmp: not a DEM format"):
         read_raster(tmp_path / "dem.bmp")
+    data = open(good, "rb").read()
+    cut = tmp_path / "cut.tif"
+    cut.write_bytes(data[:len(data) // 2])
+    with pytest.raises(TerrainFormatError, match=r"cut.tif: cannot read its heights: truncated or corrupt\? \(.*band 1"):
+        read_dem(cut)
 
 
 # --- GeoRef and the terrain EXR -------------------------------------------------------------------------
