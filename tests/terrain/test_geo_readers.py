@@ -236,3 +236,18 @@ def test_bad_settings_are_parameter_errors_naming_the_setting(tmp_path, options,
     with pytest.raises(TerrainParameterError) as err:
         read_dem(p, **options)
     assert err.value.name == field
+
+
+def test_a_dem_terrain_round_trips_through_gtif_and_asc_at_its_place(tmp_path):
+    from terrain import read_heightfield, write_heightfield
+
+    z, t = jacksboro()
+    hf = read_dem(write_tif(tmp_path / "j.tif", z, t), bbox=(-84.3, 36.5, -84.2, 36.6))
+    g = hf.metadata["georef"]
+    for name in ("back.gtif", "back.asc"):
+        write_heightfield(tmp_path / name, hf)
+        back = read_dem(tmp_path / name)  # a metric CRS: taken as it is, nothing resampled
+        assert back.metadata["georef"].crs == g.crs
+        assert back.metadata["georef"].offset == pytest.approx(g.offset, abs=1e-6)
+        assert np.allclose(back.heights, hf.heights, atol=1e-4) and back.spacing == pytest.approx(hf.spacing)
+    assert read_heightfield(tmp_path / "back.gtif").metadata["georef"].crs == g.crs
