@@ -40,12 +40,14 @@ _AUDIO = {"mp4": ("aac", "fltp", 320_000), "mov": ("pcm_s24le", "s32", None), "m
 os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its configuration to stderr otherwise (1: errors only)
 
 
-def plan_chunks(frames: Iterable[int], chunk: int, gop: int) -> tuple[Chunk, ...]:
+def plan_chunks(frames: Iterable[int], chunk: int | None, gop: int) -> tuple[Chunk, ...]:
     """Cut ``frames`` (the job's frame numbers, in movie order) into chunks of ``chunk`` frames, a multiple of ``gop``.
 
-    A ``chunk`` that is not a multiple of ``gop`` is rounded up to one (the spec check refuses it first).
+    A ``chunk`` that is not a multiple of ``gop`` is rounded up to one (the spec check refuses it first);
+    None is 8 GOPs (``MovieDeliverable.chunk``'s default).
     """
     frames = tuple(int(f) for f in frames)
+    chunk = 8 * gop if chunk is None else chunk
     if chunk < 1 or gop < 1:
         raise DeliverySpecError("chunk", f"chunk and gop must be positive, got chunk {chunk}, gop {gop}")
     size = -(-chunk // gop) * gop

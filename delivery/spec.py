@@ -108,8 +108,8 @@ class MovieDeliverable:
         "code value range: 'limited' (16-235, the video default) or 'full'; RGB formats are always full"))
     audio: str | None = field(default=None, **_doc("a WAV or FLAC track muxed in, trimmed or padded to the "
                                                    "picture's length", path=True))
-    chunk: int = field(default=240, **_doc("frames per encode task (a multiple of gop): chunks encode in parallel "
-                                           "and join by stream copy"))
+    chunk: int | None = field(default=None, **_doc("frames per encode task (a multiple of gop): chunks encode in "
+                                                   "parallel and join by stream copy; default: 8 GOPs (8 s)"))
     views: tuple[str, ...] | None = field(default=None, **_doc(
         "which images of each frame: default the assembled frame (stereo rigs: ['L', 'R'])"))
     stereo: Literal["side_by_side", "top_bottom"] | None = field(default=None, **_doc(
@@ -133,6 +133,10 @@ class MovieDeliverable:
         if self.spec.intra_only:
             return 1
         return self.gop if self.gop is not None else max(1, round(self.rate()))
+
+    def chunk_frames(self) -> int:
+        """Frames per chunk: ``chunk``, or 8 GOPs (whole GOPs at any frame rate)."""
+        return self.chunk if self.chunk is not None else 8 * self.gop_frames()
 
     def pixel_format(self) -> str:
         return self.pix_fmt or self.spec.default_pix_fmt()
@@ -213,7 +217,9 @@ class MovieDeliverable:
                 problems.append(("crf", f"must be 0 to {top} for {self.codec}, got {self.crf}"))
         if self.gop is not None and (not isinstance(self.gop, int) or self.gop < 1):
             problems.append(("gop", f"must be a positive number of frames, got {self.gop!r}"))
-        if not isinstance(self.chunk, int) or self.chunk < 1:
+        if self.chunk is None:
+            pass
+        elif not isinstance(self.chunk, int) or self.chunk < 1:
             problems.append(("chunk", f"must be a positive number of frames, got {self.chunk!r}"))
         elif codec_ok and rate is not None and rate > 0 and (self.gop is None or self.gop >= 1):
             gop = self.gop_frames()

@@ -12,6 +12,7 @@ import delivery
 from delivery import DELIVERABLES, MovieDeliverable, SequenceDeliverable
 from delivery.codecs import CODECS, Codec, available, codec_problems
 from delivery.errors import DeliveryInputError, DeliverySpecError, EncodeError, VerificationError
+from delivery.movie import plan_chunks
 from delivery.spec import parse_bitrate, parse_rate
 
 
@@ -104,6 +105,13 @@ def test_chunk_must_be_whole_gops():
     assert "multiple of the GOP (24 frames)" in problems["chunk"] and "96 or 120" in problems["chunk"]
     assert MovieDeliverable(name="m", codec="h264", gop=24, chunk=96).validate() == []
     assert MovieDeliverable(name="m", codec="ffv1", chunk=7).validate() == []  # intra-only: any length
+
+
+@pytest.mark.parametrize("fps,gop", [(24, 24), (25, 25), (50, 50), ("30000/1001", 30), (60, 60)])
+def test_the_default_chunk_is_whole_gops_at_any_rate(fps, gop):
+    movie = MovieDeliverable(name="m", fps=fps)
+    assert movie.validate() == [] and movie.gop_frames() == gop and movie.chunk_frames() == 8 * gop
+    assert [len(c) for c in plan_chunks(range(20 * gop), movie.chunk, movie.gop_frames())] == [8 * gop, 8 * gop, 4 * gop]
 
 
 def test_missing_audio_file(tmp_path):
