@@ -31,19 +31,21 @@ Example
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import ClassVar, Literal
 
 from .camera import Camera
 from .rays import RayCamera, RayImage
 from .rigs import MAX_IMAGE_SIDE, Assembly, View, _check_size
 
-__all__ = ["OdsRig", "OdsFisheyeRig", "DEFAULT_IPD"]
+__all__ = ["OdsRig", "OdsFisheyeRig", "DEFAULT_IPD", "default_slits", "slit_assembly_rays"]
 
 #: docs/conventions.md's default eye separation, in metres.
 DEFAULT_IPD = 0.064
-#: Most slit strips around the head per eye.
+#: Most slit strips around the head per eye, and elevation bands per polar cap.
 MAX_STRIPS = 4096
+MAX_BANDS = 64
 
 
 def _doc(text: str, **kw) -> dict:
@@ -62,10 +64,16 @@ def _check_stereo(problems: list, ipd, zero_parallax, falloff) -> None:
 def _check_method(problems: list, method, strips, bands) -> None:
     if method not in ("direct", "slit"):
         problems.append(("method", f"must be 'direct' or 'slit', got {method!r}"))
-    if not isinstance(strips, int) or not 8 <= strips <= MAX_STRIPS:
-        problems.append(("strips", f"must be an integer from 8 to {MAX_STRIPS}, got {strips!r}"))
-    if not isinstance(bands, int) or not 1 <= bands <= 64:
-        problems.append(("bands", f"must be an integer from 1 to 64, got {bands!r}"))
+    if strips is not None and (not isinstance(strips, int) or not 8 <= strips <= MAX_STRIPS):
+        problems.append(("strips", f"must be an integer from 8 to {MAX_STRIPS} or null (width/40), got {strips!r}"))
+    if bands is not None and (not isinstance(bands, int) or not 1 <= bands <= MAX_BANDS):
+        problems.append(("bands", f"must be an integer from 1 to {MAX_BANDS} or null (width/200), got {bands!r}"))
+
+
+def default_slits(width: int) -> tuple[int, int]:
+    """(strips, bands) for an eye ``width`` pixels wide: under half a pixel off the direct route when nothing is
+    nearer than 30 IPDs (the measured table in docs/projections.md)."""
+    return max(8, min(MAX_STRIPS, math.ceil(width / 40))), max(1, min(MAX_BANDS, math.ceil(width / 200)))
 
 
 def _ray_camera(camera: Camera, rays: RayImage) -> RayCamera:
@@ -91,10 +99,12 @@ class OdsRig:
     method: Literal["direct", "slit"] = field(
         default="direct", **_doc("'direct': per-pixel rays (the builtin renderer); 'slit': narrow pinhole tiles "
                                  "joined by the assembly (any renderer, Terragen)"))
-    strips: int = field(default=256, **_doc("slit method: strips around the head per eye (docs/projections.md "
-                                            "says how many a scene needs)"))
-    bands: int = field(default=8, **_doc("slit method: elevation bands in each polar cap (from the falloff's start, "
-                                         "at most 60 degrees, to the pole; each band of each strip is one pinhole tile)"))
+    strips: int | None = field(default=None, **_doc("slit method: strips around the head per eye; default width/40 "
+                                                    "(at least 8): under half a pixel off the direct render when nothing "
+                                                    "is nearer than 30 IPDs (docs/projections.md)"))
+    bands: int | None = field(default=None, **_doc("slit method: elevation bands in each polar cap (from the falloff's "
+                                                   "start, at most 60 degrees, to the pole; each band of each strip is "
+                                                   "one pinhole tile); default width/200 (at least 1)"))
     keep_faces: bool = field(default=False, **_doc("slit method: keep the tiles after assembly"))
 
     def validate(self) -> list[tuple[str, str]]:
@@ -117,23 +127,30 @@ class OdsRig:
                         zero_parallax=None if self.zero_parallax is None else float(self.zero_parallax),
                         falloff=None if self.falloff is None else float(self.falloff))
 
+    def slits(self) -> tuple[int, int]:
+        """(strips, bands) of the slit method: the fields, or :func:`default_slits`."""
+        strips, bands = default_slits(self.width)
+        return (strips if self.strips is None else self.strips), (bands if self.bands is None else self.bands)
+
     def views(self, camera: Camera) -> tuple[View, ...]:
         if self.method == "slit":
             from .slit import slit_views
 
-            return slit_views(camera, self.ray_image(), self.strips, self.bands)
+            return slit_views(camera, self.ray_image(), *self.slits())
         return (View("main", _ray_camera(camera, self.ray_image())),)
 
     def assembly(self) -> Assembly | None:
         if self.method != "slit":
             return None
-        return Assembly.make("ods_slit", **_slit_params(self.ray_image(), self.strips, self.bands),
-                             keep_faces=self.keep_faces)
+        return Assembly.make("ods_slit", **_slit_params(self.ray_image(), *self.slits()), keep_faces=self.keep_faces)
 
 
 @dataclass(frozen=True)
 class OdsFisheyeRig:
     """An omni-directional stereo dome master: one angular fisheye per eye (files named with ``{eye}``)."""
+
+    #: Its images have pixels outside the picture (beyond the dome's circle: alpha 0), as a fisheye projection's.
+    outside: ClassVar[bool] = True
 
     size: int = field(default=2048, **_doc(f"side of each eye's square dome master in pixels (1 to {MAX_IMAGE_SIDE})"))
     aperture: float = field(default=180.0, **_doc("field of view of the fisheye in degrees (up to 360)"))

@@ -216,7 +216,7 @@ def test_rigs_name_their_bad_fields():
     assert {f for f, _ in OdsRig(width=63, ipd=-1, zero_parallax=0, falloff=95, layout="x").validate()} == {
         "width", "ipd", "zero_parallax", "falloff", "layout"}
     assert {f for f, _ in OdsFisheyeRig(size=0, aperture=400, tilt=200).validate()} == {"size", "aperture", "tilt"}
-    assert OdsRig(method="slit", strips=4).validate() == [("strips", "must be an integer from 8 to 4096, got 4")]
+    assert [f for f, _ in OdsRig(method="slit", strips=4, bands=0).validate()] == ["strips", "bands"]
     with pytest.raises(ProjectionParameterError):
         RayImage("cylinder", 4, 4)
     with pytest.raises(ProjectionParameterError):

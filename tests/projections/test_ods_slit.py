@@ -73,4 +73,5 @@ def test_the_rigs_slit_views_and_assembly_agree():
     assert rays == rig.ray_image() and (strips, bands) == (16, 2)
     assert [v.name for v in views] == [t.name for t in slit_tiles(rays, 16, 2)]
     assert rig.assembly().kind == "ods_slit"
-    assert OdsRig(width=64, method="slit").validate() == []
+    assert OdsRig(width=64, method="slit").validate() == [] and OdsRig(width=64, method="slit").slits() == (8, 1)
+    assert OdsRig(width=4096, method="slit").slits() == (103, 21)
