@@ -176,11 +176,17 @@ def drape(hf: Heightfield, size: int, repeat: int) -> int:
 
     prep = prepare(hf)
     settings = BuiltinRenderer(sun_heading=SUN[0], sun_elevation=SUN[1], shadows=True)
-    t = time.perf_counter()
+    from farm.renderers.builtin.drape import segment_block
+
     lines = Drawings(random_lines(hf, 10_000))
-    made = time.perf_counter() - t
+    seg = lines.segments
+    segment_block(seg.xy0[:2], seg.xy1[:2], seg.rgba[:2], seg.width[:2], seg.pixels[:2])  # compile
+    t = time.perf_counter()
+    _scalars, block = segment_block(seg.xy0, seg.xy1, seg.rgba, seg.width, seg.pixels)
+    built = time.perf_counter() - t
     print(f"terrain {hf.shape[1]}x{hf.shape[0]} at {hf.spacing:g} m; images {size}x{size}; 10000 lines = "
-          f"{len(lines.segments)} segments, 2 px wide (made in {made:.2f} s); load average {os.getloadavg()[0]:.1f}")
+          f"{len(seg)} segments, 2 px wide; their grid (once per segment set) {built * 1000:.0f} ms, "
+          f"{block.nbytes / 1e6:.0f} MB; load average {os.getloadavg()[0]:.1f}")
     for name, cam in views(hf, size).items():
         render_heightfield(prep, cam.replace(width=8, height=8), settings, drawings=lines)  # compile, sun bounds
         render_heightfield(prep, cam, settings)

@@ -67,8 +67,11 @@ def segment_block(xy0: np.ndarray, xy1: np.ndarray, rgba: np.ndarray, width: np.
     cell = (np.clip(((mid[:, 1] - lo[1]) // cs), 0, ny - 1) * nx + np.clip(((mid[:, 0] - lo[0]) // cs), 0, nx - 1))
     order = np.argsort(cell, kind="stable")
     rec = np.empty((m, SEG_REC))
-    rec[:, 0:2], rec[:, 2:4], rec[:, 4:8], rec[:, 8], rec[:, 9] = xy0[order], xy1[order], rgba[order], half[order], pixels[order]
+    v = xy1[order] - xy0[order]
+    ll = (v * v).sum(axis=1)
+    rec[:, 0:2], rec[:, 2:4], rec[:, 4:8], rec[:, 8], rec[:, 9] = xy0[order], v, rgba[order], half[order], pixels[order]
     rec[:, 10] = order
+    rec[:, 11] = np.divide(1.0, ll, out=np.zeros_like(ll), where=ll > 0)
     levels = []
     while True:
         nx = min(int(ext[0] // cs) + 1, MAX_CELLS)
@@ -81,7 +84,7 @@ def segment_block(xy0: np.ndarray, xy1: np.ndarray, rgba: np.ndarray, width: np.
     parts, at = [], table.size
     for k, (nx, ny, cs_k, starts, items) in enumerate(levels):
         table[k * GRID_LEVEL:(k + 1) * GRID_LEVEL] = (at, nx, ny, cs_k)
-        parts += [starts.astype(np.float64), items.astype(np.float64)]
+        parts += [starts.astype(np.float64), items.astype(np.float64) * SEG_REC]  # items: record offsets
         at += starts.size + items.size
     block = np.concatenate([rec.ravel(), table, *parts])
     scalars = {SEG_N: float(m), SEG_OFF: 0.0, GRID_OFF: float(rec.size), GRID_LEVELS: float(len(levels)),
@@ -233,23 +236,30 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
     iy1 = min(iy1, gny - 1)
     so = int(P[SEG_OFF])
     it = go + gnx * gny + 1
+    # per pixel, for the footprint of a ground distance in direction u (see _footprint): w = u - n (u·d)/(d·n)
+    dns = dx * nx + dy * ny + dz * nz
+    if abs(dns) < MAX_DN:
+        dns = MAX_DN if dns >= 0.0 else -MAX_DN
+    cf = dx * P[CAM_FX] + dy * P[CAM_FY] + dz * P[CAM_FZ]
+    nr = nx * P[CAM_RX] + ny * P[CAM_RY] + nz * P[CAM_RZ]
+    nu = nx * P[CAM_UX] + ny * P[CAM_UY] + nz * P[CAM_UZ]
     best = 0.0
     bi = -1
+    bo = -1.0
     for cy in range(iy0, iy1 + 1):
         for cx in range(ix0, ix1 + 1):
             c = cy * gnx + cx
             for k in range(int(P[go + c]), int(P[go + c + 1])):
-                i = int(P[it + k])
-                r = so + i * SEG_REC
+                r = so + int(P[it + k])
                 ax = P[r]
                 ay = P[r + 1]
-                vx = P[r + 2] - ax
-                vy = P[r + 3] - ay
-                ll = vx * vx + vy * vy
-                t = 0.0 if ll <= 0.0 else min(max(((px - ax) * vx + (py - ay) * vy) / ll, 0.0), 1.0)
+                vx = P[r + 2]
+                vy = P[r + 3]
+                t = min(max(((px - ax) * vx + (py - ay) * vy) * P[r + 11], 0.0), 1.0)
                 ux = px - (ax + t * vx)
                 uy = py - (ay + t * vy)
-                reach = P[r + 8] * (fmax if P[r + 9] > 0.5 else 1.0) + fmax * 0.5
+                pix = P[r + 9] > 0.5
+                reach = P[r + 8] * (fmax if pix else 1.0) + fmax * 0.5
                 d2 = ux * ux + uy * uy
                 if d2 > reach * reach:
                     continue
@@ -257,23 +267,32 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
                 if d > 0.0:
                     ux /= d
                     uy /= d
-                elif ll > 0.0:  # on the centre line: across it
-                    s = math.sqrt(ll)
-                    ux = -vy / s
-                    uy = vx / s
+                elif P[r + 11] > 0.0:  # on the centre line: across it
+                    s = math.sqrt(P[r + 11])
+                    ux = -vy * s
+                    uy = vx * s
                 else:
                     ux = 1.0
                     uy = 0.0
-                F = _footprint(P, fp, ux, uy, 0.0, dx, dy, dz, nx, ny, nz)
-                hw = P[r + 8] * (F if P[r + 9] > 0.5 else 1.0)
+                kk = (ux * dx + uy * dy) / dns
+                if cf > 0.0:  # a pinhole camera: the footprint along its image axes
+                    wa = ux * P[CAM_RX] + uy * P[CAM_RY] - kk * nr
+                    wb = ux * P[CAM_UX] + uy * P[CAM_UY] - kk * nu
+                    F = fp * cf * math.sqrt(wa * wa + wb * wb)
+                else:
+                    wx = ux - nx * kk
+                    wy = uy - ny * kk
+                    wz = -nz * kk
+                    F = fp * math.sqrt(wx * wx + wy * wy + wz * wz)
+                hw = P[r + 8] * (F if pix else 1.0)
                 cov = _cover(d, hw, F) * P[r + 7]
-                if cov > best or (cov == best and cov > 0.0 and P[r + 10] > P[so + bi * SEG_REC + 10]):
+                if cov > best or (cov == best and cov > 0.0 and P[r + 10] > bo):
                     best = cov
-                    bi = i
+                    bi = r
+                    bo = P[r + 10]
     if bi < 0:
         return 0.0, 0.0, 0.0, 0.0
-    r = so + bi * SEG_REC
-    return P[r + 4], P[r + 5], P[r + 6], best
+    return P[bi + 4], P[bi + 5], P[bi + 6], best
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -45,5 +45,6 @@ NSCALARS = NPARAMS + 38
 #: floats per grid level in its table: offset (from the table) of its cells' start indices (nx·ny + 1, then
 #: the items: segment numbers), nx, ny, cell size
 GRID_LEVEL = 4
-#: floats per segment record: x0 y0 x1 y1 r g b a half-width pixels(0/1) index (its place in the input)
-SEG_REC = 11
+#: floats per segment record: x0 y0, x1-x0 y1-y0, r g b a, half width, pixels (0/1), index (its place in the
+#: input, for the drawing order), 1/length² (0 for a point)
+SEG_REC = 12
