@@ -255,3 +255,25 @@ def test_a_stereo_pair_is_packed_left_eye_left_and_on_top(tmp_path):
     # the decoder's own YUV → RGB is not the encoder's inverse to the code value: compare which eye is nearer
     assert psnr(left, eyes["L"]) > psnr(left, eyes["R"]) + 3
     assert psnr(right, eyes["R"]) > psnr(right, eyes["L"]) + 3
+
+
+def test_qc_requeue_from_the_spec_renders_a_failing_frame_twice_then_blocks_its_deliverable(tmp_path):
+    """qc: {requeue: true} reaches the assembly tasks through the plan: a dome master whose every pixel
+    counts as clipped fails its frame check, is assembled once more, then fails for good."""
+    from farm.events import Failed
+
+    text = SPEC.replace("frames: 0-5", "frames: 0-1")
+    text = text[:text.index("deliver:")] + ("deliver:\n  - sequence: {name: dome, format: png}\n"
+                                           "qc: {requeue: true, clip_level: 0.0, clipped_share: 0.0}\n")
+    (tmp_path / "job.yaml").write_text(text)
+    run = farm_run(tmp_path)
+    assert run.returncode == 1, run.stdout + run.stderr
+    assert "not delivered: dome (blocked" in run.stdout, run.stdout
+    from farm import Journal
+    from farm.layout import state_dir
+
+    failures = [e for e in Journal(state_dir(str(tmp_path / "out"), "tiny")).events()
+                if isinstance(e, Failed) and e.task == "assemble.0000"]
+    assert [(e.attempt, e.retryable, e.final) for e in failures] == [(1, True, False), (2, False, True)], failures
+    assert "clipped" in failures[0].error
+    assert not (tmp_path / "out" / "deliver" / "dome").exists()
