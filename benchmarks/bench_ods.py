@@ -2,6 +2,7 @@
 
     python benchmarks/bench_ods.py            # 2048² dome master per eye of a rough 1025² terrain, 4 samples/pixel
     python benchmarks/bench_ods.py --quick    # 512² per eye of a 257² terrain (seconds)
+    python benchmarks/bench_ods.py --slit 1024   # the slit route's error against the direct rays, 1024 per eye
 
 The issue's goal: a 2048² ODS fisheye dome master (both eyes) of a 1025²
 terrain at 4 samples per pixel in at most 6 CPU-seconds. The camera stands
@@ -11,6 +12,12 @@ bench_renderer's) and tilt 60 (most of the dome on the ground), and a 4096-wide
 top-bottom ODS panorama at the same sampling. CPU-seconds are the process's
 CPU time over all threads (``time.process_time``), the figure that does not
 depend on how many other programs share the cores.
+
+``--slit WIDTH`` measures instead how far the slit route (projections/slit.py,
+for pinhole-only renderers) lands from the direct per-pixel rays, in pixels of
+a WIDTH-per-eye top-bottom panorama with real eyes (IPD 0.064 m, falloff from
+60 degrees), in two analytic scenes: a sphere 30 IPDs (1.92 m) about the head,
+and level ground 1.7 m below it (a standing viewer) with a far sphere beyond.
 """
 from __future__ import annotations
 
@@ -35,7 +42,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="512² per eye of a 257² terrain")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--samples", type=int, default=4)
+    ap.add_argument("--slit", type=int, metavar="WIDTH", help="measure the slit route's error at WIDTH per eye")
     args = ap.parse_args(argv)
+    if args.slit:
+        slit_table(args.slit)
+        return 0
     n, size = (257, 512) if args.quick else (1025, 2048)
     hf = rough_terrain(n)
     prep = prepare(hf)
@@ -90,6 +101,32 @@ def mono_cube(prep, settings, camera, size: int, repeat: int) -> None:
     walls, cpus = best_of(frame, repeat)
     print(f"for scale, a mono dome master {size}² tilt 0 from five {size // 2}² cube faces and the stitch: "
           f"{min(cpus):.2f} CPU-s, {min(walls):.2f} s wall")
+
+
+def slit_table(width: int) -> None:
+    """Max and 99th-percentile error (pixels) of the slit route for a few (strips, bands) and the default."""
+    from projections.ods import default_slits
+    from projections.rays import RayImage
+    from projections.slit import ground, slit_error, sphere, slit_tiles
+
+    img = RayImage("equirect", width, width, eye="top_bottom", ipd=0.064)
+    scenes = {"sphere 1.92 m": sphere(30 * 0.064), "ground 1.7 m below": ground(1.7, 1000.0)}
+    k = width // 1024 or 1
+    choices = [(32 * k, 2 * k), (32 * k, 4 * k), (64 * k, 8 * k), default_slits(width)]
+    print(f"slit route vs direct rays, {width} per eye (top-bottom), IPD 0.064 m, falloff from 60 degrees")
+    for strips, bands in dict.fromkeys(choices):
+        tiles = len(slit_tiles(img, strips, bands))
+        cells = []
+        for name, scene in scenes.items():
+            e = slit_error(img, strips, bands, scene)
+            cells.append(f"{name}: max {np.nanmax(e):.2f} px, 99% {np.nanpercentile(e, 99):.2f} px")
+        label = " (default)" if (strips, bands) == default_slits(width) else ""
+        print(f"  {strips:4d} strips, {bands:2d} bands per cap{label}: {tiles} tiles per frame; " + "; ".join(cells))
+    no_fall = img.replace(falloff=None)
+    strips = default_slits(width)[0]
+    e = np.nanmax(slit_error(no_fall, strips, 1, sphere(30 * 0.064)))
+    print(f"  without the falloff, {strips} strips, 1 band: sphere max {e:.3f} px "
+          f"(hand estimate IPD·W/(4·N·D) = {0.064 * width / (4 * strips * 30 * 0.064):.3f})")
 
 
 if __name__ == "__main__":
