@@ -139,10 +139,15 @@ def test_farm_studio_prints_a_tokened_url_serves_it_and_stops_on_ctrl_c(tmp_path
     assert "Traceback" not in err
 
 
-def test_farm_studio_refuses_bad_input_without_a_traceback(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+def test_farm_studio_refuses_bad_input_without_a_traceback(tmp_path, monkeypatch):
+    from click.testing import CliRunner
+
+    from farm.cli import cli
+
+    monkeypatch.chdir(tmp_path)
     for args, expected in ((["missing.ter"], "no such file"), (["--view", "10x"], "WIDTHxHEIGHT"),
-                           (["--fbm", "1", "--size", "1"], "size")):
-        out = subprocess.run([sys.executable, "-m", "farm.cli", "studio", "--no-browser", *args], cwd=tmp_path,
-                             capture_output=True, text=True, env=env, timeout=60)
-        assert out.returncode == 2 and expected in out.stderr and "Traceback" not in out.stderr, (args, out.stderr)
+                           (["--fbm", "1", "--size", "1"], "size"), (["--fbm", "1", "x.ter"], "not both")):
+        (tmp_path / "x.ter").write_bytes(b"")
+        out = CliRunner().invoke(cli, ["studio", "--no-browser", *args])
+        assert out.exit_code == 2 and expected in out.output, (args, out.output)
+        assert out.exception is None or isinstance(out.exception, SystemExit), out.exception
