@@ -151,3 +151,23 @@ def test_farm_studio_refuses_bad_input_without_a_traceback(tmp_path, monkeypatch
         out = CliRunner().invoke(cli, ["studio", "--no-browser", *args])
         assert out.exit_code == 2 and expected in out.output, (args, out.output)
         assert out.exception is None or isinstance(out.exception, SystemExit), out.exception
+
+
+def test_saves_write_what_they_say(server):
+    from projections.imageio import read_image
+    from terrain.formats import read_heightfield
+
+    status, answer = call(server, "/api/save", {"what": "image", "name": "view"})
+    assert status == 200
+    img = read_image(json.loads(answer)["written"][0])
+    assert img.pixels.shape[:2] == (90, 160)
+    for fmt in (".ter", ".asc"):
+        status, answer = call(server, "/api/save", {"what": "terrain", "name": "t", "format": fmt})
+        assert status == 200
+        assert read_heightfield(json.loads(answer)["written"][0]).shape == (65, 65)
+    status, answer = call(server, "/api/save", {"what": "terrain", "name": "t", "format": ".bmp"})
+    assert status == 400 and json.loads(answer)["error"].startswith("format: expected one of .ter")
+    status, answer = call(server, "/api/save", {"what": "everything", "name": "t"})
+    assert status == 400 and json.loads(answer)["error"].startswith("what: ")
+    for name in os.listdir(server.folder):
+        os.remove(os.path.join(server.folder, name))  # the name tests expect an empty folder
