@@ -14,6 +14,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from terrain.errors import TerrainError
 from terrain.geo.features import PointLabel, SegmentSet, point_labels, polygon_mask, segments, srgb_to_linear
 from terrain.heightfield import Heightfield
 
@@ -66,11 +67,15 @@ def drawings_for(hf: Heightfield, settings: BuiltinRenderer) -> Drawings:
         sets.append(wireframe(hf, settings.style.mesh))
     georef = hf.metadata.get("georef")
     for overlay in settings.overlays:
-        features = overlay.read(georef if georef is not None else _own_frame(overlay))
-        sets.append(segments(features, overlay.style))
-        labels += point_labels(features, overlay.style)
-        if features.polygons and overlay.style.fill:
-            fill = polygon_mask(features, overlay.style, hf.shape, float(hf.spacing), hf.origin, supersample=2)
+        try:
+            features = overlay.read(georef if georef is not None else _own_frame(overlay))
+            sets.append(segments(features, overlay.style))
+            labels += point_labels(features, overlay.style)
+            fill = (polygon_mask(features, overlay.style, hf.shape, float(hf.spacing), hf.origin, supersample=2)
+                    if features.polygons and overlay.style.fill else None)
+        except TerrainError as exc:  # the file's own problem (foreign, no CRS, bad geometry): not worth a retry
+            raise RenderError(f"cannot draw the overlay: {exc}", path=overlay.path) from exc
+        if fill is not None:
             paint = fill if paint is None else fill + paint * (1.0 - fill[..., 3:4])
     filled = hf.metadata.get("filled")
     if settings.show_filled and filled is not None and np.any(filled):

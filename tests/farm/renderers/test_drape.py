@@ -272,3 +272,17 @@ def test_settings_name_their_problems(tmp_path):
     assert "positive" in fields["style.terrace"]
     assert "no such file" in fields["overlays[0].path"]
     assert "give one" in fields["style.hypsometric"]
+
+
+def test_a_feature_file_that_is_not_what_it_says_fails_the_render_naming_it(tmp_path):
+    from farm.renderers.errors import RenderError
+
+    path = tmp_path / "roads.geojson"
+    path.write_text("this is not GeoJSON")
+    hf = Heightfield(np.zeros((9, 9), np.float32), spacing=10.0)
+    cam = Camera((40.0, 40.0, 100.0), pitch=-90.0, fov=60.0, width=8, height=8)
+    settings = BuiltinRenderer(**{**FAST.__dict__, "overlays": (Overlay(str(path)),)})
+    with pytest.raises(RenderError) as info:
+        render_heightfield(hf, cam, settings)
+    assert info.value.path == str(path) and not info.value.retryable
+    assert "cannot draw the overlay" in str(info.value)

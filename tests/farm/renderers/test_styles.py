@@ -343,3 +343,18 @@ def test_a_bad_style_stops_farm_run_with_its_yaml_path(tmp_path):
     assert "render.style.contours.interval: expected a positive number of metres, got -5.0" in res.output
     assert "render.style.hypsometric.ramp" in res.output and "did you mean 'terrain'" in res.output, res.output
     assert not (tmp_path / "out").exists()
+
+
+def test_an_orthophoto_without_a_crs_fails_the_render_naming_it(tmp_path):
+    import rasterio
+
+    from farm.renderers.errors import RenderError
+
+    path = tmp_path / "photo.tif"
+    with rasterio.open(path, "w", driver="GTiff", width=8, height=8, count=3, dtype="uint8") as dst:
+        dst.write(np.zeros((3, 8, 8), np.uint8))
+    hf = Heightfield(np.zeros((9, 9), np.float32), spacing=10.0)
+    cam = Camera((40.0, 40.0, 100.0), pitch=-90.0, fov=60.0, width=8, height=8)
+    with pytest.raises(RenderError) as info:
+        render_heightfield(hf, cam, with_(orthophoto=str(path)))
+    assert info.value.path == str(path) and "no CRS" in str(info.value) and not info.value.retryable
