@@ -17,7 +17,7 @@ render:
   format: exr
   samples: 2
 deliver:                           # docs/delivery.md; each is verified by decoding it
-  # HEVC Main10 for the dome's player; a real show keeps the defaults (gop: one second, chunk: 240)
+  # HEVC Main10 for the dome's player; a real show keeps the defaults (gop: one second, chunk: 8 GOPs)
   - movie: {name: dome, codec: hevc, fps: 30, gop: 6, chunk: 6}
   - movie: {name: dome_master, codec: prores_4444, fps: 30}     # → deliver/dome_master.mov
   - sequence: {name: dome_show, format: png, bits: 8}          # → deliver/dome_show/dome_show_00000.png …

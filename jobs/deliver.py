@@ -240,11 +240,11 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
         # What only the join and its verification use stays out of the chunks' parameters (and so out of
         # their fingerprints): a new audio track or PSNR floor re-joins, it does not re-encode.
         encoding = {**common, "deliverable": _encoding_only(d)}
-        for chunk in plan_chunks(frames, d.chunk, d.gop_frames()):
+        for chunk in plan_chunks(frames, d.chunk_frames(), d.gop_frames()):
             chunk_frames = list(chunk.frames)
             deps = _unique(tid for f in chunk_frames for tid, _ in (finals[f][v] for v in views))
             tid = f"encode.{d.name}.{chunk.name}"
-            out = f"{CHUNK_DIR}/{d.name}/{d.name}.{chunk.name}.{d.container()}"
+            out = f"{CHUNK_DIR}/{d.name}/{d.chunk_filename(chunk)}"
             tasks.append(Task(
                 id=tid, kind="encode", frame=None,
                 params={**encoding, "frames": tuple(chunk_frames), "first": chunk.start},

@@ -301,3 +301,14 @@ def test_audio_and_verification_settings_re_join_without_re_encoding(tmp_path):
     assert one.by_id()["encode.m.000"].params["deliverable"].audio is None
     deliver = one.by_id()["deliver.m"]
     assert deliver.params["deliverable"].audio == str(tmp_path / "a.wav") and deliver.inputs[-1] == str(tmp_path / "a.wav")
+
+
+def test_default_chunks_are_whole_gops_and_ffv1_chunks_wait_in_nut(tmp_path):
+    text = BASE.replace("frames: 0-5", "frames: 0-99").replace("{frame: 5,", "{frame: 99,")
+    g = plan(load(tmp_path, text + "deliver:\n  - movie: {name: m, codec: hevc, fps: 25}\n"
+                                   "  - movie: {name: a, codec: ffv1, chunk: 40}\n"))
+    chunks = [t for t in g if t.id.startswith("encode.m.")]
+    assert [len(t.params["frames"]) for t in chunks] == [100]  # 8 GOPs of 25 frames hold all 100
+    archive = [t for t in g if t.id.startswith("encode.a.")]
+    assert [t.params["frames"][0] for t in archive] == [0, 40, 80]
+    assert archive[0].outputs == ("deliver/.chunks/a/a.000.nut",) and g.by_id()["deliver.a"].outputs == ("deliver/a.mkv",)
