@@ -211,9 +211,12 @@ def plan_deliverables(spec, finals: Finals, images: FrameImages, priority: int =
 
         qc = QcSettings()
     tasks: list[Task] = []
-    for kind, d in spec.deliver:
+    for i, (kind, d) in enumerate(spec.deliver):
         views = chosen_views(d, images)
-        assert not isinstance(views, str), views  # refused when the spec was read
+        if isinstance(views, str):  # refused when a spec file is read; a Spec built in code may still ask
+            from .errors import Problem, SpecValidationError
+
+            raise SpecValidationError([Problem(f"deliver[{i}].{kind}.views", views, spec.file or None)])
         frames = list(spec.frames)
         per_frame = [[finals[f][v] for v in views] for f in frames]
         frame_deps = _unique(tid for images_of in per_frame for tid, _ in images_of)

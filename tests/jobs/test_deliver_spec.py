@@ -312,3 +312,15 @@ def test_default_chunks_are_whole_gops_and_ffv1_chunks_wait_in_nut(tmp_path):
     archive = [t for t in g if t.id.startswith("encode.a.")]
     assert [t.params["frames"][0] for t in archive] == [0, 40, 80]
     assert archive[0].outputs == ("deliver/.chunks/a/a.000.nut",) and g.by_id()["deliver.a"].outputs == ("deliver/a.mkv",)
+
+
+def test_a_spec_built_in_code_with_a_view_the_job_lacks_is_refused_by_the_planner(tmp_path):
+    import dataclasses
+
+    from jobs import SpecValidationError
+
+    spec = load(tmp_path, BASE + DELIVER)
+    kind, movie = spec.deliver[0]
+    bad = dataclasses.replace(spec, deliver=((kind, dataclasses.replace(movie, views=("L",))),))
+    with pytest.raises(SpecValidationError, match=r"deliver\[0\]\.movie\.views: the job makes no view 'L'"):
+        plan(bad)
