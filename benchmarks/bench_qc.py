@@ -119,6 +119,14 @@ def main(argv=None) -> int:
             print(f"{name:42}{1 / w:10.2f}{w:9.3f}{c:8.3f}{100 * w / render_s[0]:15.2f}%{100 * c / render_s[1]:9.2f}%")
         print(f"ratio, stats in memory / dome frame render: {mem[0] / render_s[0]:.4f} wall, "
               f"{mem[1] / render_s[1]:.4f} CPU (goal < 0.05)")
+        # the example job's own frames: what its QC costs beside its render
+        small_mask = inside_mask(layout_assembly(layout, px.shape[:2]), px.shape[:2])
+        own = timed(lambda: frame_stats(px, qc, small_mask), 5)
+        own_seq = timed(lambda: sequence_checks([master] * 4, None, qc, layout), 2)
+        own_seq = (own_seq[0] / 4, own_seq[1] / 4)
+        print(f"the dome job's own {px.shape[1]}² frame: frame_stats {own[0] * 1e3:.1f} ms wall, {own[1] * 1e3:.1f} ms CPU "
+              f"({100 * own[1] / render_s[1]:.2f}% of its render's CPU); the qc task per frame (read, stats, seams) "
+              f"{own_seq[0]:.3f} s wall, {own_seq[1]:.3f} s CPU ({100 * own_seq[1] / render_s[1]:.2f}%)")
     return 0
 
 
