@@ -14,6 +14,9 @@ grid (:class:`Grid`) is planned from the files' headers alone:
 - **Extent**: the largest north-up rectangle inside the data (a lon/lat grid is a
   curved quadrilateral in UTM), intersected with ``bbox``; grid points lie on
   multiples of the spacing.
+- **Reading**: a crop of one file reads only the cells it needs (a GeoTIFF window,
+  an ``.hgt`` through a memory map), with a margin for the resampling kernel and
+  for filling voids from beyond the crop's edge; ``metadata["dem"]["read"]`` says which.
 - **Voids** (−32768, the file's nodata, NaN) are filled before reprojection with
   ``rasterio.fill.fillnodata`` (GDAL's inverse-distance fill, ``max_fill_distance``
   cells at most); the filled points become ``metadata["filled"]``.
@@ -28,7 +31,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -241,14 +244,49 @@ def _read_data(src) -> Raster:
     return mosaic([read_raster(p, source_crs=src.source_crs) for p in src.paths])
 
 
+def _source_window(header: Raster, grid: Grid, src) -> tuple[int, int, int, int] | None:
+    """The source cells (row0, row1, col0, col1) the output grid needs: its outline taken back to the source,
+    with room for the resampling kernel and for filling voids from beyond the edge; None: all of them."""
+    ny, nx = header.shape
+    margin = 4 + (int(math.ceil(src.max_fill_distance)) if src.fill_voids else 0)
+    if grid.window is not None:
+        j0, j1, i0, i1 = grid.window
+    else:
+        s = grid.spacing
+        W, S, E, N = grid.x0 - s, grid.y0 - s, grid.x0 + grid.nx * s, grid.y0 + grid.ny * s
+        k = np.linspace(0.0, 1.0, _EDGE_POINTS)
+        x = np.concatenate([W + (E - W) * k, W + (E - W) * k, W + 0 * k, E + 0 * k])
+        y = np.concatenate([S + 0 * k, N + 0 * k, S + (N - S) * k, S + (N - S) * k])
+        sx, sy = _transform_points(grid.crs, header.crs, x, y)
+        inv = ~header.transform
+        cols, rows = inv.a * sx + inv.b * sy + inv.c, inv.d * sx + inv.e * sy + inv.f
+        if not (np.isfinite(cols).all() and np.isfinite(rows).all()):
+            return None
+        i0, i1 = int(math.floor(cols.min())), int(math.ceil(cols.max()))
+        j0, j1 = int(math.floor(rows.min())), int(math.ceil(rows.max()))
+    r0, r1 = max(0, j0 - margin), min(ny, j1 + margin)
+    c0, c1 = max(0, i0 - margin), min(nx, i1 + margin)
+    if (r1 - r0) * (c1 - c0) > 0.8 * nx * ny:
+        return None  # most of it: read it whole
+    return r0, r1, c0, c1
+
+
 def load_dem(src) -> Heightfield:
     """Build ``src`` (a :class:`~terrain.geo.source.DemSource`): see the module's text."""
     from rasterio.enums import Resampling
     from rasterio.fill import fillnodata
     from rasterio.warp import reproject
 
-    grid = plan_grid(read_headers(src), src)
-    raster = _read_data(src)
+    header = read_headers(src)
+    grid = plan_grid(header, src)
+    window = _source_window(header, grid, src) if len(src.paths) == 1 else None
+    if window is not None:  # a crop of one big file: read only what it needs
+        raster = read_raster(src.paths[0], source_crs=src.source_crs, window=window)
+        if grid.window is not None:
+            j0, j1, i0, i1 = grid.window
+            grid = replace(grid, window=(j0 - window[0], j1 - window[0], i0 - window[2], i1 - window[2]))
+    else:
+        raster = _read_data(src)
     path = raster.path
     z = raster.data
     voids = raster.void_count(src.nodata)  # counted in bands: no full-size mask when there are none
@@ -284,7 +322,8 @@ def load_dem(src) -> Heightfield:
     holes = np.isnan(out) if _any_nan(out) else None
     meta: dict = {"source": "dem", "georef": grid.georef,
                   "dem": {"paths": list(src.paths), "crs": grid.crs, "voids": voids, "units": unit or "m",
-                          "exaggeration": float(src.exaggeration)}}
+                          "exaggeration": float(src.exaggeration),
+                          "read": list(window) if window is not None else [0, header.shape[0], 0, header.shape[1]]}}
     if filled is not None and filled.any():
         meta["filled"] = np.ascontiguousarray(filled[::-1])
         meta["dem"]["filled"] = int(np.count_nonzero(filled))

@@ -147,20 +147,29 @@ def is_dem(path: str | os.PathLike) -> bool:
     return ext in (".asc", ".xyz", ".csv", ".txt") and os.path.isfile(prj_path(path))
 
 
-def read_raster(path: str | os.PathLike, *, source_crs: str | None = None, header: bool = False) -> Raster:
+def read_raster(path: str | os.PathLike, *, source_crs: str | None = None, header: bool = False,
+                window: tuple[int, int, int, int] | None = None) -> Raster:
     """Read one DEM file (by extension) as a :class:`Raster`; ``source_crs`` names the CRS of a file that
-    records none (XYZ, an .asc without .prj) or overrides the file's; ``header``: no heights, cheaply."""
+    records none (XYZ, an .asc without .prj) or overrides the file's; ``header``: no heights, cheaply;
+    ``window`` (row0, row1, col0, col1): only those cells (GeoTIFFs and .hgt read no more from the file)."""
     path = os.fspath(path)
     kind = _kind(path)
     _exists(path)
     if kind == "hgt":
-        r = read_hgt(path, header=header)
+        r = read_hgt(path, header=header, window=window)
         return replace(r, crs=source_crs) if source_crs else r
     if kind == "gdal":
-        return _read_gdal(path, source_crs, header)
-    if kind == "asc":
-        return _read_asc(path, source_crs)
-    return _read_xyz(path, source_crs)
+        return _read_gdal(path, source_crs, header, window)
+    r = _read_asc(path, source_crs) if kind == "asc" else _read_xyz(path, source_crs)
+    return _window(r, window) if window is not None else r
+
+
+def _window(r: Raster, window: tuple[int, int, int, int]) -> Raster:
+    from affine import Affine
+
+    r0, r1, c0, c1 = window
+    data = None if r.data is None else np.ascontiguousarray(r.data[r0:r1, c0:c1])
+    return replace(r, shape=(r1 - r0, c1 - c0), transform=r.transform * Affine.translation(c0, r0), data=data)
 
 
 def read_header(path: str | os.PathLike, *, source_crs: str | None = None) -> Raster:
@@ -192,8 +201,9 @@ def _hgt_side(path: str, size: int) -> int:
     raise TerrainFormatError(path, f"an SRTM .hgt tile is {sizes}; this file is {size:,} bytes")
 
 
-def read_hgt(path: str | os.PathLike, *, header: bool = False) -> Raster:
-    """An SRTM tile: int16 metres, row 0 its northern edge, voids −32768, in EPSG:4326."""
+def read_hgt(path: str | os.PathLike, *, header: bool = False, window: tuple[int, int, int, int] | None = None) -> Raster:
+    """An SRTM tile: int16 metres, row 0 its northern edge, voids −32768, in EPSG:4326 (``window``: those
+    rows and columns only, read through a memory map)."""
     from rasterio.transform import from_origin
 
     path = os.fspath(path)
@@ -202,10 +212,14 @@ def read_hgt(path: str | os.PathLike, *, header: bool = False) -> Raster:
     side = _hgt_side(path, os.path.getsize(path))
     step = HGT_SIZES[side]
     transform = from_origin(lon - step / 2, lat + 1 + step / 2, step, step)  # samples on whole seconds, both edges
-    data = None
-    if not header:
-        data = np.fromfile(path, dtype=">i2").reshape(side, side).astype(np.int16)
-    return Raster(path, (side, side), transform, "EPSG:4326", data, float(HGT_VOID), "m")
+    full = Raster(path, (side, side), transform, "EPSG:4326", None, float(HGT_VOID), "m")
+    if header:
+        return full if window is None else _window(full, window)
+    r0, r1, c0, c1 = window if window is not None else (0, side, 0, side)
+    tile = np.memmap(path, dtype=">i2", mode="r", shape=(side, side))
+    out = replace(full, data=tile[r0:r1, c0:c1].astype(np.int16))
+    del tile
+    return out if window is None else replace(_window(replace(full, data=None), window), data=out.data)
 
 
 def write_hgt(path: str | os.PathLike, heights: np.ndarray) -> None:
@@ -244,7 +258,7 @@ def _units_of(ds, crs_text: str | None) -> str | None:
     return None
 
 
-def _read_gdal(path: str, source_crs: str | None, header: bool) -> Raster:
+def _read_gdal(path: str, source_crs: str | None, header: bool, window=None) -> Raster:
     import rasterio
     from rasterio.errors import CRSError, RasterioIOError
 
@@ -268,13 +282,15 @@ def _read_gdal(path: str, source_crs: str | None, header: bool) -> Raster:
         if ds.transform.is_identity and not ds.gcps[0]:
             raise TerrainFormatError(path, "records no geotransform (where its pixels lie); expected a georeferenced raster")
         data = None
+        rows_cols = ((window[0], window[1]), (window[2], window[3])) if window is not None else None
         if not header:
             try:
-                data = ds.read(1)
+                data = ds.read(1, window=rows_cols)
             except RasterioIOError as exc:
                 why = exc.__cause__ or exc.__context__ or exc  # GDAL's own message is the cause
                 raise TerrainFormatError(path, f"cannot read its heights: truncated or corrupt? ({why})") from None
-        return Raster(path, (ds.height, ds.width), ds.transform, crs_text, data, ds.nodata, _units_of(ds, crs_text))
+        r = Raster(path, (ds.height, ds.width), ds.transform, crs_text, None, ds.nodata, _units_of(ds, crs_text))
+        return replace(_window(r, window) if window is not None else r, data=data)
 
 
 # --- ESRI ASCII grid and XYZ points ----------------------------------------------------------------

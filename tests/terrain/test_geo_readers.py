@@ -37,6 +37,11 @@ def test_hgt_reads_back_exactly_at_the_right_place(tmp_path):
     hf = read_dem(p, bbox=(-84.9, 36.1, -84.8, 36.2))
     g = hf.metadata["georef"]
     assert g.crs == "EPSG:32616"
+    r0, r1, c0, c1 = hf.metadata["dem"]["read"]  # only the cells the crop needs (and the void fill's reach)
+    # the bbox spans rows (37 − 36.2)·1200 = 960 .. 1080 and columns (−84.9 + 85)·1200 = 120 .. 240; the
+    # window adds 4 cells for the kernel and 100 for filling voids from beyond its edge
+    assert r0 <= 960 - 100 and r1 >= 1080 + 100 and c0 <= 120 - 100 and c1 >= 240 + 100
+    assert (r1 - r0) * (c1 - c0) < 0.1 * 1201 ** 2
     lons = np.array([-84.88, -84.85, -84.81])
     lats = np.array([36.12, 36.15, 36.19])
     to_utm = Transformer.from_crs("EPSG:4326", "EPSG:32616", always_xy=True)
