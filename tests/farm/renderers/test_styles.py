@@ -345,6 +345,7 @@ def test_a_bad_style_stops_farm_run_with_its_yaml_path(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")  # rasterio's NotGeoreferencedWarning: the point of the test
 def test_an_orthophoto_without_a_crs_fails_the_render_naming_it(tmp_path):
     import rasterio
 
