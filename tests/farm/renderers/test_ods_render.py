@@ -216,3 +216,29 @@ def test_farm_run_slit_route_matches_the_direct_route(tmp_path):
     assert out["slit"].shape == out["direct"].shape == (64, 64, 4)
     diff = np.abs(out["slit"][..., :3] - out["direct"][..., :3])
     assert diff.mean() < 0.05 * out["direct"][..., :3].mean()
+
+
+@pytest.mark.parametrize("name, view, files", [
+    ("ods_dome", {"size": 64}, ("ods_dome.0000.L.png", "ods_dome.0000.R.png", "ods_dome.0001.R.png")),
+    ("ods_panorama", {"width": 64}, ("ods_panorama.0000.png", "ods_panorama.0001.png")),
+])
+def test_the_examples_run_reduced(tmp_path, name, view, files):
+    """examples/ods_dome.yaml and ods_panorama.yaml as docs/projections.md shows them, two frames at tiny sizes."""
+    import shutil
+
+    import yaml
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    shutil.copytree(os.path.join(root, "examples"), tmp_path / "examples")
+    path = tmp_path / "examples" / f"{name}.yaml"
+    data = yaml.safe_load(path.read_text())
+    (kind, settings), = data["view"].items()
+    data["view"] = {kind: {**settings, **view}}
+    data["frames"] = "0-1"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    run = subprocess.run([sys.executable, "-m", "farm.cli", "run", f"examples/{name}.yaml"], capture_output=True,
+                         text=True, cwd=tmp_path, timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    for f in files:
+        img = read_image(str(tmp_path / "renders" / name / f))
+        assert img.pixels[..., :3].max() > img.pixels[..., :3].min()
