@@ -7,6 +7,9 @@
    releasing the button until the page shows the quick view (``data-quick``) and the full view and
    map (``data-updates``).
 
+"CPU s" is the process's CPU time per stroke (all threads, server and client): on a machine shared
+with other work the wall times grow, while CPU s / threads is what two free cores would take.
+
 The kernels run on ``--threads`` numba threads (2: the goal's two cores). Every stroke is drawn over
 the terrain the previous ones left, as a user draws. The first view is timed apart (numba loads its
 cached kernels then).
@@ -77,11 +80,12 @@ def get(srv: Server, path: str) -> bytes:
 def over_http(srv: Server, n: int) -> None:
     print(f"1. over HTTP, {W}x{H} view of a {ARGS.size}² terrain, {ARGS.threads} numba threads "
           f"(medians over {n} strokes; max in brackets)")
-    print(f"   {'mode':9s} {'first picture s':>16s} {'full picture s':>15s}   {'resolve':>7s} {'quick':>6s} "
-          f"{'render':>6s} {'encode':>6s}")
+    print(f"   {'mode':9s} {'first picture s':>16s} {'full picture s':>15s} {'CPU s':>6s}   {'resolve':>7s} "
+          f"{'quick':>6s} {'render':>6s} {'encode':>6s}")
     for mode in ("mountain", "valley", "river", "smooth"):
-        first, full, parts = [], [], []
+        first, full, parts, cpu = [], [], [], []
         for pts in strokes(mode, n):
+            c0 = time.process_time()
             t0 = time.perf_counter()
             try:
                 doc = post(srv, "/api/stroke", {"mode": mode, "points": pts})
@@ -92,12 +96,14 @@ def over_http(srv: Server, n: int) -> None:
             first.append(time.perf_counter() - t0)
             get(srv, f"/api/view.png?rev={doc['revision']}")
             full.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             t = srv.timings
             parts.append((t["resolve_s"], t["render_2_s"], t["render_s"], t["encode_s"]))
         if first:
             med = [statistics.median(p[i] for p in parts) for i in range(4)]
             print(f"   {mode:9s} {statistics.median(first):9.3f} ({max(first):.2f}) {statistics.median(full):8.3f} "
-                  f"({max(full):.2f})   {med[0]:7.3f} {med[1]:6.3f} {med[2]:6.3f} {med[3]:6.3f}")
+                  f"({max(full):.2f}) {statistics.median(cpu):6.3f}   {med[0]:7.3f} {med[1]:6.3f} {med[2]:6.3f} "
+                  f"{med[3]:6.3f}")
 
 
 def in_browser(srv: Server, n: int) -> None:
@@ -145,7 +151,8 @@ def main() -> None:
     try:
         t0 = time.perf_counter()
         get(srv, "/api/view.png")
-        print(f"first view (kernels loaded from numba's cache): {time.perf_counter() - t0:.2f} s")
+        print(f"first view (kernels loaded from numba's cache, or compiled): {time.perf_counter() - t0:.2f} s; "
+              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         over_http(srv, ARGS.strokes)
         post(srv, "/api/clear", {})
         if not ARGS.no_browser and shutil.which("chromium"):
