@@ -109,11 +109,22 @@ def _centre_and_steps(header: Raster, crs_out: str, centre: tuple[float, float] 
     return _transform_points(header.crs, crs_out, x, y)
 
 
+def _to_source(header: Raster, crs: str, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """Points in ``crs`` as the source's (column, row); longitudes are taken within 180° of the source's
+    centre, so a grid that runs 0..360° (as some ocean models do) is met where it is."""
+    sx, sy = _transform_points(crs, header.crs, x, y)
+    if _source_crs(header).is_geographic:
+        ny, nx = header.shape
+        cx, _ = _pixel_xy(header, [nx / 2.0], [ny / 2.0])
+        sx = sx + 360.0 * np.round((cx[0] - sx) / 360.0)
+    inv = ~header.transform
+    return inv.a * sx + inv.b * sy + inv.c, inv.d * sx + inv.e * sy + inv.f
+
+
 def _pixel_of(header: Raster, crs: str, x: float, y: float) -> tuple[float, float]:
     """The (column, row) of the source pixel at (x, y) in ``crs``."""
-    sx, sy = _transform_points(crs, header.crs, [x], [y])
-    col, row = ~header.transform @ (float(sx[0]), float(sy[0]))
-    return col, row
+    cols, rows = _to_source(header, crs, [x], [y])
+    return float(cols[0]), float(rows[0])
 
 
 def _target_crs(header: Raster, src, crs_in) -> str:
@@ -257,9 +268,7 @@ def _source_window(header: Raster, grid: Grid, src) -> tuple[int, int, int, int]
         k = np.linspace(0.0, 1.0, _EDGE_POINTS)
         x = np.concatenate([W + (E - W) * k, W + (E - W) * k, W + 0 * k, E + 0 * k])
         y = np.concatenate([S + 0 * k, N + 0 * k, S + (N - S) * k, S + (N - S) * k])
-        sx, sy = _transform_points(grid.crs, header.crs, x, y)
-        inv = ~header.transform
-        cols, rows = inv.a * sx + inv.b * sy + inv.c, inv.d * sx + inv.e * sy + inv.f
+        cols, rows = _to_source(header, grid.crs, x, y)
         if not (np.isfinite(cols).all() and np.isfinite(rows).all()):
             return None
         i0, i1 = int(math.floor(cols.min())), int(math.ceil(cols.max()))
@@ -274,6 +283,7 @@ def _source_window(header: Raster, grid: Grid, src) -> tuple[int, int, int, int]
 def load_dem(src) -> Heightfield:
     """Build ``src`` (a :class:`~terrain.geo.source.DemSource`): see the module's text."""
     from rasterio.enums import Resampling
+    from rasterio.errors import RasterioError
     from rasterio.fill import fillnodata
     from rasterio.warp import reproject
 
@@ -308,8 +318,11 @@ def load_dem(src) -> Heightfield:
         out = np.empty((grid.ny, grid.nx), np.float32)
         common = dict(src_transform=raster.transform, src_crs=raster.crs, dst_transform=grid.transform,
                       dst_crs=grid.crs)
-        reproject(z, out, src_nodata=src_nodata, dst_nodata=float("nan"), resampling=Resampling[src.resampling],
-                  **common)
+        try:
+            reproject(z, out, src_nodata=src_nodata, dst_nodata=float("nan"), resampling=Resampling[src.resampling],
+                      **common)
+        except RasterioError as exc:  # not expected on a grid planned above; said about the file, not as a traceback
+            raise TerrainFormatError(path, f"cannot be reprojected to {grid.crs} ({exc})") from None
         filled = None
         if filled_src is not None and filled_src.any():
             f = np.zeros((grid.ny, grid.nx), np.uint8)

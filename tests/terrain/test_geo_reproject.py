@@ -203,3 +203,18 @@ def test_topobathy_keeps_the_sea_floor(tmp_path):
     assert hf.metadata["georef"].crs == "EPSG:32610" and lo < -1000 and hi > 2000 and hf.nodata is None
     # the deep water is in the south-west corner (the Pacific off Vancouver Island), the mountains to the east
     assert hf.heights[:10, :10].min() < -800 and hf.heights[-20:, -20:].mean() > 500
+
+
+def test_longitudes_0_to_360_are_the_same_place(tmp_path):
+    """topobathy.npz gives its longitudes as 234..238 °E; written so in EPSG:4326 it is the same terrain."""
+    z, t = topobathy()
+    east = from_origin(t.c + 360, t.f, t.a, -t.e)
+    a = read_dem(write_tif(tmp_path / "w.tif", z, t))
+    b = read_dem(write_tif(tmp_path / "e.tif", z, east))
+    assert a.metadata["georef"] == b.metadata["georef"] and np.array_equal(a.heights, b.heights)
+    j, tj = jacksboro()
+    crop = dict(bbox=(-84.3, 36.5, -84.2, 36.6), fill_voids=False)  # a window of the file is read
+    c = read_dem(write_tif(tmp_path / "j.tif", j, tj), **crop)
+    d = read_dem(write_tif(tmp_path / "j360.tif", j, from_origin(tj.c + 360, tj.f, tj.a, -tj.e)), **crop)
+    assert c.metadata["dem"]["read"] == d.metadata["dem"]["read"] != [0, 344, 0, 403]
+    assert c.metadata["georef"] == d.metadata["georef"] and np.array_equal(c.heights, d.heights)
