@@ -256,3 +256,14 @@ def test_a_dem_terrain_round_trips_through_gtif_and_asc_at_its_place(tmp_path):
         assert back.metadata["georef"].offset == pytest.approx(g.offset, abs=1e-6)
         assert np.allclose(back.heights, hf.heights, atol=1e-4) and back.spacing == pytest.approx(hf.spacing)
     assert read_heightfield(tmp_path / "back.gtif").metadata["georef"].crs == g.crs
+
+
+def test_a_south_up_geotiff_is_the_same_terrain(tmp_path):
+    from affine import Affine
+
+    z, t = jacksboro()
+    north = read_dem(write_tif(tmp_path / "n.tif", z, t))
+    south_up = Affine(t.a, 0, t.c, 0, -t.e, t.f + z.shape[0] * t.e)  # row 0 the southern edge, e > 0
+    south = read_dem(write_tif(tmp_path / "s.tif", np.ascontiguousarray(z[::-1]), south_up))
+    assert south.metadata["georef"] == north.metadata["georef"]
+    assert np.allclose(south.heights, north.heights, atol=1e-3)
