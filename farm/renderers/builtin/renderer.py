@@ -66,19 +66,27 @@ def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str
 
 
 def write_legend(path: str, settings: BuiltinRenderer, hf: Heightfield) -> None:
-    """The hypsometric tint's legend as a PNG (atomically; left alone when it is already there)."""
-    if os.path.exists(path):
-        return
-    from projections.imageio import write_image
+    """The hypsometric tint's legend as a PNG, atomically; left alone when the one there shows the same ramp
+    over the same heights (its ``tgsfarm:legend`` attribute), so the frames of a job write it once."""
+    from projections.imageio import read_image, write_image
 
     from .styles import legend_image
 
     hyps = settings.style.hypsometric
     lo, hi = hf.height_range()
-    img = legend_image(hyps, hyps.low if hyps.low is not None else lo, hyps.high if hyps.high is not None else hi,
-                       contours=settings.style.contours)
+    lo = hyps.low if hyps.low is not None else lo
+    hi = hyps.high if hyps.high is not None else hi
+    key = repr((hyps.ramp, round(lo, 3), round(hi, 3), settings.style.contours and settings.style.contours.interval))
+    if os.path.exists(path):
+        try:
+            if read_image(path).metadata.get("tgsfarm:legend") == key:
+                return
+        except Exception:  # noqa: BLE001 - an unreadable legend is written again
+            pass
+    img = legend_image(hyps, lo, hi, contours=settings.style.contours)
     try:  # the legend is already display-encoded (sRGB): written as it is, atomically
-        write_image(path, img.astype(np.float32), ("R", "G", "B", "A"), {"software": "tgs-farm builtin renderer: tint legend"})
+        write_image(path, img.astype(np.float32), ("R", "G", "B", "A"),
+                    {"software": "tgs-farm builtin renderer: tint legend", "tgsfarm:legend": key})
     except Exception as exc:
         raise RenderError(f"cannot write the legend: {exc}", path=path) from exc
 

@@ -3,6 +3,7 @@ the tint's colours from matplotlib, the Earth's curvature from the circle's geom
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -359,3 +360,18 @@ def test_an_orthophoto_without_a_crs_fails_the_render_naming_it(tmp_path):
     with pytest.raises(RenderError) as info:
         render_heightfield(hf, cam, with_(orthophoto=str(path)))
     assert info.value.path == str(path) and "no CRS" in str(info.value) and not info.value.retryable
+
+
+def test_the_legend_is_written_again_when_the_ramp_changes(tmp_path):
+    from farm.renderers.builtin.renderer import write_legend
+    from projections.imageio import read_image
+
+    hf = tilted_plane(0.2, n=21)
+    path = str(tmp_path / "legend.png")
+    write_legend(path, with_(style=Style(hypsometric=Hypsometric(ramp="bourke"))), hf)
+    first = read_image(path).pixels
+    mtime = os.path.getmtime(path)
+    write_legend(path, with_(style=Style(hypsometric=Hypsometric(ramp="bourke"))), hf)  # same: left alone
+    assert os.path.getmtime(path) == mtime
+    write_legend(path, with_(style=Style(hypsometric=Hypsometric(ramp="viridis"))), hf)
+    assert not np.array_equal(read_image(path).pixels, first)
