@@ -73,6 +73,32 @@ def frame_cameras(spec: Spec) -> list[tuple[int, Camera, object]]:
     return out
 
 
+def _cloud_offsets(spec: Spec, cameras) -> dict[int, tuple[float, float]]:
+    """frame → the cloud deck's position (metres) from the script's CloudPos/CloudVel, for a renderer with
+    clouds and a camera from a script (farm/renderers/builtin/clouds.py); frame f of a job with N tweens is
+    Terragen frame start + (f − start)/(N + 1)."""
+    cam = spec.camera
+    if not cam.tgs or getattr(spec.render.renderer, "clouds", None) is None:
+        return {}
+    import math
+
+    import tgs
+
+    spacing = terrain_spacing(spec.terrain.source)
+    start = tgs.load_camera_path(cam.tgs, spacing=spacing, tweens=cam.tweens)[0].frame
+    out = {}
+    for frame, _camera, key in cameras:
+        if key.cloud_pos is None and key.cloud_vel is None:
+            continue
+        # CloudPos: the deck at Terragen frame 0; CloudVel (speed, heading): its travel per frame (terrain units)
+        x, y = key.cloud_pos or (0.0, 0.0)
+        speed, heading = key.cloud_vel or (0.0, 0.0)
+        n = start + (frame - start) / (cam.tweens + 1)
+        h = math.radians(heading)
+        out[frame] = (float((x + n * speed * math.sin(h)) * spacing), float((y + n * speed * math.cos(h)) * spacing))
+    return out
+
+
 def plan(spec: Spec) -> TaskGraph:
     """The task graph of a spec; the same spec always gives the same graph.
 
@@ -112,6 +138,7 @@ def plan(spec: Spec) -> TaskGraph:
         tasks.append(shared)
 
     cameras = frame_cameras(spec)
+    clouds_at = _cloud_offsets(spec, cameras)
     for index, (frame, camera, key) in enumerate(cameras):
         terrain = terrain_task(index, frame) if spec.terrain.per_frame else shared
         if spec.terrain.per_frame:
@@ -129,6 +156,7 @@ def plan(spec: Spec) -> TaskGraph:
                 id=tid, kind="render", frame=frame,
                 params={"engine": spec.render.engine, "renderer": spec.render.renderer, "camera": view.camera,
                         "view": view.name, "sun": getattr(key, "sun", None), "passes": spec.render.passes,
+                        **({"clouds": clouds_at[frame]} if frame in clouds_at else {}),
                         **(frame_qc if assembly is None else {})},
                 inputs=terrain.outputs, outputs=(out,), deps=(terrain.id,),
                 intermediate=assembly is not None, expect=(view.camera.width, view.camera.height), priority=prio,

@@ -25,7 +25,8 @@ class RenderRequest:
     .exr, .png, .tif), ``log`` where the renderer's own output goes,
     ``timeout`` a limit in seconds, and ``sun`` an optional (heading,
     elevation) in degrees that overrides the renderer's settings (a script's
-    SunDir).
+    SunDir); ``clouds`` an optional (x, y) in metres, the cloud deck's position
+    this frame (a script's CloudPos + frame × CloudVel), for renderers with clouds.
 
     Example
     -------
@@ -42,3 +43,4 @@ class RenderRequest:
     log: str | None = None
     timeout: float | None = None
     sun: tuple[float, float] | None = None
+    clouds: tuple[float, float] | None = None

@@ -46,6 +46,7 @@ def run_render(task, root: str) -> dict:
         log=log,
         timeout=task.params.get("timeout"),
         sun=task.params.get("sun"),
+        clouds=task.params.get("clouds"),
     )
     if getattr(request.camera, "rays", None) is not None and not supports_rays(renderer):
         raise TaskInputError("<params>", f"view '{request.view}' has per-pixel rays (an ODS image), which the "

@@ -27,7 +27,16 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-__all__ = ["Accel", "build_accel", "trace"]
+from .detail import (
+    BLOCK, C_ALBEDO, C_COVER, C_DENS, C_HEIGHT, C_OCT, C_OX, C_OY, C_SCALE, C_SEED, C_SHADOWS, C_SOFT, D_AMP,
+    D_GAIN, D_GRASS, D_OCT, D_REACH, D_ROCK, D_SEED, D_SNOW, D_WAVE, MAGIC,
+)
+from .layout import PIX_ANGLE
+from .materials import _bilinear3, _hash, _smooth
+from .params import AMB_B, AMB_G, AMB_R, ROCK_COS, SNOW_LINE, SUN_B, SUN_G, SUN_R, SUN_X, SUN_Y, SUN_Z
+
+__all__ = ["Accel", "build_accel", "trace", "trace_primary", "trace_detail", "detail_height", "detail_normal",
+           "cloud_cover", "cloud_shadow", "cloud_crossing"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -244,3 +253,414 @@ def trace(H, mip, offsets, widths, top, x0, y0, inv_s, ox, oy, oz, dx, dy, dz, t
                     level = up
                 else:
                     break
+
+
+# ----------------------------------------------------------------------------- sub-cell detail (detail.py)
+
+_GRAD = 3.0 * math.sqrt(2.0)  # |∇n| ≤ this for unit-wavelength value noise in [-1, 1] (smoothstep: 1.5 × 2)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _vnoise(x, y, seed):
+    """Value noise in [-1, 1] with unit lattice spacing, and its gradient (smoothstep-interpolated, C¹)."""
+    fx0 = math.floor(x)
+    fy0 = math.floor(y)
+    ix = int(fx0)
+    iy = int(fy0)
+    fx = x - fx0
+    fy = y - fy0
+    sx = fx * fx * (3.0 - 2.0 * fx)
+    sy = fy * fy * (3.0 - 2.0 * fy)
+    a = 2.0 * _hash(ix, iy, seed) - 1.0
+    b = 2.0 * _hash(ix + 1, iy, seed) - 1.0
+    c = 2.0 * _hash(ix, iy + 1, seed) - 1.0
+    d = 2.0 * _hash(ix + 1, iy + 1, seed) - 1.0
+    k = a - b - c + d
+    v = a + (b - a) * sx + (c - a) * sy + k * sx * sy
+    return v, 6.0 * fx * (1.0 - fx) * ((b - a) + k * sy), 6.0 * fy * (1.0 - fy) * ((c - a) + k * sx)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _fade(lam, fp):
+    """An octave's weight at pixel footprint fp: 1 up to λ/6, 0 from λ/2 (no octave finer than two pixels)."""
+    return _smooth(0.5 * lam, lam / 6.0, fp)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _octaves(P, db, wx, wy, fp):
+    """(D, ∂D/∂x, ∂D/∂y, Lipschitz bound of D, Σ|aₖwₖ|) of the faded fBm at world (wx, wy) metres."""
+    lam = P[db + D_WAVE]
+    amp = P[db + D_AMP]
+    gain = P[db + D_GAIN]
+    seed = int(P[db + D_SEED]) * 16 + 101
+    D = 0.0
+    Dx = 0.0
+    Dy = 0.0
+    lip = 0.0
+    tot = 0.0
+    for k in range(int(P[db + D_OCT])):
+        w = _fade(lam, fp)
+        if w <= 0.0:
+            break
+        aw = amp * w
+        v, vx, vy = _vnoise(wx / lam + 0.37 * k, wy / lam - 0.61 * k, seed + k)
+        D += aw * v
+        Dx += aw * vx / lam
+        Dy += aw * vy / lam
+        lip += aw * _GRAD / lam
+        tot += aw
+        lam *= 0.5
+        amp *= gain
+    return D, Dx, Dy, lip, tot
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _material(P, db, NRM, gx, gy, z):
+    """The displacement's material and slope factor m at grid position (gx, gy), undisplaced height z."""
+    nx_, ny_, nz_ = _bilinear3(NRM, gx, gy)
+    nz_ /= math.sqrt(nx_ * nx_ + ny_ * ny_ + nz_ * nz_)
+    rc = P[ROCK_COS]
+    wr = _smooth(rc + 0.07, rc - 0.07, nz_)
+    m = P[db + D_GRASS] + (P[db + D_ROCK] - P[db + D_GRASS]) * wr
+    sl = P[SNOW_LINE]
+    ws = _smooth(sl - 20.0, sl + 20.0, z) * _smooth(0.55, 0.72, nz_)
+    m += (P[db + D_SNOW] - m) * ws
+    return m * (0.5 + 0.5 * min((1.0 - nz_) / max(1.0 - rc, 1e-3), 1.0))
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _bil(H, gx, gy):
+    ny, nx = H.shape
+    ix = min(max(int(gx), 0), nx - 2)
+    iy = min(max(int(gy), 0), ny - 2)
+    fx = gx - ix
+    fy = gy - iy
+    return ((H[iy, ix] * (1 - fx) + H[iy, ix + 1] * fx) * (1 - fy)
+            + (H[iy + 1, ix] * (1 - fx) + H[iy + 1, ix + 1] * fx) * fy)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _detail_base(P):
+    """Where the detail/cloud block starts in P, or -1 when P has none."""
+    db = P.shape[0] - BLOCK
+    return db if db >= 0 and P[db] == MAGIC else -1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _surface(H, NRM, P, db, x0, y0, inv_s, wx, wy, fp):
+    """(S, Lipschitz bound of the displacement m·D) of the displaced surface at world (wx, wy)."""
+    gx = (wx - x0) * inv_s
+    gy = (wy - y0) * inv_s
+    B = _bil(H, gx, gy)
+    m = _material(P, db, NRM, gx, gy, B)
+    D, _dx, _dy, lip, tot = _octaves(P, db, wx, wy, fp)
+    # m changes by at most its whole range over about half a cell: |∇m| ≤ 2·max(m)/spacing
+    mmax = max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW]))
+    return B + m * D, mmax * lip + 2.0 * mmax * inv_s * tot
+
+
+def detail_height(H, NRM, P, x0, y0, spacing, wx, wy, fp=0.0):
+    """The displaced surface's height at world (wx, wy) metres for pixel footprint ``fp`` (for tests)."""
+    db = _detail_base(P)
+    if db < 0 or P[db + D_AMP] <= 0.0:
+        return float(_bil(H, (wx - x0) / spacing, (wy - y0) / spacing))
+    return float(_surface(H, NRM, P, db, x0, y0, 1.0 / spacing, wx, wy, fp)[0])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _reach(P, db, fp):
+    """The most the faded displacement can move the surface at footprint fp (decreasing in fp)."""
+    lam = P[db + D_WAVE]
+    amp = P[db + D_AMP]
+    tot = 0.0
+    for k in range(int(P[db + D_OCT])):
+        w = _fade(lam, fp)
+        if w <= 0.0:
+            break
+        tot += amp * w
+        lam *= 0.5
+        amp *= P[db + D_GAIN]
+    return tot * max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW])) * (1.0 + 1e-9) + 1e-9
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
+    """The first t in [t, tout] where the ray meets the displaced surface over cell (cx, cy); -1 if none.
+
+    Steps are never longer than the gap to the surface over the surface's Lipschitz bound along the ray,
+    so no crossing is stepped over; the crossing is then bisected.
+    """
+    inv = 1.0 / sp
+    pa = P[PIX_ANGLE]
+    h00 = H[cy, cx]
+    h10 = H[cy, cx + 1]
+    h01 = H[cy + 1, cx]
+    h11 = H[cy + 1, cx + 1]
+    k = h00 - h10 - h01 + h11
+    gbx = max(abs(h10 - h00), abs(h10 - h00 + k)) * inv
+    gby = max(abs(h01 - h00), abs(h01 - h00 + k)) * inv
+    gb = math.sqrt(gbx * gbx + gby * gby)
+    hl = math.sqrt(dx * dx + dy * dy)
+    lam_min = P[db + D_WAVE] * 0.5 ** (P[db + D_OCT] - 1.0)
+    s = t
+    s_prev = t
+    f_prev = 1.0
+    it = 0
+    while True:
+        S, lip = _surface(H, NRM, P, db, x0, y0, inv, ox + s * dx, oy + s * dy, s * pa)
+        f = oz + s * dz - S
+        if f <= 0.0:
+            if s == t:
+                return t
+            lo = s_prev
+            hi = s
+            for _ in range(48):
+                mid = 0.5 * (lo + hi)
+                Sm = _surface(H, NRM, P, db, x0, y0, inv, ox + mid * dx, oy + mid * dy, mid * pa)[0]
+                if oz + mid * dz - Sm > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+                if hi - lo <= 1e-12 * (1.0 + hi):
+                    break
+            return hi
+        if s >= tout:
+            return -1.0
+        L = abs(dz) + hl * (gb + lip) + 1e-12
+        step = f / L
+        it += 1
+        if it > 256:  # a ray skimming the surface for long: fixed steps (the crossing may be missed by a hair)
+            step = max(step, 0.125 * lam_min)
+        s_prev = s
+        f_prev = f
+        s = min(s + step, tout)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, oz, dx, dy, dz, tmax):
+    """``trace`` for the displaced surface (detail.py): every node's bound grows by the displacement's
+    reach at the distance the ray enters it (the reach only falls with distance), and a cell the ray
+    comes within reach of is refined on the displaced surface (``_refine``)."""
+    inv_s = 1.0 / sp
+    pa = P[PIX_ANGLE]
+    ny, nx = H.shape
+    ncx = nx - 1
+    ncy = ny - 1
+    gx0 = (ox - x0) * inv_s
+    gy0 = (oy - y0) * inv_s
+    a = dx * inv_s
+    b = dy * inv_s
+    inf = np.inf
+    t0 = 0.0
+    t1 = tmax
+    if a != 0.0:
+        ta = (0.0 - gx0) / a
+        tb = (ncx - gx0) / a
+        if ta > tb:
+            ta, tb = tb, ta
+        t0 = max(t0, ta)
+        t1 = min(t1, tb)
+    elif gx0 < 0.0 or gx0 > ncx:
+        return inf, 0.0, 0.0, 0
+    if b != 0.0:
+        ta = (0.0 - gy0) / b
+        tb = (ncy - gy0) / b
+        if ta > tb:
+            ta, tb = tb, ta
+        t0 = max(t0, ta)
+        t1 = min(t1, tb)
+    elif gy0 < 0.0 or gy0 > ncy:
+        return inf, 0.0, 0.0, 0
+    hmax = mip[offsets[top]] + _reach(P, db, 0.0)
+    if dz > 0.0:
+        t1 = min(t1, (hmax - oz) / dz)
+    elif dz < 0.0:
+        t0 = max(t0, (hmax - oz) / dz)
+    elif oz > hmax:
+        return inf, 0.0, 0.0, 0
+    if t0 > t1:
+        return inf, 0.0, 0.0, 0
+    big = 1e300
+    ia = 1.0 / a if a != 0.0 else big
+    ib = 1.0 / b if b != 0.0 else big
+    pos_a = a > 0.0
+    pos_b = b > 0.0
+    m = max(abs(a), abs(b))
+    nudge = 1e-9 / m if m > 0.0 else 0.0
+    cx = min(max(int(math.floor(gx0 + (t0 + nudge) * a)), 0), ncx - 1)
+    cy = min(max(int(math.floor(gy0 + (t0 + nudge) * b)), 0), ncy - 1)
+    t = t0
+    level = top
+    steps = 0
+    R = _reach(P, db, t * pa)
+    while True:
+        steps += 1
+        nxi = cx >> level
+        nyi = cy >> level
+        top_h = mip[offsets[level] + nyi * widths[level] + nxi] + R
+        za = oz + t * dz
+        if za <= top_h and level > 0:
+            level -= 1
+            continue
+        size = 1 << level
+        bx0 = nxi * size
+        by0 = nyi * size
+        bx1 = min(bx0 + size, ncx)
+        by1 = min(by0 + size, ncy)
+        tx = ((bx1 if pos_a else bx0) - gx0) * ia if a != 0.0 else inf
+        ty = ((by1 if pos_b else by0) - gy0) * ib if b != 0.0 else inf
+        tout = min(tx, ty, t1)
+        if tout < t:
+            tout = t
+        zb = oz + tout * dz
+        if min(za, zb) <= top_h:
+            if level > 0:
+                level -= 1
+                continue
+            # within reach of the patch somewhere in this cell? (the patch raised by the reach, exactly)
+            s = _cell_hit(H, cx, cy, gx0 + t * a, gy0 + t * b, a, b, za - R, dz, tout - t)
+            if s >= 0.0:
+                th = _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t + s, tout)
+                if th >= 0.0:
+                    return th, gx0 + th * a, gy0 + th * b, steps
+        if tout >= t1:
+            return inf, 0.0, 0.0, steps
+        if tx <= ty:
+            ncx_ = bx1 if pos_a else bx0 - 1
+            ncy_ = min(max(int(math.floor(gy0 + tout * b)), by0), by1 - 1)
+        else:
+            ncy_ = by1 if pos_b else by0 - 1
+            ncx_ = min(max(int(math.floor(gx0 + tout * a)), bx0), bx1 - 1)
+        if ncx_ < 0 or ncx_ >= ncx or ncy_ < 0 or ncy_ >= ncy:
+            return inf, 0.0, 0.0, steps
+        common = level + 1
+        while common < top and ((cx ^ ncx_) >> common or (cy ^ ncy_) >> common):
+            common += 1
+        level = min(common - 1, top)
+        cx = ncx_
+        cy = ncy_
+        t = tout
+        R = _reach(P, db, t * pa)
+        if dz > 0.0:
+            while level < top:
+                up = level + 1
+                if oz + t * dz > mip[offsets[up] + (cy >> up) * widths[up] + (cx >> up)] + R:
+                    level = up
+                else:
+                    break
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def trace_primary(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, ox, oy, oz, dx, dy, dz, tmax):
+    """A view ray's first hit: on the displaced surface when P carries detail, else exactly ``trace``."""
+    db = _detail_base(P)
+    if db >= 0 and P[db + D_AMP] > 0.0:
+        return trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, oz, dx, dy, dz, tmax)
+    return trace(H, mip, offsets, widths, top, x0, y0, 1.0 / sp, ox, oy, oz, dx, dy, dz, tmax, False)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def detail_normal(H, NRM, P, x0, y0, sp, wx, wy, fp, nx_, ny_, nz_):
+    """(nx, ny, nz, shade) at a hit: the unit normal ``n`` tilted by the displacement's gradient, and
+    D/reach in [-1, 1] (for crevices darker than crests); ``n`` and 0 without detail."""
+    db = _detail_base(P)
+    if db < 0 or P[db + D_AMP] <= 0.0 or nz_ <= 1e-6:
+        return nx_, ny_, nz_, 0.0
+    inv = 1.0 / sp
+    gx = (wx - x0) * inv
+    gy = (wy - y0) * inv
+    m = _material(P, db, NRM, gx, gy, _bil(H, gx, gy))
+    D, Dx, Dy, _lip, tot = _octaves(P, db, wx, wy, fp)
+    hx = -nx_ / nz_ + m * Dx
+    hy = -ny_ / nz_ + m * Dy
+    ln = math.sqrt(hx * hx + hy * hy + 1.0)
+    return -hx / ln, -hy / ln, 1.0 / ln, (D / tot if tot > 0.0 else 0.0)
+
+
+# ----------------------------------------------------------------------------- the cloud deck (clouds.py)
+
+@nb.njit(cache=True, error_model="numpy")
+def _cover(P, db, wx, wy, fp):
+    sc = P[db + C_SCALE]
+    u = (wx - P[db + C_OX]) / sc
+    v = (wy - P[db + C_OY]) / sc
+    seed = int(P[db + C_SEED]) * 16 + 7
+    amp = 1.0
+    lam = sc
+    F = 0.0
+    norm = 0.0
+    for k in range(int(P[db + C_OCT])):
+        w = _fade(lam, fp)  # a faded octave contributes its mean (0)
+        F += amp * w * _vnoise(u + 0.19 * k, v - 0.53 * k, seed + k)[0]
+        norm += amp
+        amp *= 0.5
+        u *= 2.0
+        v *= 2.0
+        lam *= 0.5
+    F = 0.5 + 0.5 * F / norm * 2.2  # about [0, 1] (fBm rarely leaves ±0.45)
+    c = P[db + C_COVER]
+    s = P[db + C_SOFT]
+    return _smooth(1.0 - c - s, 1.0 - c + s, F)
+
+
+def cloud_cover(P, wx, wy, fp=0.0):
+    """The deck's cloud amount q in [0, 1] at world (wx, wy) metres (0 without clouds)."""
+    db = _detail_base(P)
+    if db < 0 or P[db + C_COVER] <= 0.0:
+        return 0.0
+    return float(_cover(P, db, float(wx), float(wy), float(fp)))
+
+
+@nb.njit(cache=True, error_model="numpy")
+def cloud_shadow(P, px, py, pz):
+    """The share of sunlight the deck lets through to the ground point (px, py, pz); exactly 1 without it."""
+    db = _detail_base(P)
+    if db < 0 or P[db + C_COVER] <= 0.0 or P[db + C_SHADOWS] < 0.5:
+        return 1.0
+    sz = P[SUN_Z]
+    zc = P[db + C_HEIGHT]
+    if sz <= 0.0 or pz >= zc:
+        return 1.0
+    s = (zc - pz) / sz
+    q = _cover(P, db, px + s * P[SUN_X], py + s * P[SUN_Y], 0.0)
+    return math.exp(-P[db + C_DENS] * q / max(sz, 0.02))
+
+
+@nb.njit(cache=True, error_model="numpy")
+def cloud_crossing(P, ox, oy, oz, dx, dy, dz, t):
+    """Where the ray o + s·d crosses the deck before distance t: (s, r, g, b, T) with the cloud's lit
+    colour and the deck's transmittance there; s = -1 when it does not (or there are no clouds)."""
+    db = _detail_base(P)
+    if db < 0 or P[db + C_COVER] <= 0.0 or dz == 0.0:
+        return -1.0, 0.0, 0.0, 0.0, 1.0
+    s = (P[db + C_HEIGHT] - oz) / dz
+    if not (0.0 < s < t):
+        return -1.0, 0.0, 0.0, 0.0, 1.0
+    q = _cover(P, db, ox + s * dx, oy + s * dy, s * P[PIX_ANGLE])
+    if q <= 0.0:
+        return -1.0, 0.0, 0.0, 0.0, 1.0
+    T = math.exp(-P[db + C_DENS] * q / max(abs(dz), 0.02))
+    # lit from above: the sun through thin cloud, the sky light; a thick cloud's underside is darker
+    sz = max(P[SUN_Z], 0.0)
+    al = P[db + C_ALBEDO]
+    under = 0.45 + 0.55 * T if dz > 0.0 else 1.0
+    sun = 0.6 * sz * under
+    return (s, al * (P[SUN_R] * sun + P[AMB_R] * 1.4), al * (P[SUN_G] * sun + P[AMB_G] * 1.4),
+            al * (P[SUN_B] * sun + P[AMB_B] * 1.4), T)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def detail_reach(P):
+    """The most the detail moves the surface (metres); 0.0 without detail."""
+    db = _detail_base(P)
+    return P[db + D_REACH] if db >= 0 and P[db + D_AMP] > 0.0 else 0.0
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def detail_shadow_z(H, P, gx, gy, pz):
+    """Where a shadow ray starts: the hit itself, or with detail no lower than the bilinear surface under it
+    (shadow rays are traced against the undisplaced surface; the detail shades through its normal)."""
+    db = _detail_base(P)
+    if db >= 0 and P[db + D_AMP] > 0.0:
+        return max(pz, _bil(H, gx, gy))
+    return pz

@@ -13,6 +13,7 @@ import numba as nb
 import numpy as np
 
 from .accel import spread_row, trace
+from .accel import cloud_crossing, cloud_shadow, detail_normal, detail_reach, detail_shadow_z, trace_primary
 from .materials import _albedo, _bilinear1, _bilinear3, _height, _noise, _smooth, albedo_grid  # noqa: F401
 from .params import (  # noqa: F401
     SUN_X, SUN_Y, SUN_Z, SUN_R, SUN_G, SUN_B, SHADOWS, WATER_LEVEL, HAS_WATER, HAZE_DENSITY,
@@ -140,7 +141,7 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
 
     The terrain is a solid: a hit below the surface's edge is on a side wall.
     """
-    if pz < _height(H, gx, gy) - 1e-3 * sp:
+    if pz < _height(H, gx, gy) - 1e-3 * sp - detail_reach(P):
         ny, nx = H.shape
         nx_ = -1.0 if gx < 1e-4 else (1.0 if gx > nx - 1 - 1e-4 else 0.0)
         ny_ = 0.0 if nx_ != 0.0 else (-1.0 if gy < 1e-4 else 1.0)
@@ -155,6 +156,8 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
         nx_ /= ln
         ny_ /= ln
         nz_ /= ln
+        # sub-cell detail (detail.py): the displaced surface's normal; dsh in [-1, 1] darkens crevices
+        nx_, ny_, nz_, dsh = detail_normal(H, NRM, P, x0, y0, sp, px, py, fp, nx_, ny_, nz_)
         if P[HAS_CMAP] > 0.5:
             ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
         elif P[RAMP_N] > 1.5 and P[CONT_BANDS] < 0.5:
@@ -169,6 +172,11 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
                 ab *= v
         if P[CONT_STEP] > 0.0 or P[HAS_PAINT] > 0.5 or P[SEG_N] > 0.5:
             ar, ag, ab = _painted(CMAP, P, px, py, pz, gx, gy, fp, dx, dy, dz, nx_, ny_, nz_, ar, ag, ab)
+        if dsh != 0.0 and P[FLAT] < 0.5:
+            v = 1.0 + 0.2 * dsh
+            ar *= v
+            ag *= v
+            ab *= v
     sx = P[SUN_X]
     sy = P[SUN_Y]
     sz = P[SUN_Z]
@@ -179,8 +187,11 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
         if P[SHADOWS] > 0.5:
             off = 0.02 * sp
             if trace_shadow(H, mip, offs, wid, top, SB, x0, y0, 1.0 / sp,
-                            px + nx_ * off, py + ny_ * off, pz + nz_ * off, sx, sy, sz)[0]:
+                            px + nx_ * off, py + ny_ * off, detail_shadow_z(H, P, gx, gy, pz) + nz_ * off,
+                            sx, sy, sz)[0]:
                 lit = 0.0
+    if lit > 0.0:  # the cloud deck's shadow (clouds.py; exactly 1 without clouds)
+        lit *= cloud_shadow(P, px, py, pz)
     if nz_ == 0.0:  # a side wall sees half the sky
         sky_w = 0.5
     else:  # the sky the ground around lets through (this includes the slope's own tilt)
@@ -205,6 +216,8 @@ def _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
     if lit > 0.0 and P[SHADOWS] > 0.5:
         if trace_shadow(H, mip, offs, wid, top, SB, x0, y0, 1.0 / sp, px, py, pz + 0.02 * sp, P[SUN_X], P[SUN_Y], sz)[0]:
             lit = 0.0
+    if lit > 0.0:
+        lit *= cloud_shadow(P, px, py, pz)
     return (ar * v * (P[SUN_R] * lit + P[AMB_R]), ag * v * (P[SUN_G] * lit + P[AMB_G]),
             ab * v * (P[SUN_B] * lit + P[AMB_B]))
 
@@ -230,9 +243,24 @@ def _water(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
 
 @nb.njit(cache=True, error_model="numpy")
 def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
-    """(r, g, b, alpha, distance, nx, ny, nz) for one ray."""
+    """(r, g, b, alpha, distance, nx, ny, nz) for one ray: the ground, water or sky (``_shade_surface``) seen
+    through the cloud deck where the ray crosses it first (clouds.py; nothing changes without clouds)."""
+    r, g, b, al, t, nx_, ny_, nz_ = _shade_surface(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P,
+                                                   SKY, SKYT, ox, oy, oz, dx, dy, dz)
+    s, cr, cg, cb, T = cloud_crossing(P, ox, oy, oz, dx, dy, dz, t)
+    if s > 0.0:
+        cr, cg, cb = _aerial(P, SKY, SKYT, cr, cg, cb, oz, dx, dy, dz, s)
+        r = r * T + cr * (1.0 - T)
+        g = g * T + cg * (1.0 - T)
+        b = b * T + cb * (1.0 - T)
+    return r, g, b, al, t, nx_, ny_, nz_
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _shade_surface(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
+    """(r, g, b, alpha, distance, nx, ny, nz) for one ray, without the clouds."""
     inv = 1.0 / sp
-    t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
+    t, gx, gy, _ = trace_primary(H, NRM, mip, offs, wid, top, x0, y0, sp, P, ox, oy, oz, dx, dy, dz, 1e30)
     wl = P[WATER_LEVEL]
     if P[HAS_WATER] > 0.5 and dz < 0.0 and oz > wl:
         tw = (wl - oz) / dz

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, ClassVar, Literal
 
 from terrain.geo.features import Overlay
 
+from .clouds import Clouds
+from .detail import Detail
 from .styles import Style
 
 if TYPE_CHECKING:
@@ -68,6 +70,8 @@ class BuiltinRenderer:
     style: Style = field(default_factory=Style, metadata={"doc": "render style: hypsometric tint, contours, terraces, the mesh at a level of detail"})
     earth_curvature: bool = field(default=False, metadata={"doc": "lower the ground by d²/2R (R = 6 371 km) with its distance d from the camera's ground point, as the Earth's curvature does on long views"})
     show_filled: bool = field(default=False, metadata={"doc": "tint the cells a DEM reader filled (voids), where the terrain records them"})
+    detail: Detail | None = field(default=None, metadata={"doc": "fractal sub-cell detail added at render time (rock and ground texture up close, fading with distance); null: none"})
+    clouds: Clouds | None = field(default=None, metadata={"doc": "a cloud deck with shadows on the ground, moved by a script's CloudPos/CloudVel; null: none"})
 
     def validate(self) -> list[tuple[str, str]]:
         problems = []
@@ -107,6 +111,10 @@ class BuiltinRenderer:
         for i, overlay in enumerate(self.overlays if isinstance(self.overlays, tuple) else ()):
             if isinstance(overlay, Overlay):
                 problems += [(f"overlays[{i}].{name}", message) for name, message in overlay.validate()]
+        for name in ("detail", "clouds"):  # sub-cell detail (detail.py), the cloud deck (clouds.py)
+            value = getattr(self, name)
+            if value is not None and hasattr(value, "validate"):
+                problems += [(f"{name}.{field_}", message) for field_, message in value.validate()]
         return problems
 
     def inputs(self) -> tuple[str, ...]:
