@@ -60,6 +60,7 @@ def browser():
 
 @pytest.fixture
 def page(studio, browser):
+    studio.session.set_camera(SKETCH_CAMERA)  # every test draws through the library tests' camera
     studio.session.clear()
     studio.session.set_plan([])
     pg = browser.new_page(viewport={"width": 1400, "height": 900})
@@ -278,3 +279,26 @@ def test_a_keyframe_drags_its_fields_edit_and_an_imported_tgs_replaces_the_fligh
     spacing = studio.session.base_hf.spacing
     assert [k.frame for k in keys] == [5, 40] and keys[1].position == (30 * spacing, 20 * spacing, 6 * spacing)
     assert keys[1].heading == 90.0
+
+
+def test_shift_drag_orbits_the_wheel_dollies_and_the_next_stroke_starts_a_view(page, studio):
+    session = studio.session
+    start = session.camera
+    box = page.locator("#ink").bounding_box()
+    before = _updates(page)
+    page.keyboard.down("Shift")
+    page.mouse.move(box["x"] + 100, box["y"] + 100)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 140, box["y"] + 100, steps=5)
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    _wait_update(page, before)
+    assert session.camera.heading == pytest.approx((start.heading + 10.0) % 360, abs=0.01)  # 40 px × 0.25°
+    before = _updates(page)
+    page.mouse.move(box["x"] + 160, box["y"] + 90)
+    page.mouse.wheel(0, -100)  # toward the scene
+    _wait_update(page, before)
+    moved = session.camera
+    assert moved.heading == session.camera.heading and moved.position != start.position
+    draw(page, LIB.STROKES["bump"].points)
+    assert [i for i, _ in session.strokes()] == [0] and session.steps[0].camera == moved
