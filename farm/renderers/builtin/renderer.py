@@ -19,6 +19,8 @@ from .drape import ramp_block, segment_block
 from .drawings import Drawings, drawings_for
 from .ortho import orthophoto_on_grid
 from .scene import EARTH_RADIUS, Prepared, cached_terrain, curved_terrain, prepare, styled_terrain
+from .clouds import settings_cloud_offset
+from .detail import detail_block
 from .settings import BuiltinRenderer
 from .sky import sky_params, sky_radiance, sky_table, sun_colour, sun_direction
 from .styles import ramp_colours
@@ -44,7 +46,7 @@ def render_layers(settings: BuiltinRenderer, request: RenderRequest) -> dict[str
     if hyps is not None and hyps.legend:
         write_legend(os.path.join(os.path.dirname(os.path.abspath(request.output)), "legend.png"), settings,
                      prepared.hf)
-    passes = render_heightfield(prepared, request.camera, settings, sun=request.sun)
+    passes = render_heightfield(prepared, request.camera, settings, sun=request.sun, clouds=_cloud_offset(settings, request))
     rendered = time.perf_counter()
     if request.log:
         cam = request.camera
@@ -205,7 +207,8 @@ def _colormap(path: str) -> np.ndarray:
 
 def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float] | None, *,
             pixel_angle: float = 0.0, drawings: Drawings | None = None,
-            curvature_at: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            curvature_at: tuple[float, float] | None = None,
+            clouds: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(P, sky, ground texture, water mask) for one view of ``hf``.
 
     ``pixel_angle`` (radians per pixel) sizes the footprint that antialiases drawn lines and keeps
@@ -258,7 +261,19 @@ def _params(settings: BuiltinRenderer, hf: Heightfield, sun: tuple[float, float]
         P[K.HAS_WMASK] = 1.0
         P[K.WM_SX] = (wmask.shape[1] - 1) / (nx - 1)
         P[K.WM_SY] = (wmask.shape[0] - 1) / (ny - 1)
+    # last: the detail and cloud block (detail.py), found from P's end; ``clouds`` the deck's position
+    deck = settings.clouds
+    P = np.concatenate([P, detail_block(settings.detail, deck, float(hf.spacing),
+                                        clouds if clouds is not None else (deck.position if deck else (0.0, 0.0)))])
     return P, sky, cmap, wmask
+
+
+def _cloud_offset(settings: BuiltinRenderer, request: RenderRequest) -> tuple[float, float] | None:
+    """The cloud deck's position for a request: a script's (``request.clouds``), else the settings' at its frame."""
+    if settings.clouds is None:
+        return None
+    given = getattr(request, "clouds", None)
+    return tuple(given) if given is not None else settings_cloud_offset(settings.clouds, float(request.frame))
 
 
 _PAINTED: dict[tuple, np.ndarray] = {}
@@ -346,8 +361,11 @@ def render_heightfield(
     offsets: np.ndarray | None = None,
     *,
     drawings: Drawings | None = None,
+    clouds: tuple[float, float] | None = None,
 ) -> dict[str, np.ndarray]:
     """Render one view; pure (no files). Returns linear float32 passes.
+
+    ``clouds`` is the cloud deck's position this frame (metres; default the settings' ``clouds.position``).
 
     ``drawings`` (segments, paint, labels) replace the ones the settings' overlays and
     mesh style make (:func:`.drawings.drawings_for`).
@@ -382,7 +400,7 @@ def render_heightfield(
     # the Earth's curvature lowers the ground from the camera's ground point: geometry only, the
     # materials stay those of the terrain as it is
     ground = curved_terrain(prep, *camera.position[:2]) if settings.earth_curvature else prep
-    P, sky, cmap, wmask = _params(settings, prep.hf, sun, pixel_angle=2.0 * tan_half / w, drawings=drawings,
+    P, sky, cmap, wmask = _params(settings, prep.hf, sun, pixel_angle=2.0 * tan_half / w, drawings=drawings, clouds=clouds,
                                   curvature_at=tuple(camera.position[:2]) if settings.earth_curvature else None)
     P[L.CAM_RX : L.CAM_FZ + 1] = camera.rotation().T.ravel()  # rows: right, up, forward
     if ground is not prep:
