@@ -271,8 +271,8 @@ def test_an_unknown_task_kind_is_unknown_name_and_never_retried():
     from farm.worker import is_retryable
     from jobs.graph import Task
 
-    with pytest.raises(UnknownName, match=r"unknown task kind 'rendr' \(known: terrain, render, assemble, probe\); "
-                                          r"did you mean 'render'\?") as info:
+    known = ", ".join(map(re.escape, TASK_KINDS.names()))
+    with pytest.raises(UnknownName, match=rf"unknown task kind 'rendr' \(known: {known}\); did you mean 'render'\?") as info:
         run(Task("x", "rendr", 0, {}), "/nonexistent")
     assert not is_retryable(info.value) and "rendr" not in TASK_KINDS
 
