@@ -136,7 +136,11 @@ def main() -> None:
 
     from distributed import Client, LocalCluster
 
+    import dask
+
     logging.getLogger("distributed").setLevel(logging.ERROR)
+    # The workers' statistical profiler samples every thread's stack every 10 ms: not part of encoding.
+    dask.config.set({"distributed.worker.profile.enabled": False})
 
     root = args.workdir or tempfile.mkdtemp(prefix="bench_delivery-")
     t0 = time.perf_counter()
