@@ -117,6 +117,10 @@ def format_for(path: str | os.PathLike) -> Format:
     try:
         return FORMATS[ext]
     except UnknownName as exc:  # said about the file, with every extension and a close match
+        if ext == ".hgt":  # an SRTM tile is in lon/lat: only the DEM reader places and reprojects it
+            raise TerrainFormatError(path, "an SRTM .hgt tile is a lon/lat DEM: read it with the dem source "
+                                           "(terrain: {dem: {path: ...}}) or farm terrain convert, which reproject it "
+                                           "to metres") from None
         raise TerrainFormatError(path, str(UnknownName(exc.kind, ext or "(none)", tuple(sorted(FORMATS))))) from None
 
 

@@ -470,3 +470,12 @@ def test_validation_probes_other_formats_cheaply_and_as_their_readers_do(tmp_pat
             fh.write(open(str(good) + ".json").read())
     said = _readers(bad)
     assert said[2] != "ok" and said[3] != "ok" and said[0] != "ok", said
+
+
+def test_an_hgt_tile_as_a_plain_heightfield_points_to_the_dem_source():
+    # an SRTM tile is lon/lat: read as a plain grid it would be stretched, so the message names the way that reprojects it
+    from terrain.errors import TerrainFormatError
+    from terrain.formats import format_for
+
+    with pytest.raises(TerrainFormatError, match=r"N36W085\.hgt: an SRTM \.hgt tile is a lon/lat DEM: read it with the dem source"):
+        format_for("N36W085.hgt")
