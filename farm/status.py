@@ -515,7 +515,7 @@ def _natural(text: str):
     return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", text)]
 
 
-_KINDS = ("terrain", "render", "assemble")
+_KINDS = ("terrain", "render", "assemble", "qc", "encode", "deliver")  # the order a job makes them
 
 
 def _kind_order(kind: str):

@@ -647,3 +647,10 @@ def test_a_damaged_journal_is_named_not_a_traceback(tmp_path):
         run = CliRunner().invoke(cli, [cmd, root])
         assert run.exit_code == 2, (cmd, run.output)
         assert f"{path}:3: done.attempt: bad value 'first'" in run.output and "Traceback" not in run.output
+
+
+def test_status_lists_task_kinds_in_the_order_a_job_makes_them():
+    from farm.status import _kind_order
+
+    kinds = ["deliver", "qc", "render", "encode", "terrain", "assemble", "probe"]
+    assert sorted(kinds, key=_kind_order) == ["terrain", "render", "assemble", "qc", "encode", "deliver", "probe"]
