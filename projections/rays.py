@@ -42,7 +42,8 @@ import numpy as np
 from .camera import Camera
 from .errors import ProjectionParameterError
 
-__all__ = ["RayImage", "RayCamera", "LENSES", "EYES", "falloff_scale"]
+__all__ = ["RayImage", "RayCamera", "LENSES", "EYES", "falloff_scale", "ray_camera", "motion_camera", "shutter_times",
+           "shutter_poses"]
 
 LENSES: tuple[str, ...] = ("pinhole", "fisheye", "equirect")
 EYES: tuple[str, ...] = ("mono", "L", "R", "top_bottom", "side_by_side")
@@ -244,11 +245,16 @@ class RayCamera(Camera):
     """
 
     rays: RayImage | None = field(default=None)
+    #: Motion blur: the rig's poses (position, heading, pitch, bank) at its samples' times across the
+    #: shutter, the first the camera's own (:func:`motion_camera`); () for a still camera.
+    motion: tuple = ()
 
     def __post_init__(self) -> None:
         Camera.__post_init__(self)
         if self.rays is None:
             raise ProjectionParameterError("rays", "a ray camera needs its rays")
+        if self.motion and (len(self.motion) < 2 or any(len(m) != 4 or len(m[0]) != 3 for m in self.motion)):
+            raise ProjectionParameterError("motion", "motion is two or more (position, heading, pitch, bank) poses")
         if (self.rays.width, self.rays.height) != (self.width, self.height):
             raise ProjectionParameterError("width", f"a ray camera is {self.width}x{self.height}, its rays "
                                                     f"{self.rays.width}x{self.rays.height}")
@@ -256,3 +262,57 @@ class RayCamera(Camera):
     def world_rays(self, rows=None, cols=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World (inside, origins, directions) of its pixels (see :meth:`RayImage.world_rays`)."""
         return self.rays.world_rays(self, rows, cols)
+
+
+def ray_camera(camera: Camera) -> RayCamera:
+    """A pinhole :class:`Camera` as a :class:`RayCamera` with the same rays (a pinhole lens, its fov and shift)."""
+    if isinstance(camera, RayCamera):
+        return camera
+    img = RayImage("pinhole", camera.width, camera.height, fov=camera.fov, shift=tuple(camera.shift))
+    return RayCamera(position=camera.position, heading=camera.heading, pitch=camera.pitch, bank=camera.bank,
+                     fov=camera.fov, width=camera.width, height=camera.height, shift=camera.shift, rays=img)
+
+
+def shutter_times(samples: int, shutter: float) -> tuple[float, ...]:
+    """Each sample's time in frames from the frame's own: the first (the pixel centre) at 0, the others evenly
+    across [−shutter/2, shutter/2] (a shutter centred on the frame, ``shutter`` a fraction of the frame interval)."""
+    if samples < 2 or shutter == 0.0:
+        return (0.0,) * max(samples, 1)
+    return (0.0,) + tuple(shutter * ((q - 0.5) / (samples - 1) - 0.5) for q in range(1, samples))
+
+
+def motion_camera(camera: Camera, poses) -> RayCamera:
+    """``camera`` (a pinhole or a ray camera) with motion blur across ``poses``: one (position, heading, pitch,
+    bank) per sample time (:func:`shutter_times`, :func:`shutter_poses`), the first at the frame's own time and
+    replaced by the camera's own pose. A camera that does not move (every pose within 1e-9 m and 1e-9 degrees
+    of the first) comes back still, so it renders exactly as without blur."""
+    cam = ray_camera(camera)
+    first = (tuple(float(v) for v in cam.position), float(cam.heading), float(cam.pitch), float(cam.bank))
+    poses = [(tuple(float(v) for v in p), float(h), float(pt), float(b)) for p, h, pt, b in poses]
+
+    def same(a, b) -> bool:
+        angle = max(abs((x - y + 180.0) % 360.0 - 180.0) for x, y in zip(a[1:], b[1:]))
+        return max(abs(x - y) for x, y in zip(a[0], b[0])) <= 1e-9 and angle <= 1e-9
+
+    if len(poses) < 2 or all(same(p, poses[0]) for p in poses[1:]):
+        return cam.replace(motion=())
+    return cam.replace(motion=(first, *poses[1:]))
+
+
+def shutter_poses(keys, frame: int, shutter: float, samples: int, method: str = "spline",
+                  constant_speed: bool = False) -> tuple:
+    """The rig's poses at :func:`shutter_times` around ``frame``, on the camera path through ``keys``
+    (``tgs.CameraKey``) as ``tgs.interpolate_path`` draws it — the path the frames themselves are on.
+
+    ``interpolate_path`` takes whole frames; the path's shape does not change when every key's frame and
+    every wanted time are scaled by one factor (the spline's knots and parameter scale together), so the
+    sub-frame times are asked for on keys 1024 times further apart.
+    """
+    import tgs
+
+    scale = 1024
+    scaled = [replace(k, frame=k.frame * scale) for k in keys]
+    wanted = [int(round((frame + t) * scale)) for t in shutter_times(samples, shutter)]
+    path = tgs.interpolate_path(scaled, wanted, method=method, constant_speed=constant_speed)
+    return tuple((tuple(float(v) for v in k.position), float(k.heading), float(k.pitch), float(k.bank)) for k in path)
+

@@ -155,11 +155,18 @@ def _sample(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def render_rays(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT,
-                G, pos, R, offsets, contrast, rgb, coverage, inside, depth, normal):
-    """Fill the passes of an (h, w) ray image (see the module docstring); ``offsets`` as ``render_pixels``'."""
+                G, POS, ROT, offsets, contrast, rgb, coverage, inside, depth, normal):
+    """Fill the passes of an (h, w) ray image (see the module docstring); ``offsets`` as ``render_pixels``'.
+
+    ``POS`` (M, 3) and ``ROT`` (M, 3, 3) are the rig's poses: sample q is traced from pose q mod M
+    (M = 1 for a still camera; for motion blur one pose per sample time, the centre sample's first).
+    """
     h = rgb.shape[0]
     w = rgb.shape[1]
     ns = offsets.shape[0]
+    npose = POS.shape[0]
+    pos = POS[0]
+    R = ROT[0]
     exposure = P[EXPOSURE]
     for k in nb.prange(h):
         i = spread_row(k, h)
@@ -206,8 +213,9 @@ def render_rays(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp,
             sa = coverage[i, j]
             si = inside[i, j]
             for q in range(1, ns):
+                m = q % npose
                 ins, r, g, b, al, t, nx_, ny_, nz_ = _sample(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0,
-                                                             sp, P, SKY, SKYT, G, pos, R,
+                                                             sp, P, SKY, SKYT, G, POS[m], ROT[m],
                                                              i + 0.5 + offsets[q, 1], j + 0.5 + offsets[q, 0])
                 sr += r
                 sg += g
@@ -237,7 +245,11 @@ def world_ray_field(camera, rows, cols) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 def render_ray_camera(prep, camera, settings, sun=None, offsets=None) -> dict[str, np.ndarray]:
     """``render_heightfield`` for a :class:`projections.rays.RayCamera`: its passes, plus ``inside``
-    (the share of each pixel inside the image: a fisheye's circle; 1 elsewhere)."""
+    (the share of each pixel inside the image: a fisheye's circle; 1 elsewhere).
+
+    A camera with ``motion`` (poses over the shutter, :func:`projections.rays.motion_camera`) traces
+    sample q from pose q mod len(motion) — pose 0 is the camera's own, so depth and normals are the
+    frame's — and every pixel takes every sample (motion blur)."""
     from . import renderer as RD
     from .renderer import sample_offsets
 
@@ -250,13 +262,18 @@ def render_ray_camera(prep, camera, settings, sun=None, offsets=None) -> dict[st
     inside = np.empty((h, w), np.float32)
     depth = np.empty((h, w), np.float32)
     normal = np.empty((h, w, 3), np.float32)
+    poses = [camera] + [camera.replace(position=p, heading=hd, pitch=pt, bank=bk, motion=())
+                        for p, hd, pt, bk in camera.motion[1:]]
+    POS = np.array([c.position for c in poses], np.float64).reshape(-1, 3)
+    ROT = np.ascontiguousarray(np.stack([c.rotation() for c in poses]), np.float64)
+    # a moving camera: every pixel takes every sample time (the centre sample alone cannot tell where it blurs)
+    contrast = settings.contrast if settings.adaptive and len(poses) == 1 else -1.0
     with RD._KERNEL_LOCK:
         sb = RD._sun_bounds(prep, settings, P, w * h)
         render_rays(
             acc.heights, prep.normals, cmap, RD._albedo_table(prep, P, cmap), wmask, prep.sky_vis, sb, acc.mip,
             acc.offsets, acc.widths, acc.top, float(prep.hf.origin[0]), float(prep.hf.origin[1]),
             float(prep.hf.spacing), P, sky, RD._sky_table(sky),
-            camera.rays.packed(), np.asarray(camera.position, np.float64), np.ascontiguousarray(camera.rotation()),
-            offs, settings.contrast if settings.adaptive else -1.0, rgb, coverage, inside, depth, normal,
+            camera.rays.packed(), POS, ROT, offs, contrast, rgb, coverage, inside, depth, normal,
         )
     return {"rgb": rgb, "alpha": coverage, "depth": depth, "normal": normal, "inside": inside}
