@@ -101,6 +101,10 @@ def _codec_options(movie: MovieDeliverable, threads: int) -> dict[str, str]:
     return opts
 
 
+#: Most frames an encoder delays a picture's decode time behind its presentation (x264/x265 allow 16 B-frames).
+_MAX_REORDER = 64
+
+
 class _Encoder:
     """One open output: frames in (as integer RGB code values), packets muxed."""
 
@@ -137,6 +141,7 @@ class _Encoder:
             raise EncodeError(path, f"cannot open the {spec.encoder} encoder at {width}×{height} {pix}: {exc}") from None
         self.tags = tags
         self.count = self.packets = 0
+        self.last_dts: int | None = None
         self.frame_time = 1 / movie.rate()
         self.threads = threads
 
@@ -161,6 +166,15 @@ class _Encoder:
                 packet.pts = packet.dts = self.packets
                 packet.duration = 1
                 packet.time_base = self.frame_time
+            elif packet.pts is not None and (packet.dts is None or packet.dts > packet.pts
+                                             or packet.pts - packet.dts > _MAX_REORDER
+                                             or (self.last_dts is not None and packet.dts <= self.last_dts)):
+                # libx265 flushing a stream of 1 or 2 frames hands out uninitialised decode times (seen:
+                # -171798691880, 1461130552087661399); such short streams are never reordered, so the
+                # decode order is the presentation order: the next tick, never after the picture itself.
+                packet.dts = packet.pts if self.last_dts is None else min(packet.pts, self.last_dts + 1)
+            if packet.dts is not None:
+                self.last_dts = packet.dts
             self.packets += 1
             self.container.mux(packet)
 

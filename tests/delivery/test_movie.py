@@ -383,3 +383,22 @@ def test_an_output_that_is_an_input_is_refused(png_frames, tmp_path):
     assert chunk.read_bytes() == before
     with pytest.raises(DeliveryInputError, match="is also an input"):
         encode_chunk(png_frames[:10], png_frames[3], movie)
+
+
+@pytest.mark.parametrize("codec", ["hevc", "h264"])
+def test_short_last_chunks_keep_sane_decode_times_and_join(codec, png_frames, tmp_path):
+    # libx265 flushing 1 or 2 frames handed out uninitialised dts (e.g. -171798691880): the mux then failed
+    # ("Not yet implemented in FFmpeg") or wrote a file whose decode times were garbage. 12 frames in chunks
+    # of 5 end with a 2-frame chunk; 11 end with a 1-frame chunk. Several tries, as the garbage came at random.
+    for attempt in range(4):
+        for n in (11, 12):
+            movie = _movie(codec, chunk=5, gop=5)
+            got = encode_movie(png_frames[:n], tmp_path / f"{attempt}_{n}.{movie.container()}", movie)
+            assert got.report.ok, got.report
+            with av.open(got.path) as c:
+                s = c.streams.video[0]
+                packets = [p for p in c.demux(s) if p.size]
+            dts = [p.dts for p in packets]
+            assert len(packets) == n and dts == sorted(set(dts))
+            tick = min(np.diff(sorted(p.pts for p in packets)))  # one frame in the stream's time base
+            assert all(p.dts <= p.pts and p.pts - p.dts <= 16 * tick for p in packets), [(p.pts, p.dts) for p in packets]
