@@ -429,15 +429,12 @@ class _Driver:
         self.local = local
         self._no_workers: float | None = None
         self._told = False
-        self.pinned: dict[str, frozenset[str]] = {}  # key → the only workers it may run on
-        self._pins_checked = 0.0
 
     # -- the loop -----------------------------------------------------------------------------------
     def run(self) -> bool:
         """Run until everything is done, failed or blocked (False), or until interrupted (True)."""
         while not self.stop.requested:
             self._top_up()
-            self._recheck_pinned()
             if not self.live:  # nothing running and nothing ready: every task is done, failed or blocked
                 return False
             batch = self._wait(0.25)
@@ -512,8 +509,8 @@ class _Driver:
 
         # One client.map per priority: a batch costs one message, not one per task. A task tried again
         # after failing on some workers goes alone, to the others, strictly (a loose restriction lets an
-        # idle worker steal it back); should all of those leave, _recheck_pinned gives it back to be placed
-        # again. With no other worker it goes anywhere.
+        # idle worker steal it back; should those workers die, dask gives it back, uncounted). With no
+        # other worker it goes anywhere.
         groups = [([t], {"workers": [w for w in (where.get("workers") or workers) if w not in elsewhere[t.id]],
                          "allow_other_workers": False})
                   for t in ready if elsewhere[t.id]]
@@ -533,26 +530,7 @@ class _Driver:
             for t, a, k, fut in zip(batch, attempts, keys, futures):
                 self.live[k] = (t.id, a, fut)
                 self.keys[(t.id, a)] = k
-                if place.get("workers"):
-                    self.pinned[k] = frozenset(place["workers"])
                 fut.add_done_callback(self.finished.put)
-
-    def _recheck_pinned(self) -> None:
-        """A task submitted to some workers only, all of which have left, would wait for ever: cancel it
-        (given back uncounted, as a task whose worker died before it started) so it is placed again."""
-        now = time.monotonic()
-        for k in [k for k in self.pinned if k not in self.live]:
-            del self.pinned[k]
-        if not self.pinned or now - self._pins_checked < 1.0:
-            return
-        self._pins_checked = now
-        try:
-            present = set(self.client.scheduler_info(n_workers=-1)["workers"])
-        except Exception:  # the scheduler is busy: look again later
-            return
-        stranded = [self.live[k][2] for k, allowed in self.pinned.items() if not allowed & present]
-        if stranded:
-            self.client.cancel(stranded)
 
     # -- collecting -----------------------------------------------------------------------------------
     def _read_tail(self, rescan: bool = False) -> None:

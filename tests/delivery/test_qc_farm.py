@@ -170,3 +170,48 @@ def test_schedule_remembers_where_a_task_failed():
     s.worker_failed("tcp://w2", "b", retryable=False)  # bad input says nothing about the worker
     s.failed_attempt("b", retryable=False)
     assert s.retry_elsewhere("a") == {"tcp://w1"} and s.retry_elsewhere("b") == frozenset()
+
+
+def test_a_retry_pinned_to_a_worker_that_dies_is_placed_again(tmp_path):
+    """X fails on one worker, so its retry may go only to the other, busy with L; that worker is killed.
+    The strictly placed retry does not wait for a worker that is gone: it comes back unstarted
+    (uncounted) and runs on a worker that is there; X runs exactly twice and the job finishes."""
+    import threading
+    import time
+
+    import psutil
+
+    from farm.cluster import open_client
+
+    root = str(tmp_path)
+    marks = os.path.join(root, ".farm", "probe-attempts")
+    graph = TaskGraph((Task("probe.L", "probe", 0, {"seconds": 6.0}, outputs=("out/L.txt",)),
+                       Task("probe.X", "probe", 1, {"fail_until": 2, "seconds": 0.3}, outputs=("out/X.txt",))),
+                      name="pins")
+
+    def lines(name):
+        try:
+            return open(os.path.join(marks, name)).read().split()
+        except FileNotFoundError:
+            return []
+
+    with open_client(None, workers=2) as client:
+        client.wait_for_workers(2, timeout=60)  # X and L start side by side, not queued on one worker
+        result = {}
+        runner = threading.Thread(target=lambda: result.update(r=execute(graph, root, client=client, progress=False,
+                                                                         retries=3)), daemon=True)
+        runner.start()
+        deadline = time.time() + 60
+        while time.time() < deadline and not (lines("probe.L") and lines("probe.X")):
+            time.sleep(0.05)
+        log = os.path.join(root, "logs", "probe.X.log")
+        while time.time() < deadline and not os.path.exists(log):  # X's first attempt has failed
+            time.sleep(0.05)
+        assert os.path.exists(log), "X did not fail"
+        time.sleep(1.0)  # the driver has submitted the retry, pinned to L's worker
+        psutil.Process(int(lines("probe.L")[0])).kill()  # the worker running L, where X's retry waits
+        runner.join(90)
+        assert not runner.is_alive(), "the run waited for a worker that is gone"
+    assert result["r"].ok, result["r"]
+    story = "\n".join(repr(e) for e in _events(root, "pins")) + f"\nL {lines('probe.L')} X {lines('probe.X')}"
+    assert len(lines("probe.X")) == 2, story  # failed once, ran once more: the stranded submission never started
