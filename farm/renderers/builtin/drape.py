@@ -209,8 +209,14 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
     """(r, g, b, weight) of the segment covering the most of this pixel at ground point (px, py); weight 0: none."""
     x0 = P[GRID_X0]
     y0 = P[GRID_Y0]
-    dn = abs(dx * nx + dy * ny + dz * nz)
-    fmax = fp * (1.0 + math.sqrt(max(dx * dx + dy * dy, 0.0)) / max(dn, MAX_DN))
+    # the most a ground distance can change across this pixel, over all directions u (see below):
+    # |w|² = 1 - 2 s (u·n) + s², s = (u·d)/(d·n), |s| ≤ |d_h|/|d·n|, |u·n| ≤ |n_h|; a pinhole's cos θ ≤ 1 on top
+    dns = dx * nx + dy * ny + dz * nz
+    if abs(dns) < MAX_DN:
+        dns = MAX_DN if dns >= 0.0 else -MAX_DN
+    cf = dx * P[CAM_FX] + dy * P[CAM_FY] + dz * P[CAM_FZ]
+    q = math.sqrt(dx * dx + dy * dy) / abs(dns)
+    fmax = fp * (cf if cf > 0.0 else 1.0) * math.sqrt(1.0 + 2.0 * q * math.sqrt(nx * nx + ny * ny) + q * q)
     rad = max(P[SEG_HW_M], P[SEG_HW_PX] * fmax) + 0.5 * fmax  # beyond it no segment reaches the pixel's box
     # the finest grid level whose cells are as wide as the search radius (at most 2×2 cells to read)
     tab = int(P[GRID_OFF])
@@ -237,10 +243,6 @@ def segments_at(P, px, py, fp, dx, dy, dz, nx, ny, nz):
     so = int(P[SEG_OFF])
     it = go + gnx * gny + 1
     # per pixel, for the footprint of a ground distance in direction u (see _footprint): w = u - n (u·d)/(d·n)
-    dns = dx * nx + dy * ny + dz * nz
-    if abs(dns) < MAX_DN:
-        dns = MAX_DN if dns >= 0.0 else -MAX_DN
-    cf = dx * P[CAM_FX] + dy * P[CAM_FY] + dz * P[CAM_FZ]
     nr = nx * P[CAM_RX] + ny * P[CAM_RY] + nz * P[CAM_RZ]
     nu = nx * P[CAM_UX] + ny * P[CAM_UY] + nz * P[CAM_UZ]
     best = 0.0
