@@ -66,7 +66,8 @@ def test_five_face_rules():
 
 
 def test_rig_registry_and_docs():
-    assert set(RIGS) == {"mono", "stereo", "cube", "fisheye", "equirect", "cylindrical", "truncated_fisheye"}
+    assert set(RIGS) == {"mono", "stereo", "cube", "fisheye", "equirect", "cylindrical", "truncated_fisheye", "ods",
+                         "ods_fisheye"}
     for cls in RIGS.values():
         assert dataclasses.is_dataclass(cls) and cls.__dataclass_params__.frozen
         for f in dataclasses.fields(cls):
