@@ -196,6 +196,10 @@
     state: state,
     set: function (values) {
       for (var k in values) state[k] = values[k];
+      [["input.tilt", "tilt"], ["input.seat", "seat"], ["input.fov", "fov"], ["select.stereo", "stereo"]].forEach(function (b) {
+        var el = q(b[0]);
+        if (el) el.value = String(state[b[1]]);  // the controls show what a script set
+      });
       return paint(state.frame);
     },
     play: function () { setPlaying(true); },
