@@ -3,7 +3,6 @@ one flickering frame and a seam injected at one known cube-face boundary, built 
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
