@@ -3,6 +3,7 @@
     python benchmarks/bench_renderer.py            # 1024² views of a rough 1025² terrain, and a dome master
     python benchmarks/bench_renderer.py --quick    # 256² views of a 257² terrain (well under a minute)
     python benchmarks/bench_renderer.py --drape    # only: 10 000 line features draped on 1024² views, vs plain
+    python benchmarks/bench_renderer.py --detail   # only: sub-cell detail and clouds on vs off, alternating
 
 Two views: 2000 m above the ground pitched down 60°, and 20 m above the ground
 looking horizontally across it; the sun 12° high so that shadows are long.
@@ -12,6 +13,11 @@ and inside the full renderer (shading, sky, haze), and
 the reference (half-cell steps, then bisection, with shadow rays marched the
 same way), with the share of pixels whose hit distance differs by more than 1%.
 Then a complete antialiased dome master: five 90° faces and the stitch.
+
+``--detail`` renders the same views plain, with sub-cell detail (render.detail,
+amplitude 3 m) and with a cloud deck (render.clouds), alternating in one
+process, and prints each one's time over the plain render's (the goal for detail
+in the grazing view: at most 1.5×). The full run prints the same two lines per view.
 
 ``--drape`` renders the same views plain and with 10 000 line features
 (random-walk polylines of 4 to 16 segments, 2 px wide) drawn on the ground, the
@@ -92,11 +98,18 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="256² views of a 257² terrain")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--drape", action="store_true", help="only the draped-lines comparison")
+    ap.add_argument("--detail", action="store_true", help="only the detail and clouds comparison")
     args = ap.parse_args(argv)
     n, size = (257, 256) if args.quick else (1025, 1024)
     hf = rough_terrain(n)
     if args.drape:
         return drape(hf, size, args.repeat)
+    if args.detail:
+        print(f"terrain {n}x{n} at {hf.spacing:g} m; images {size}x{size}; load average {os.getloadavg()[0]:.1f}")
+        for name, cam in views(hf, size).items():
+            print(f"\n{name}:")
+            detail_and_clouds(prepare(hf), cam, args.repeat)
+        return 0
     prep = prepare(hf)
     acc = prep.accel
     sun = sun_direction(*SUN)
@@ -145,8 +158,37 @@ def main(argv=None) -> int:
         print(f"  hit distance differs > 1%: {differ.sum()} pixels ({differ.mean() * 100:.3f}%); "
               f"shadow differs from the reference's: {(l_acc != l_ref)[both].sum()} pixels; "
               f"sun bounds vs full walks: {(l_acc != l_full)[ground].sum()} pixels")
+        detail_and_clouds(prep, cam, args.repeat)
     dome(hf, prep, settings, 256 if args.quick else 1024, args.repeat)
     return 0
+
+
+def detail_and_clouds(prep, cam: Camera, repeat: int) -> None:
+    """The full renderer plain, with sub-cell detail and with a cloud deck, alternating: times and ratios."""
+    from dataclasses import replace
+
+    from farm.renderers.builtin.clouds import Clouds
+    from farm.renderers.builtin.detail import Detail
+
+    plain = BuiltinRenderer(sun_heading=SUN[0], sun_elevation=SUN[1], shadows=True)
+    variants = {"plain": plain, "detail": replace(plain, detail=Detail(amplitude=3.0)),
+                "clouds": replace(plain, clouds=Clouds(coverage=0.5, height=float(prep.accel.hmax) + 500.0))}
+    walls = {k: [] for k in variants}
+    cpus = {k: [] for k in variants}
+    for s in variants.values():  # compile, sun bounds
+        render_heightfield(prep, cam.replace(width=8, height=8), s)
+        render_heightfield(prep, cam, s)
+    for _ in range(repeat):  # alternate, so that load changes hit all alike
+        for k, s in variants.items():
+            w, c = best_of(lambda: render_heightfield(prep, cam, s), 1)
+            walls[k] += w
+            cpus[k] += c
+    rays = cam.width * cam.height
+    for k in ("detail", "clouds"):
+        print(f"  full renderer with {k:6s}: {min(walls[k]) * 1000:8.1f} ms wall, {min(cpus[k]):6.2f} CPU-s "
+              f"({rays / min(cpus[k]) / 1e6:5.2f} M rays/CPU-s): {min(cpus[k]) / min(cpus['plain']):.2f}x the plain "
+              f"render's CPU ({min(walls[k]) / min(walls['plain']):.2f}x wall; plain {min(walls['plain']) * 1000:.1f} ms, "
+              f"{min(cpus['plain']):.2f} CPU-s, best of {repeat})")
 
 
 def random_lines(hf: Heightfield, count: int, seed: int = 11):

@@ -282,8 +282,8 @@ def _vnoise(x, y, seed):
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _fade(lam, fp):
-    """An octave's weight at pixel footprint fp: 1 up to λ/6, 0 from λ/2 (no octave finer than two pixels)."""
-    return _smooth(0.5 * lam, lam / 6.0, fp)
+    """An octave's weight at pixel footprint fp: 1 up to λ/8, 0 from λ/3 (no octave finer than three pixels)."""
+    return _smooth(lam / 3.0, 0.125 * lam, fp)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -315,15 +315,14 @@ def _octaves(P, db, wx, wy, fp):
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def _material(P, db, NRM, gx, gy, z):
-    """The displacement's material and slope factor m at grid position (gx, gy), undisplaced height z."""
-    nx_, ny_, nz_ = _bilinear3(NRM, gx, gy)
-    nz_ /= math.sqrt(nx_ * nx_ + ny_ * ny_ + nz_ * nz_)
+def _material(P, db, NRM, H, i, j):
+    """The displacement's material and slope factor m at grid point (i, j) (its normal and height)."""
+    nz_ = NRM[j, i, 2]
     rc = P[ROCK_COS]
     wr = _smooth(rc + 0.07, rc - 0.07, nz_)
     m = P[db + D_GRASS] + (P[db + D_ROCK] - P[db + D_GRASS]) * wr
     sl = P[SNOW_LINE]
-    ws = _smooth(sl - 20.0, sl + 20.0, z) * _smooth(0.55, 0.72, nz_)
+    ws = _smooth(sl - 20.0, sl + 20.0, H[j, i]) * _smooth(0.55, 0.72, nz_)
     m += (P[db + D_SNOW] - m) * ws
     return m * (0.5 + 0.5 * min((1.0 - nz_) / max(1.0 - rc, 1e-3), 1.0))
 
@@ -346,17 +345,29 @@ def _detail_base(P):
     return db if db >= 0 and P[db] == MAGIC else -1
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _cell_of(H, gx, gy):
+    ny, nx = H.shape
+    return min(max(int(gx), 0), nx - 2), min(max(int(gy), 0), ny - 2)
+
+
 @nb.njit(cache=True, error_model="numpy")
-def _surface(H, NRM, P, db, x0, y0, inv_s, wx, wy, fp):
-    """(S, Lipschitz bound of the displacement m·D) of the displaced surface at world (wx, wy)."""
+def _surface_at(H, NRM, P, db, x0, y0, inv_s, wx, wy, fp):
+    """(S, m, D, ∂D/∂x, ∂D/∂y, ∂m/∂x, ∂m/∂y) of the displaced surface S = B + m·D at world (wx, wy):
+    m is bilinear between the material factors of the cell's corners (continuous across cells)."""
     gx = (wx - x0) * inv_s
     gy = (wy - y0) * inv_s
-    B = _bil(H, gx, gy)
-    m = _material(P, db, NRM, gx, gy, B)
-    D, _dx, _dy, lip, tot = _octaves(P, db, wx, wy, fp)
-    # m changes by at most its whole range over about half a cell: |∇m| ≤ 2·max(m)/spacing
-    mmax = max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW]))
-    return B + m * D, mmax * lip + 2.0 * mmax * inv_s * tot
+    cx, cy = _cell_of(H, gx, gy)
+    u = gx - cx
+    v = gy - cy
+    m00 = _material(P, db, NRM, H, cx, cy)
+    m10 = _material(P, db, NRM, H, cx + 1, cy)
+    m01 = _material(P, db, NRM, H, cx, cy + 1)
+    m11 = _material(P, db, NRM, H, cx + 1, cy + 1)
+    km = m00 - m10 - m01 + m11
+    m = m00 + (m10 - m00) * u + (m01 - m00) * v + km * u * v
+    D, Dx, Dy, _lip, _tot = _octaves(P, db, wx, wy, fp)
+    return (_bil(H, gx, gy) + m * D, m, D, Dx, Dy, ((m10 - m00) + km * v) * inv_s, ((m01 - m00) + km * u) * inv_s)
 
 
 def detail_height(H, NRM, P, x0, y0, spacing, wx, wy, fp=0.0):
@@ -364,12 +375,13 @@ def detail_height(H, NRM, P, x0, y0, spacing, wx, wy, fp=0.0):
     db = _detail_base(P)
     if db < 0 or P[db + D_AMP] <= 0.0:
         return float(_bil(H, (wx - x0) / spacing, (wy - y0) / spacing))
-    return float(_surface(H, NRM, P, db, x0, y0, 1.0 / spacing, wx, wy, fp)[0])
+    return float(_surface_at(H, NRM, P, db, x0, y0, 1.0 / spacing, wx, wy, fp)[0])
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _reach(P, db, fp):
-    """The most the faded displacement can move the surface at footprint fp (decreasing in fp)."""
+    """The most the faded displacement can move the surface at footprint fp, per unit material factor
+    (it only falls as fp grows)."""
     lam = P[db + D_WAVE]
     amp = P[db + D_AMP]
     tot = 0.0
@@ -380,15 +392,22 @@ def _reach(P, db, fp):
         tot += amp * w
         lam *= 0.5
         amp *= P[db + D_GAIN]
-    return tot * max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW])) * (1.0 + 1e-9) + 1e-9
+    return tot * (1.0 + 1e-9) + 1e-12
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _m_max(P, db):
+    return max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW]))
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
     """The first t in [t, tout] where the ray meets the displaced surface over cell (cx, cy); -1 if none.
 
-    Steps are never longer than the gap to the surface over the surface's Lipschitz bound along the ray,
-    so no crossing is stepped over; the crossing is then bisected.
+    A step is the gap to the surface over the surface's Lipschitz bound along the ray (it cannot step
+    over a crossing), but at least a quarter of the finest octave drawn at t (horizontally): a dip of the
+    surface narrower than that may be missed, which the footprint fade keeps sub-pixel far away and
+    which close up is a sliver. The crossing is then bisected onto the surface.
     """
     inv = 1.0 / sp
     pa = P[PIX_ANGLE]
@@ -397,26 +416,44 @@ def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
     h01 = H[cy + 1, cx]
     h11 = H[cy + 1, cx + 1]
     k = h00 - h10 - h01 + h11
+    m00 = _material(P, db, NRM, H, cx, cy)
+    m10 = _material(P, db, NRM, H, cx + 1, cy)
+    m01 = _material(P, db, NRM, H, cx, cy + 1)
+    m11 = _material(P, db, NRM, H, cx + 1, cy + 1)
+    km = m00 - m10 - m01 + m11
+    mmax = max(max(m00, m10), max(m01, m11))
+    gmx = max(abs(m10 - m00), abs(m10 - m00 + km)) * inv
+    gmy = max(abs(m01 - m00), abs(m01 - m00 + km)) * inv
+    gm = math.sqrt(gmx * gmx + gmy * gmy)
     gbx = max(abs(h10 - h00), abs(h10 - h00 + k)) * inv
     gby = max(abs(h01 - h00), abs(h01 - h00 + k)) * inv
     gb = math.sqrt(gbx * gbx + gby * gby)
     hl = math.sqrt(dx * dx + dy * dy)
-    lam_min = P[db + D_WAVE] * 0.5 ** (P[db + D_OCT] - 1.0)
+    lam = P[db + D_WAVE]
+    for _k in range(int(P[db + D_OCT]) - 1):  # the finest octave still drawn where the ray enters
+        if _fade(0.5 * lam, t * pa) <= 0.0:
+            break
+        lam *= 0.5
+    dmin = lam / (4.0 * max(hl, 1e-9))
     s = t
     s_prev = t
-    f_prev = 1.0
-    it = 0
     while True:
-        S, lip = _surface(H, NRM, P, db, x0, y0, inv, ox + s * dx, oy + s * dy, s * pa)
-        f = oz + s * dz - S
+        wx = ox + s * dx
+        wy = oy + s * dy
+        u = min(max((wx - x0) * inv - cx, 0.0), 1.0)
+        v = min(max((wy - y0) * inv - cy, 0.0), 1.0)
+        B = h00 + (h10 - h00) * u + (h01 - h00) * v + k * u * v
+        m = m00 + (m10 - m00) * u + (m01 - m00) * v + km * u * v
+        D, _dx, _dy, lip, tot = _octaves(P, db, wx, wy, s * pa)
+        f = oz + s * dz - (B + m * D)
         if f <= 0.0:
             if s == t:
                 return t
             lo = s_prev
             hi = s
-            for _ in range(48):
+            for _ in range(40):
                 mid = 0.5 * (lo + hi)
-                Sm = _surface(H, NRM, P, db, x0, y0, inv, ox + mid * dx, oy + mid * dy, mid * pa)[0]
+                Sm = _surface_at(H, NRM, P, db, x0, y0, inv, ox + mid * dx, oy + mid * dy, mid * pa)[0]
                 if oz + mid * dz - Sm > 0.0:
                     lo = mid
                 else:
@@ -426,14 +463,10 @@ def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
             return hi
         if s >= tout:
             return -1.0
-        L = abs(dz) + hl * (gb + lip) + 1e-12
-        step = f / L
-        it += 1
-        if it > 256:  # a ray skimming the surface for long: fixed steps (the crossing may be missed by a hair)
-            step = max(step, 0.125 * lam_min)
+        # |∇(m·D)| ≤ max m · |∇D| + max |D| · |∇m| over the cell
+        L = abs(dz) + hl * (gb + mmax * lip + tot * gm) + 1e-12
         s_prev = s
-        f_prev = f
-        s = min(s + step, tout)
+        s = min(s + max(f / L, dmin), tout)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -471,7 +504,8 @@ def trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, o
         t1 = min(t1, tb)
     elif gy0 < 0.0 or gy0 > ncy:
         return inf, 0.0, 0.0, 0
-    hmax = mip[offsets[top]] + _reach(P, db, 0.0)
+    mm = _m_max(P, db)
+    hmax = mip[offsets[top]] + _reach(P, db, 0.0) * mm
     if dz > 0.0:
         t1 = min(t1, (hmax - oz) / dz)
     elif dz < 0.0:
@@ -492,7 +526,8 @@ def trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, o
     t = t0
     level = top
     steps = 0
-    R = _reach(P, db, t * pa)
+    R = _reach(P, db, t * pa) * mm
+    t_R = max(t, 1e-3)  # R was taken here; it only falls with distance, so a stale R is a safe bound
     while True:
         steps += 1
         nxi = cx >> level
@@ -517,10 +552,19 @@ def trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, o
             if level > 0:
                 level -= 1
                 continue
-            # within reach of the patch somewhere in this cell? (the patch raised by the reach, exactly)
+            # within reach of the patch somewhere in this cell? First with the largest material factor, then
+            # with the cell's own (its corners' factors bound m over it)
             s = _cell_hit(H, cx, cy, gx0 + t * a, gy0 + t * b, a, b, za - R, dz, tout - t)
+            Rc = R
+            if s >= 0.0 and R >= 1e-6:
+                Rc = R / mm * max(max(_material(P, db, NRM, H, cx, cy), _material(P, db, NRM, H, cx + 1, cy)),
+                                  max(_material(P, db, NRM, H, cx, cy + 1), _material(P, db, NRM, H, cx + 1, cy + 1)))
+                s = _cell_hit(H, cx, cy, gx0 + t * a, gy0 + t * b, a, b, za - Rc, dz, tout - t)
             if s >= 0.0:
-                th = _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t + s, tout)
+                if Rc < 1e-6:  # every octave faded out here (R only falls farther on): the patch itself
+                    th = t + s
+                else:
+                    th = _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t + s, tout)
                 if th >= 0.0:
                     return th, gx0 + th * a, gy0 + th * b, steps
         if tout >= t1:
@@ -540,7 +584,9 @@ def trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, o
         cx = ncx_
         cy = ncy_
         t = tout
-        R = _reach(P, db, t * pa)
+        if t > 1.25 * t_R:
+            R = _reach(P, db, t * pa) * mm
+            t_R = t
         if dz > 0.0:
             while level < top:
                 up = level + 1
@@ -555,26 +601,32 @@ def trace_primary(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, ox, oy, oz, 
     """A view ray's first hit: on the displaced surface when P carries detail, else exactly ``trace``."""
     db = _detail_base(P)
     if db >= 0 and P[db + D_AMP] > 0.0:
-        return trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, oz, dx, dy, dz, tmax)
+        pa = P[PIX_ANGLE]
+        # beyond t_far every octave has faded out: the bilinear patch, walked by the plain caster
+        t_far = P[db + D_WAVE] / (3.0 * pa) if pa > 0.0 else np.inf
+        t, gx, gy, st = trace_detail(H, NRM, mip, offsets, widths, top, x0, y0, sp, P, db, ox, oy, oz, dx, dy, dz,
+                                     min(tmax, t_far))
+        if t < np.inf or t_far >= tmax:
+            return t, gx, gy, st
+        t2, gx, gy, st2 = trace(H, mip, offsets, widths, top, x0, y0, 1.0 / sp, ox + t_far * dx, oy + t_far * dy,
+                                oz + t_far * dz, dx, dy, dz, tmax - t_far, False)
+        return t_far + t2, gx, gy, st + st2
     return trace(H, mip, offsets, widths, top, x0, y0, 1.0 / sp, ox, oy, oz, dx, dy, dz, tmax, False)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def detail_normal(H, NRM, P, x0, y0, sp, wx, wy, fp, nx_, ny_, nz_):
-    """(nx, ny, nz, shade) at a hit: the unit normal ``n`` tilted by the displacement's gradient, and
-    D/reach in [-1, 1] (for crevices darker than crests); ``n`` and 0 without detail."""
+    """(nx, ny, nz, shade) at a hit: the unit normal ``n`` tilted by the gradient of the displacement m·D,
+    and D over its reach, in [-1, 1] (crevices darker than crests); ``n`` and 0 without detail."""
     db = _detail_base(P)
     if db < 0 or P[db + D_AMP] <= 0.0 or nz_ <= 1e-6:
         return nx_, ny_, nz_, 0.0
-    inv = 1.0 / sp
-    gx = (wx - x0) * inv
-    gy = (wy - y0) * inv
-    m = _material(P, db, NRM, gx, gy, _bil(H, gx, gy))
-    D, Dx, Dy, _lip, tot = _octaves(P, db, wx, wy, fp)
-    hx = -nx_ / nz_ + m * Dx
-    hy = -ny_ / nz_ + m * Dy
+    _S, m, D, Dx, Dy, mx, my = _surface_at(H, NRM, P, db, x0, y0, 1.0 / sp, wx, wy, fp)
+    hx = -nx_ / nz_ + m * Dx + D * mx
+    hy = -ny_ / nz_ + m * Dy + D * my
     ln = math.sqrt(hx * hx + hy * hy + 1.0)
-    return -hx / ln, -hy / ln, 1.0 / ln, (D / tot if tot > 0.0 else 0.0)
+    tot = _reach(P, db, fp)
+    return -hx / ln, -hy / ln, 1.0 / ln, (D / tot if tot > 1e-9 else 0.0)
 
 
 # ----------------------------------------------------------------------------- the cloud deck (clouds.py)

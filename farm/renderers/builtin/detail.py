@@ -12,25 +12,34 @@ The displaced surface is S(x, y) = B(x, y) + m(x, y) · Σₖ aₖ wₖ nₖ(x, 
   ground, so the same on every cube face and in every frame (no swimming);
   λ₀ defaults to half the grid spacing, so every octave lies below it;
 - aₖ = amplitude · roughnessᵏ;
-- m the material factor: ``grass`` on gentle ground, ``rock`` on slopes above
-  the renderer's ``rock_slope``, ``snow`` above its snow line, times a slope
-  factor (½ on flat ground, 1 at the rock slope);
+- m the material factor, bilinear between its values at the cell's corners (so
+  continuous): ``grass`` on gentle ground, ``rock`` on slopes above the
+  renderer's ``rock_slope``, ``snow`` above its snow line, times a slope factor
+  (½ on flat ground, 1 at the rock slope), from each grid point's normal and height;
 - wₖ the distance fade: an octave fades out as the pixel footprint f (distance ×
-  radians per pixel) grows from λₖ/6 to λₖ/2 (no octave finer than two pixels
-  is drawn, so distant views do not alias). A camera without a footprint (the
-  per-pixel ray images) keeps every octave.
+  radians per pixel) grows from λₖ/8 to λₖ/3 (no octave finer than three pixels
+  is drawn, so distant views do not alias; beyond the distance where the first
+  octave is gone the plain caster walks the bilinear patch). A camera without a
+  footprint (the per-pixel ray images) keeps every octave.
 
 The maximum mip-map stays exact: every node's bound grows by the most the
-displacement can add (``reach``), hits are found in a cell by steps no longer
-than the surface's Lipschitz bound allows, then bisected onto S.
+displacement can add at the distance the ray enters it (``reach``), a cell is
+refined only where the ray comes within its own reach (its corners' m) of the
+patch, and there by steps no longer than the surface's Lipschitz bound allows
+— but at least a quarter of the finest octave drawn, so a dip narrower than
+that can be stepped over — then bisected onto S.
+
+Shadow rays see the undisplaced (bilinear) surface, from the point on or above
+it under the hit: the detail casts no shadows of its own; it shades through its
+normal (a facet turned from the sun is dark) and darkens its crevices a little.
 
 Example
 -------
 >>> d = Detail(amplitude=2.0)
 >>> d.validate()
 []
->>> round(d.reach(), 3)       # 2 m · (1 + ½ + ¼ + ⅛) · the largest material factor
-3.75
+>>> round(d.reach(), 3)       # 2 m · (1 + ½ + ¼) · the largest material factor
+3.5
 """
 from __future__ import annotations
 
@@ -55,7 +64,7 @@ class Detail:
 
     amplitude: float = field(default=2.0, metadata={"doc": "metres of displacement of the largest octave on rock (each finer octave is roughness times as high)"})
     wavelength: float | None = field(default=None, metadata={"doc": "wavelength in metres of the largest octave; null: half the grid spacing"})
-    octaves: int = field(default=4, metadata={"doc": "number of octaves (each half the wavelength of the one before)"})
+    octaves: int = field(default=3, metadata={"doc": "number of octaves (each half the wavelength of the one before)"})
     roughness: float = field(default=0.5, metadata={"doc": "amplitude ratio of one octave to the one before (0 to 1)"})
     rock: float = field(default=1.0, metadata={"doc": "amplitude factor on rock (slopes steeper than rock_slope)"})
     grass: float = field(default=0.35, metadata={"doc": "amplitude factor on gentle ground"})
