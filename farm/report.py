@@ -144,11 +144,15 @@ def write_report(root: str, path: str | None = None, *, size: int = 160, link: b
 
 
 # -- thumbnails -----------------------------------------------------------------------------------
+#: The tasks whose outputs are a job's frames (renders and their assemblies; not terrain, checks or deliverables).
+_FRAME_KINDS = ("render", "assemble")
+
+
 def _final_outputs(st: JobStatus) -> list[tuple[int | None, str]]:
     out = []
     for t in st.tasks:
-        if t.state != "done" or t.intermediate or t.kind == "terrain":
-            continue
+        if t.state != "done" or t.intermediate or t.kind not in _FRAME_KINDS:
+            continue  # a delivered image sequence holds the frames again: they are not more frames
         for o in t.outputs:
             if is_image_path(o.path):
                 out.append((t.frame, o.path))

@@ -654,3 +654,16 @@ def test_status_lists_task_kinds_in_the_order_a_job_makes_them():
 
     kinds = ["deliver", "qc", "render", "encode", "terrain", "assemble", "probe"]
     assert sorted(kinds, key=_kind_order) == ["terrain", "render", "assemble", "qc", "encode", "deliver", "probe"]
+
+
+def test_the_report_counts_frames_not_the_delivered_sequence_that_copies_them():
+    from types import SimpleNamespace as NS
+
+    from farm.report import _final_outputs
+
+    def task(id, kind, frame, paths):
+        return NS(id=id, kind=kind, frame=frame, state="done", intermediate=False, outputs=[NS(path=p) for p in paths])
+
+    st = NS(tasks=[task("render.0000.main", "render", 0, ["f.0000.png"]), task("render.0001.main", "render", 1, ["f.0001.png"]),
+                   task("deliver.show", "deliver", None, ["deliver/show/show.0000.png", "deliver/show/show.0001.png"])])
+    assert _final_outputs(st) == [(0, "f.0000.png"), (1, "f.0001.png")]
