@@ -137,6 +137,8 @@ def plan(spec: Spec) -> TaskGraph:
         shared = terrain_task(None, None)
         tasks.append(shared)
 
+    # the files a renderer reads besides the terrain (overlays, orthophoto, colour map): a changed one renders again
+    renderer_inputs = tuple(getattr(spec.render.renderer, "inputs", tuple)())
     cameras = frame_cameras(spec)
     clouds_at = _cloud_offsets(spec, cameras)
     for index, (frame, camera, key) in enumerate(cameras):
@@ -158,7 +160,7 @@ def plan(spec: Spec) -> TaskGraph:
                         "view": view.name, "sun": getattr(key, "sun", None), "passes": spec.render.passes,
                         **({"clouds": clouds_at[frame]} if frame in clouds_at else {}),
                         **(frame_qc if assembly is None else {})},
-                inputs=terrain.outputs, outputs=(out,), deps=(terrain.id,),
+                inputs=terrain.outputs + renderer_inputs, outputs=(out,), deps=(terrain.id,),
                 intermediate=assembly is not None, expect=(view.camera.width, view.camera.height), priority=prio,
             ))
             render_ids.append(tid)

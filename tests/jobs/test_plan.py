@@ -105,3 +105,26 @@ def test_morph_plans_one_terrain_per_frame(tmp_path):
         if t.kind == "render":
             assert t.deps == (f"terrain.{t.frame:04d}",)  # each frame's render needs only its own terrain
             assert t.inputs == (f"terrain/drift.{t.frame:04d}.exr",)
+
+
+def test_a_changed_overlay_file_changes_the_render_fingerprints(tmp_path):
+    # the renderer reads the overlay beside the terrain: editing the roads must render again on resume
+    import json
+
+    from farm import load_spec
+    from jobs.graph import fingerprints
+
+    roads = tmp_path / "roads.geojson"
+    line = {"type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": [[0, 0], [100, 100]]}}
+    roads.write_text(json.dumps({"type": "FeatureCollection", "features": [line]}))
+    (tmp_path / "job.yaml").write_text(
+        "name: t\noutput: out\nframes: 0\nterrain: {fbm: {seed: 1, size: 33, cell: 30, height: 300}}\n"
+        "camera: {keyframes: [{frame: 0, position: [400, 400, 900], pitch: -30}]}\n"
+        "view: {mono: {width: 16, height: 8}}\nrender: {overlays: [{path: roads.geojson}]}\n")
+    graph = plan(load_spec(str(tmp_path / "job.yaml")))
+    (render,) = [t for t in graph.tasks if t.kind == "render"]
+    assert str(roads) in render.inputs
+    before = fingerprints(graph)[render.id]
+    roads.write_text(json.dumps({"type": "FeatureCollection", "features": [line, line]}))
+    after = fingerprints(plan(load_spec(str(tmp_path / "job.yaml"))))[render.id]
+    assert before != after
