@@ -38,6 +38,35 @@ def _table(cls: type) -> list[str]:
     return rows
 
 
+def _dataclass_in(tp: typing.Any) -> tuple[type | None, str]:
+    """The dataclass a field holds (directly, optional, or as a list of them) and the key suffix ('' or '[]')."""
+    if dataclasses.is_dataclass(tp):
+        return tp, ""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin is tuple and args and (len(args) == 2 and args[1] is Ellipsis) and dataclasses.is_dataclass(args[0]):
+        return args[0], "[]"
+    inner = [a for a in args if a is not type(None)]
+    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)) and len(inner) == 1:
+        return _dataclass_in(inner[0])
+    return None, ""
+
+
+def _nested(cls: type, prefix: str, depth: int = 0) -> list[str]:
+    """A table for every dataclass-valued key of ``cls`` (``render.style.contours``, ``render.overlays[].style``)."""
+    out: list[str] = []
+    if depth > 4:
+        return out
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        sub, suffix = _dataclass_in(hints[f.name]) if f.init else (None, "")
+        if sub is None:
+            continue
+        key = f"{prefix}.{yaml_key(f)}{suffix}"
+        out.extend(["", f"#### `{key}`", "", _first_line(sub), ""] + _table(sub))
+        out.extend(_nested(sub, key, depth + 1))
+    return out
+
+
 def _first_line(cls: type) -> str:
     return (cls.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
 
@@ -71,6 +100,7 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
         out.extend(["", f"## {title}", "", intro])
         for name, cls in table.items():
             out.extend(["", f"### `{name}`", "", _first_line(cls), ""] + _table(cls))
+            out.extend(_nested(cls, name))
 
     out.extend(["", "## `frames`", "", "A frame range: `N`, `A-B` (inclusive), `A-BxS` (every S-th), `A-ByS` (the others), "
                 "comma-separated: `0-47`, `0-100x4`, `1,5,9-12`."])
@@ -90,6 +120,7 @@ def spec_reference(renderers: typing.Mapping[str, type]) -> str:
         produces = getattr(cls, "PASSES", None)
         can = ("Produces the passes " + ", ".join(f"`{p}`" for p in PASSES if p in produces) + ".") if produces else ""
         out.extend(["", f"### `engine: {name}`", "", " ".join(filter(None, [_first_line(cls), can])), ""] + _table(cls))
+        out.extend(_nested(cls, "render"))
     out.extend(["", "## `cluster`", "", _first_line(ClusterSection), ""] + _table(ClusterSection))
     for sub in (ClusterSection.__dataclass_fields__["local"], ClusterSection.__dataclass_fields__["jobqueue"]):
         cls = [a for a in typing.get_args(typing.get_type_hints(ClusterSection)[sub.name]) if a is not type(None)][0]
@@ -109,4 +140,5 @@ def _delivery(out: list[str]) -> None:
                 "`deliver/NAME.EXT`, a sequence to the folder `deliver/NAME/` (docs/delivery.md)."])
     for name, cls in DELIVERABLES.items():
         out.extend(["", f"### `deliver[].{name}`", "", _first_line(cls), ""] + _table(cls))
+        out.extend(_nested(cls, f"deliver[].{name}"))
     out.extend(["", "## `qc`", "", _first_line(QcSettings), ""] + _table(QcSettings))
