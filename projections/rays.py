@@ -302,17 +302,10 @@ def motion_camera(camera: Camera, poses) -> RayCamera:
 def shutter_poses(keys, frame: int, shutter: float, samples: int, method: str = "spline",
                   constant_speed: bool = False) -> tuple:
     """The rig's poses at :func:`shutter_times` around ``frame``, on the camera path through ``keys``
-    (``tgs.CameraKey``) as ``tgs.interpolate_path`` draws it — the path the frames themselves are on.
-
-    ``interpolate_path`` takes whole frames; the path's shape does not change when every key's frame and
-    every wanted time are scaled by one factor (the spline's knots and parameter scale together), so the
-    sub-frame times are asked for on keys 1024 times further apart.
-    """
+    (``tgs.CameraKey``) as ``tgs.interpolate_path`` draws it — the path the frames themselves are on
+    (``tgs.interpolate_subframes`` evaluates it at the fractional times)."""
     import tgs
 
-    scale = 1024
-    scaled = [replace(k, frame=k.frame * scale) for k in keys]
-    wanted = [int(round((frame + t) * scale)) for t in shutter_times(samples, shutter)]
-    path = tgs.interpolate_path(scaled, wanted, method=method, constant_speed=constant_speed)
+    path = tgs.interpolate_subframes(keys, frame, shutter_times(samples, shutter), method=method,
+                                     constant_speed=constant_speed)
     return tuple((tuple(float(v) for v in k.position), float(k.heading), float(k.pitch), float(k.bank)) for k in path)
-

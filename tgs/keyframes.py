@@ -41,7 +41,7 @@ from .script import read_script
 from .state import FrameState, state_warnings
 from .views import is_cube_view_script
 
-__all__ = ["CameraKey", "interpolate_path", "load_camera_path", "keys_from_states", "key_to_state",
+__all__ = ["CameraKey", "interpolate_path", "interpolate_subframes", "load_camera_path", "keys_from_states", "key_to_state",
            "tween_frames"]
 
 Vec3 = tuple[float, float, float]
@@ -165,6 +165,35 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
     >>> [k.position[0] for k in interpolate_path([a, b], range(5))]
     [0.0, 10.0, 20.0, 30.0, 40.0]
     """
+    frames = [int(f) for f in frames]
+    return _evaluate(keys, frames, np.array(frames, dtype=float), method, constant_speed)
+
+
+def interpolate_subframes(keys: Sequence[CameraKey], frame: int, offsets: Sequence[float], method: str = "spline",
+                          constant_speed: bool = False) -> list[CameraKey]:
+    """The camera at times ``frame + offset`` (fractions of a frame) on the path :func:`interpolate_path` draws.
+
+    For motion blur: the samples of one frame spread over its shutter. Each returned key has
+    ``frame = frame`` (the frame the times belong to); offset 0 gives exactly that frame's
+    :func:`interpolate_path` key. Times beyond the first or last key get the end key, as frames do.
+
+    Examples
+    --------
+    >>> a = CameraKey(frame=0, position=(0.0, 0.0, 0.0), heading=0.0)
+    >>> b = CameraKey(frame=4, position=(40.0, 0.0, 0.0), heading=40.0)
+    >>> [(k.position[0], k.heading) for k in interpolate_subframes([a, b], 2, [-0.25, 0.0, 0.5], "linear")]
+    [(17.5, 17.5), (20.0, 20.0), (25.0, 25.0)]
+    """
+    frame = int(frame)
+    times = np.array([frame + float(o) for o in offsets], dtype=float)
+    if not np.all(np.isfinite(times)):
+        raise TgsError(None, None, f"sub-frame offsets must be finite numbers, got {list(offsets)}")
+    return _evaluate(keys, [frame] * len(times), times, method, constant_speed)
+
+
+def _evaluate(keys: Sequence[CameraKey], frames: list[int], times: np.ndarray, method: str,
+              constant_speed: bool) -> list[CameraKey]:
+    """One key per time (``frames`` the frame numbers the keys get), interpolated between keyframes."""
     if method not in ("spline", "linear"):
         raise TgsError(None, None, f"interpolation method must be 'spline' or 'linear', got {method!r}")
     if not keys:
@@ -175,12 +204,11 @@ def interpolate_path(keys: Sequence[CameraKey], frames: Sequence[int], method: s
         if k.frame in by_frame:
             raise TgsError(None, None, f"two keyframes share frame {k.frame}")
         by_frame[k.frame] = k
-    frames = [int(f) for f in frames]
     if not frames:
         return []
     t = np.array([k.frame for k in keys], dtype=float)
     t0, t1 = t[0], t[-1]
-    ft = np.clip(np.array(frames, dtype=float), t0, t1)
+    ft = np.clip(times, t0, t1)
 
     for k in keys:
         _check_key(k)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tgs import CameraKey, TgsError, interpolate_path, load_camera_path, tween_frames
+from tgs import CameraKey, TgsError, interpolate_path, interpolate_subframes, load_camera_path, tween_frames
 from tgs.errors import TgsParseError
 
 SAMPLES = Path(__file__).resolve().parent / "data"  # copies of shared/samples/tgs
@@ -110,6 +110,32 @@ def test_constant_speed_equal_steps():
     steps = np.diff([k.position[0] for k in out])
     assert steps == pytest.approx([11.0] * 10, rel=1e-6)
     assert out[0] == keys[0] and out[10] == keys[2]
+
+
+def test_subframes_lie_on_the_spline_between_frames():
+    # x: 0, 10, 40 at frames 0, 2, 4; Catmull-Rom tangents 5, 10, 15 per frame. At t = 0.5 (s = 1/4 of the
+    # first segment, h = 2) the Hermite basis by hand: h10 = 0.140625, h01 = 0.15625, h11 = -0.046875, so
+    # x = 0.140625·2·5 + 0.15625·10 − 0.046875·2·10 = 2.03125
+    keys = [CameraKey(0, (0.0, 0.0, 0.0)), CameraKey(2, (10.0, 0.0, 0.0)), CameraKey(4, (40.0, 0.0, 0.0))]
+    out = interpolate_subframes(keys, 1, [-0.5, 0.0, 0.5])
+    assert out[0].position[0] == pytest.approx(2.03125, abs=1e-12)
+    assert all(k.frame == 1 for k in out)
+    assert out[1] == interpolate_path(keys, [1])[0]  # offset 0 is the frame itself, exactly
+    assert interpolate_subframes(keys, 2, [0.0])[0] == keys[1]  # on a keyframe: the key
+    # clamped beyond the ends, as frames are
+    assert interpolate_subframes(keys, 4, [0.25])[0].position == (40.0, 0.0, 0.0)
+
+
+def test_subframes_of_a_linear_pan_and_at_constant_speed():
+    a = CameraKey(0, (0.0, 0.0, 100.0), heading=350.0)
+    b = CameraKey(10, (100.0, 0.0, 100.0), heading=30.0)
+    for k, t in zip(interpolate_subframes([a, b], 5, [-0.25, 0.125, 0.375], method="linear"), (4.75, 5.125, 5.375)):
+        assert k.position[0] == pytest.approx(10.0 * t) and (k.heading - (350.0 + 4.0 * t) + 180) % 360 - 180 == pytest.approx(0)
+    keys = [CameraKey(0, (0.0, 0.0, 0.0)), CameraKey(2, (10.0, 0.0, 0.0)), CameraKey(10, (110.0, 0.0, 0.0))]
+    out = interpolate_subframes(keys, 3, [-0.5, 0.5], method="linear", constant_speed=True)
+    assert [k.position[0] for k in out] == pytest.approx([27.5, 38.5], rel=1e-6)  # 11 m per frame
+    with pytest.raises(TgsError):
+        interpolate_subframes(keys, 3, [float("nan")])
 
 
 def test_errors():
