@@ -83,10 +83,31 @@ def _is_metric(crs) -> bool:
 
 
 def _source_crs(header: Raster):
+    """The file's CRS as pyproj reads it; refused, naming the file, unless it is geographic or projected
+    (a local or engineering CRS has no place on the Earth, so nothing can reproject it)."""
     try:
-        return parse_crs(header.crs, "source_crs")
+        crs = parse_crs(header.crs, "source_crs")
     except TerrainParameterError as exc:
         raise TerrainFormatError(header.path, f"its CRS cannot be read: {exc.message}") from None
+    h = _horizontal(crs)
+    if not (h.is_geographic or h.is_projected):
+        raise TerrainFormatError(header.path, f"its CRS {h.name!r} is not tied to the Earth (a local or engineering "
+                                              "CRS, neither geographic nor projected), so it cannot be placed or "
+                                              "reprojected; give the CRS its coordinates are in (--source-crs or "
+                                              "source_crs:, e.g. EPSG:32617 or EPSG:4326)")
+    _check_transform(header, LONLAT)
+    return crs
+
+
+def _check_transform(header: Raster, dst: str) -> None:
+    """A pyproj transformer from the file's CRS to ``dst`` exists, or an error naming the file."""
+    from .georef import _transformer
+
+    try:
+        _transformer(header.crs, dst)
+    except TerrainParameterError as exc:
+        raise TerrainFormatError(header.path, f"its CRS cannot be taken to {dst}: {exc.message} (give the right "
+                                              "one: --source-crs or source_crs:)") from None
 
 
 def _transform_points(src: str, dst: str, x, y):
@@ -198,6 +219,7 @@ def plan_grid(header: Raster, src) -> Grid:
     """The output grid of ``src`` (a :class:`~terrain.geo.source.DemSource`) from its files' header."""
     crs_in = _source_crs(header)
     target = _target_crs(header, src, crs_in)
+    _check_transform(header, target)
     same = target == header.crs or parse_crs(target, "crs") == crs_in
     t = header.transform
     as_is = (same and t.b == 0 and t.d == 0 and t.a > 0 and t.e < 0 and math.isclose(t.a, -t.e, rel_tol=1e-9)

@@ -93,8 +93,17 @@ def parse_crs(text: str, what: str = "crs"):
 @functools.lru_cache(maxsize=32)
 def _transformer(src: str, dst: str):
     from pyproj import Transformer
+    from pyproj.exceptions import ProjError
 
-    return Transformer.from_crs(parse_crs(src), parse_crs(dst), always_xy=True)
+    try:
+        return Transformer.from_crs(parse_crs(src), parse_crs(dst), always_xy=True)
+    except ProjError as exc:  # e.g. a local (engineering) CRS, which no operation ties to the Earth
+        raise TerrainParameterError("crs", f"no transformation from {_short(src)} to {_short(dst)} ({exc}); both "
+                                           "must be geographic or projected CRSs on the Earth") from None
+
+
+def _short(text: str) -> str:
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def lonlat_to_local(georef: GeoRef, lon, lat) -> tuple[np.ndarray, np.ndarray]:

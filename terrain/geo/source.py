@@ -87,7 +87,7 @@ class DemSource:
     def settings_problems(self) -> list[tuple[str, str]]:
         """Problems with the settings alone (no file is read)."""
         from ..errors import TerrainError
-        from .dem import _is_metric
+        from .dem import _horizontal, _is_metric
         from .georef import parse_crs
 
         out: list[tuple[str, str]] = []
@@ -102,6 +102,9 @@ class DemSource:
             except TerrainError as exc:
                 out.append((name, exc.message))
                 continue
+            if name != "crs" and not (_horizontal(crs).is_geographic or _horizontal(crs).is_projected):
+                out.append((name, f"{value!r} is not tied to the Earth (neither geographic nor projected); "
+                                  "expected e.g. EPSG:4326 or EPSG:32617"))
             if name == "crs" and not _is_metric(crs):
                 out.append(("crs", f"{value!r} is not a projected CRS in metres; the terrain needs one (auto, utm, "
                                    "or e.g. EPSG:32617)"))

@@ -111,3 +111,28 @@ def test_a_real_process_exits_2_without_a_traceback(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr and "expected" not in out.stdout
     assert out.stderr.startswith("error: ") and "N36W085.hgt" in out.stderr and "1201 × 1201" in out.stderr
     assert not (tmp_path / "o.exr").exists()
+
+
+LOCAL_WKT = ('ENGCRS["Local site grid",EDATUM["Site datum"],CS[Cartesian,2],AXIS["easting (X)",east,'
+             'LENGTHUNIT["metre",1]],AXIS["northing (Y)",north,LENGTHUNIT["metre",1]]]')
+
+
+def test_a_dem_in_a_local_engineering_crs_is_refused_naming_the_file(tmp_path):
+    from rasterio.transform import from_origin
+
+    from terrain.geo import DemSource
+
+    tif = write_tif(tmp_path / "site.tif", np.arange(100, dtype=np.float32).reshape(10, 10),
+                    from_origin(0, 100, 10, 10), crs=LOCAL_WKT)
+    out = tmp_path / "out.exr"
+    for args in (("info", tif), ("convert", tif, out)):
+        r = run(*args)
+        assert r.exit_code == 2, r.output
+        assert "site.tif" in r.output and "not tied to the Earth" in r.output and "--source-crs" in r.output
+        assert "Traceback" not in r.output and not out.exists()
+    problems = DemSource(path=str(tif)).validate()
+    assert problems and problems[0][0] == "path" and "not tied to the Earth" in problems[0][1]
+    assert DemSource(path=str(tif), source_crs=LOCAL_WKT).settings_problems()[0][0] == "source_crs"
+    r = run("convert", tif, out, "--source-crs", "EPSG:32617")  # the user names the real CRS: it converts
+    assert r.exit_code == 0, r.output
+    assert read_exr(out).metadata["georef"].crs == "EPSG:32617"
