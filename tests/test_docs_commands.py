@@ -423,6 +423,7 @@ def _benchmark_help(name: str) -> tuple[int, str, str]:
 REDUCED = {
     "dome": {"frames": "0-1", "view": {"fisheye": {"size": 96, "face_size": 48, "aperture": 180, "tilt": 60,
                                                    "keep_faces": False}}},
+    "jacksboro": {"frames": "0-1", "view": {"mono": {"width": 96, "height": 54}}},
 }
 
 
@@ -513,6 +514,24 @@ def test_the_dome_example_reduced_assembles_masters_and_deletes_the_faces(tmp_pa
     out = _shell(_example("dome").command, work)
     assert out.returncode == 0, out.stdout + out.stderr
     _check_frames(work, "dome", range(2), (96, 96))
+
+
+def test_the_real_place_example_reduced_flies_over_the_reprojected_dem(tmp_path):
+    """README: `farm run examples/jacksboro.yaml` — a lon/lat DEM reprojected to UTM, features, tint, contours."""
+    import terrain
+
+    work = _workdir(tmp_path)
+    _reduce(work / "examples" / "jacksboro.yaml")
+    out = _shell(_example("jacksboro").command, work)
+    assert out.returncode == 0, out.stdout + out.stderr
+    _check_frames(work, "jacksboro", range(2), (54, 96))
+    job = work / "renders" / "jacksboro"
+    assert (job / "legend.png").is_file()
+    hf = terrain.read_heightfield(str(job / "terrain" / "jacksboro.exr"))
+    georef = hf.metadata["georef"]
+    assert "32616" in georef.crs or "zone 16N" in georef.crs, georef  # the centre, 84.25°W, lies in UTM zone 16
+    # 3″ cells at 36.6°N are about 74 m east-west and 93 m north-south: the finer one sets the spacing
+    assert 70.0 < hf.spacing < 80.0, hf.spacing
 
 
 def test_every_example_the_readme_names_exists():
