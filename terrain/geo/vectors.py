@@ -121,7 +121,7 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
     """The layers to read (all the file's layers when ``layer`` is None), after checking the file is what its
     extension says."""
     import pyogrio
-    from pyogrio.errors import DataSourceError
+    from pyogrio.errors import CRSError, DataLayerError, DataSourceError
 
     try:
         if driver == "GeoJSON":  # one layer; listing it would parse the whole file once more
@@ -130,7 +130,9 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
         else:
             names = [str(n) for n, _ in pyogrio.list_layers(path)]
             found = pyogrio.read_info(path, layer=names[0])["driver"] if names else None
-    except DataSourceError:
+    except CRSError as exc:
+        raise _unreadable_crs(path, kind, exc) from None
+    except (DataSourceError, DataLayerError):
         raise FeatureFileError(path, f"not a {kind} file (GDAL cannot open it as one); expected {kind} as its "
                                      f"extension says") from None
     if found != driver:
@@ -143,6 +145,13 @@ def _layers(path: str, driver: str, kind: str, layer: str | None) -> list[str]:
     if layer not in names:
         raise FeatureFileError(path, f"no layer {layer!r}; the file's layers: {', '.join(names) or '(none)'}")
     return [layer]
+
+
+def _unreadable_crs(path: str, kind: str, exc: Exception) -> FeatureFileError:
+    """GDAL found a CRS in the file (a Shapefile's .prj) but cannot parse it."""
+    what = "its .prj names" if kind == "Shapefile" else "it names"
+    return FeatureFileError(path, f"{what} a CRS GDAL cannot read ({str(exc).strip()[:160]}); expected a complete "
+                                  "CRS (WKT as GIS programs write it, or EPSG:…) so its coordinates can be placed")
 
 
 def _declared_crs(path: str, kind: str) -> str | None:
@@ -198,21 +207,25 @@ def _source_crs(path: str, file_crs: str | None, implied: str | None, kind: str)
 
 def _transformer(path: str, file_crs: str | None, implied: str | None, kind: str, georef: _GeoRefLike):
     from pyproj import CRS, Transformer
-    from pyproj.exceptions import CRSError
+    from pyproj.exceptions import CRSError, ProjError
 
     src = _source_crs(path, file_crs, implied, kind)
     try:
         dst = CRS.from_user_input(georef.crs)
     except CRSError as exc:
         raise FeatureFileError(path, f"the terrain's CRS {georef.crs!r} is unknown: {exc}") from None
-    return Transformer.from_crs(src, dst, always_xy=True)
+    try:
+        return Transformer.from_crs(src, dst, always_xy=True)
+    except ProjError as exc:
+        raise FeatureFileError(path, f"its CRS {src.name!r} cannot be taken to the terrain's {georef.crs} ({exc}); "
+                                     "expected a CRS PROJ can transform") from None
 
 
 def check_feature_file(path: str | os.PathLike, *, layer: str | None = None) -> None:
     """Raise :class:`~terrain.errors.FeatureFileError` if :func:`read_features` would refuse the file for
     its format, its layers or its CRS; reads headers only (no geometry), for a spec's validation."""
     import pyogrio
-    from pyogrio.errors import DataSourceError, DataLayerError
+    from pyogrio.errors import CRSError, DataLayerError, DataSourceError
 
     path = os.fspath(path)
     driver, kind, implied = _format(path)
@@ -221,6 +234,8 @@ def check_feature_file(path: str | os.PathLike, *, layer: str | None = None) -> 
     for name in _layers(path, driver, kind, layer):
         try:
             info = pyogrio.read_info(path, layer=name)
+        except CRSError as exc:
+            raise _unreadable_crs(path, kind, exc) from None
         except (DataSourceError, DataLayerError) as exc:
             raise FeatureFileError(path, f"layer {name!r} cannot be read: {exc}") from None
         if info.get("features", 1):
@@ -289,7 +304,7 @@ def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | 
     """
     import pyogrio.raw
     import shapely
-    from pyogrio.errors import DataSourceError, DataLayerError
+    from pyogrio.errors import CRSError, DataLayerError, DataSourceError
 
     path = os.fspath(path)
     driver, kind, implied = _format(path)
@@ -302,6 +317,8 @@ def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | 
     for name in _layers(path, driver, kind, layer):
         try:
             meta, _, wkb, field_data = pyogrio.raw.read(path, layer=name, force_2d=True, datetime_as_string=True)
+        except CRSError as exc:
+            raise _unreadable_crs(path, kind, exc) from None
         except (DataSourceError, DataLayerError) as exc:
             raise FeatureFileError(path, f"layer {name!r} cannot be read: {exc}") from None
         if wkb is None or len(wkb) == 0:

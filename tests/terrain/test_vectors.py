@@ -387,3 +387,17 @@ def test_overlay_validation_reads_the_headers_as_the_reader_checks_them(tmp_path
     (tmp_path / "r.prj").unlink()
     (field, message), = Overlay(path=str(shp)).validate()
     assert field == "path" and "r.shp: the Shapefile file has no CRS" in message
+
+
+def test_a_shapefile_whose_prj_gdal_cannot_parse_is_a_feature_file_error(tmp_path):
+    from terrain.geo.vectors import check_feature_file
+
+    shp = write_layer(tmp_path / "roads.shp", [shapely.LineString([(0, 0), (1, 1)])], {}, "EPSG:4326",
+                      "ESRI Shapefile", "LineString")
+    for prj in ("GEOGCS[", 'PROJCS["UTM",GEOGCS["WGS 84"],PROJECTION["Transverse_Mercator"]]'):  # truncated, no datum
+        (tmp_path / "roads.prj").write_text(prj)
+        for call in (lambda: read_features(shp, GEO), lambda: check_feature_file(shp)):
+            with pytest.raises(FeatureFileError, match=r"roads\.shp: its \.prj names a CRS GDAL cannot read"):
+                call()
+        (field, message), = Overlay(path=str(shp)).validate()
+        assert field == "path" and "its .prj names a CRS GDAL cannot read" in message
