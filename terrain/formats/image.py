@@ -5,9 +5,12 @@ Images store the north edge first, so rows are flipped on the way in and out
 
 - **EXR**: one float32 channel ``Y`` in metres, exact; no-data is NaN; spacing
   and origin in the header attributes ``tgsfarm:spacing``, ``tgsfarm:origin_x``,
-  ``tgsfarm:origin_y``. A geo-referenced terrain (``metadata["georef"]``, see
-  terrain.geo) keeps it as ``tgsfarm:georef`` (JSON text), and its filled voids
-  (``metadata["filled"]``) as a second channel ``filled`` (1 where filled).
+  ``tgsfarm:origin_y`` (floats, which EXR keeps to float32 only: 74.6 reads back as
+  74.5999984741211) and exactly in ``tgsfarm:geometry``, JSON text
+  ``{"spacing": s, "origin": [x, y]}`` (read first; files without it read the floats).
+  A geo-referenced terrain (``metadata["georef"]``, see terrain.geo) keeps it as
+  ``tgsfarm:georef`` (JSON text), and its filled voids (``metadata["filled"]``) as a
+  second channel ``filled`` (1 where filled).
 - **PNG / TIFF**: one 16-bit channel; the height range, spacing and origin are a
   JSON object in the ImageDescription (PNG ``Description`` text chunk, TIFF tag
   270). Value v stands for ``lo + v/65535·(hi − lo)``, so heights come back within
@@ -103,6 +106,21 @@ def _geometry(meta: dict, path: str) -> tuple[float, tuple[float, float]]:
     return spacing, origin  # type: ignore[return-value]
 
 
+def _exact_geometry(m: dict, path: str) -> dict | None:
+    """Spacing and origin from the exact ``tgsfarm:geometry`` text, or None for a file written without it."""
+    text = m.get(f"{_KEY}:geometry")
+    if text is None:
+        return None
+    try:
+        data = json.loads(str(text))
+    except ValueError:
+        raise TerrainFormatError(path, f"bad {_KEY}:geometry attribute: not JSON ({str(text)[:80]!r})") from None
+    if not isinstance(data, dict) or "spacing" not in data or "origin" not in data:
+        raise TerrainFormatError(path, f"bad {_KEY}:geometry attribute: expected "
+                                       f'{{"spacing": s, "origin": [x, y]}}, got {str(text)[:80]!r}')
+    return {"spacing": data["spacing"], "origin": data["origin"]}
+
+
 def read_exr(path: str | os.PathLike) -> Heightfield:
     """Read a float EXR heightfield: channel Y, else Z, height, R, else the first.
 
@@ -116,7 +134,8 @@ def read_exr(path: str | os.PathLike) -> Heightfield:
     pick = next((names.index(n) for n in ("y", "z", "height", "r") if n in names), 0)
     z = _first_channel(path, img.pixels[..., pick:pick + 1])[::-1].astype(np.float32)
     m = img.metadata
-    meta = {"spacing": m.get(f"{_KEY}:spacing", 30.0), "origin": (m.get(f"{_KEY}:origin_x", 0.0), m.get(f"{_KEY}:origin_y", 0.0))}
+    meta = _exact_geometry(m, path) or {"spacing": m.get(f"{_KEY}:spacing", 30.0),
+                                        "origin": (m.get(f"{_KEY}:origin_x", 0.0), m.get(f"{_KEY}:origin_y", 0.0))}
     meta.update(read_sidecar(path))
     sp, origin = _geometry(meta, path)
     nan = np.isnan(z)
@@ -141,7 +160,9 @@ def write_exr(path: str | os.PathLike, hf: Heightfield) -> None:
     z = hf.heights.astype(np.float32)
     if hf.nodata is not None:
         z = np.where(hf.nodata, np.float32(np.nan), z)
-    meta = {f"{_KEY}:spacing": float(hf.spacing), f"{_KEY}:origin_x": float(hf.origin[0]), f"{_KEY}:origin_y": float(hf.origin[1])}
+    spacing, ox, oy = float(hf.spacing), float(hf.origin[0]), float(hf.origin[1])
+    meta = {f"{_KEY}:spacing": spacing, f"{_KEY}:origin_x": ox, f"{_KEY}:origin_y": oy,  # float32 in the file
+            f"{_KEY}:geometry": json.dumps({"spacing": spacing, "origin": [ox, oy]})}  # exact (repr digits)
     georef = hf.metadata.get("georef")
     if georef is not None:
         meta[f"{_KEY}:georef"] = json.dumps(georef.to_json())
