@@ -826,7 +826,8 @@ def test_renderers_passes_example_validates_and_its_refusal_reads_as_shown(tmp_p
     from farm.cli import cli
 
     spec = tmp_path / "job.yaml"
-    spec.write_text(_dome_spec(_blocks("docs/renderers.md", "yaml")[0]), encoding="utf-8")
+    passes_block = next(b for b in _blocks("docs/renderers.md", "yaml") if "passes:" in b)
+    spec.write_text(_dome_spec(passes_block), encoding="utf-8")
     res = CliRunner().invoke(cli, ["validate", str(spec)])
     assert res.exit_code == 0, res.output
     shown = next(b for b in _blocks("docs/renderers.md", "") if b.startswith("render.passes:")).strip()
@@ -836,6 +837,17 @@ def test_renderers_passes_example_validates_and_its_refusal_reads_as_shown(tmp_p
     res = CliRunner().invoke(cli, ["validate", str(spec)])
     assert res.exit_code == 2
     assert shown.replace("(job.yaml:14)", f"({spec}:14)") in res.output.splitlines(), res.output
+
+
+def test_renderers_drawing_example_is_the_jacksboro_examples():
+    """docs/renderers.md's styles-and-overlays block is what examples/jacksboro.yaml renders with."""
+    shown = yaml.safe_load(next(b for b in _blocks("docs/renderers.md", "yaml") if "overlays:" in b))["render"]
+    example = yaml.safe_load((ROOT / "examples" / "jacksboro.yaml").read_text(encoding="utf-8"))["render"]
+    assert shown["style"] == example["style"]
+    (overlay,) = shown["overlays"]
+    (used,) = example["overlays"]
+    assert overlay["path"] == used["path"] and overlay["style"].items() <= {**used["style"], "colours": overlay["style"]["colours"]}.items()
+    assert overlay["style"]["colours"].items() <= used["style"]["colours"].items()
 
 
 def test_make_figures_draws_the_conventions_figure(tmp_path):
