@@ -195,6 +195,8 @@ RENDER_OPTIONS: list[typing.Callable[[Path], dict]] = [
     lambda tmp: {"style": {"mesh": {"draw": "wireframe", "level": 2}}, "show_filled": True},
     lambda tmp: {"style": {"mesh": {"draw": "flat", "level": 2}}},
     lambda tmp: {"overlays": [{"path": _features_gpkg(tmp), "style": {"label": "name", "width": 2.0}}]},
+    lambda tmp: {"detail": {"amplitude": 3.0}},  # sub-cell detail (farm/renderers/builtin/detail.py)
+    lambda tmp: {"clouds": {"coverage": 0.5, "height": 600.0, "scale": 300.0}},  # a cloud deck (clouds.py)
 ]
 
 
