@@ -865,12 +865,14 @@ def _spec_reference() -> dict[tuple[str, str], str]:
     table: dict[tuple[str, str], str] = {}
     section = ""
     for line in (ROOT / "docs" / "spec.md").read_text(encoding="utf-8").splitlines():
-        m = re.match(r"#{2,3} `([^`]+)`", line)
+        m = re.match(r"#{2,4} `([^`]+)`", line)
         if m:
             section = m.group(1)
         m = re.match(r"\| `(\w+)` \| [^|]* \| `([^`]*)` \|", line)
         if m:
             table[(section, m.group(1))] = m.group(2)
+            if section.startswith("engine: "):  # an engine's settings are keys of render: itself
+                table.setdefault(("render", m.group(1)), m.group(2))
         elif section == "render" and not line.startswith(("#", "|")):  # engine, format, passes: in its prose
             table.update({("render", k): "" for k in re.findall(r"`(\w+)` (?:picks|is one of|lists)", line)})
     return table
