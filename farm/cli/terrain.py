@@ -348,7 +348,7 @@ def mill(src, out, stock, exaggeration, base, tool_radius, rough_tool_radius, st
 def _engrave_lines(src: str, hf, paths, layer):
     """The lines (and polygon rings) of the --engrave files, in the terrain's metres."""
     from terrain.errors import FeatureFileError
-    from terrain.geo.vectors import read_features
+    from terrain.geo.vectors import off_terrain, read_features
 
     georef = hf.metadata.get("georef")
     if georef is None:
@@ -361,6 +361,9 @@ def _engrave_lines(src: str, hf, paths, layer):
         found = [l.xy for l in features.lines] + [r for p in features.polygons for r in p.xy]
         if not found:
             raise FeatureFileError(path, "no lines or polygons to engrave (points only?); expected a line or polygon")
+        off = off_terrain(features, hf.extent, georef)
+        if off:  # engraving nothing is not a success
+            raise FeatureFileError(path, off.removeprefix(f"{path}: "))
         lines += found
     return lines
 

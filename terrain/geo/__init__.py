@@ -21,7 +21,8 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "readers": ("Raster", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic"),
     "dem": ("Grid", "DemInfo", "read_dem", "load_dem", "plan_grid", "dem_info"),
     "source": ("DemSource",),
-    "vectors": ("Features", "Line", "Polygon", "Point", "read_features", "check_feature_file", "FEATURE_FORMATS"),
+    "vectors": ("Features", "Line", "Polygon", "Point", "read_features", "check_feature_file", "FEATURE_FORMATS",
+                "off_terrain"),
     "features": ("FeatureStyle", "Overlay", "SegmentSet", "PointLabel", "segments", "polygon_mask", "point_labels"),
 }
 _HOME = {name: module for module, names in _EXPORTS.items() for name in names}

@@ -34,7 +34,8 @@ import numpy as np
 
 from ..errors import FeatureFileError
 
-__all__ = ["Line", "Polygon", "Point", "Features", "read_features", "check_feature_file", "FEATURE_FORMATS"]
+__all__ = ["Line", "Polygon", "Point", "Features", "read_features", "check_feature_file", "FEATURE_FORMATS",
+           "off_terrain"]
 
 #: extension → (GDAL/OGR driver, the format's name in messages, the CRS its standard fixes or None)
 FEATURE_FORMATS: dict[str, tuple[str, str, str | None]] = {
@@ -350,3 +351,58 @@ def read_features(path: str | os.PathLike, georef: _GeoRefLike, *, layer: str | 
                     rings = [part.exterior, *part.interiors]
                     polygons.append(Polygon(tuple(shapely.get_coordinates(r) for r in rings), props))
     return Features(tuple(lines), tuple(polygons), tuple(points), path)
+
+
+def _arrays(features: Features) -> list[np.ndarray]:
+    return [l.xy for l in features.lines] + [p.xy[0] for p in features.polygons] + [p.xy for p in features.points]
+
+
+def _touches(a: np.ndarray, extent) -> bool:
+    x0, y0, x1, y1 = extent
+    return bool(a[:, 0].max() >= x0 and a[:, 0].min() <= x1 and a[:, 1].max() >= y0 and a[:, 1].min() <= y1)
+
+
+def _box_text(box, georef, xy: np.ndarray | None = None) -> str:
+    """A local box in metres and, with a georef, the longitudes and latitudes of ``xy`` (the box's corners
+    by default)."""
+    x0, y0, x1, y1 = box
+    text = f"x {x0:.0f}..{x1:.0f} m, y {y0:.0f}..{y1:.0f} m"
+    if georef is None:
+        return text
+    from .georef import local_to_lonlat
+
+    if xy is None:
+        xy = np.array([[x0, y0], [x1, y0], [x0, y1], [x1, y1]])
+    with np.errstate(all="ignore"):
+        lon, lat = local_to_lonlat(georef, xy[:, 0], xy[:, 1])
+    if np.isfinite(lon).all() and np.isfinite(lat).all():
+        text += f" (longitude {lon.min():.4f}..{lon.max():.4f}, latitude {lat.min():.4f}..{lat.max():.4f})"
+    return text
+
+
+def off_terrain(features: Features, extent: tuple[float, float, float, float], georef=None) -> str | None:
+    """Why none of ``features`` lies on a terrain whose ``extent`` is (x0, y0, x1, y1) local metres — a message
+    naming the file and both extents, suggesting swapped longitude/latitude when swapping them would put the
+    features on it — or None when at least one feature touches it (or there are none)."""
+    arrays = _arrays(features)
+    box = features.bounds()
+    if box is None:
+        return None
+    if _touches(np.array([[box[0], box[1]], [box[2], box[3]]]), extent):
+        if any(_touches(a, extent) for a in arrays):  # the first few usually; a feature's box counts as touching
+            return None
+    where = features.source or "the feature file"
+    xy = np.concatenate(arrays)
+    message = (f"{where}: none of its features lies on the terrain: they span {_box_text(box, georef, xy)}, the "
+               f"terrain {_box_text(extent, georef)}; expected coordinates on the terrain (is the file's CRS right?)")
+    if georef is not None:
+        from .georef import local_to_lonlat, lonlat_to_local
+
+        with np.errstate(all="ignore"):
+            lon, lat = local_to_lonlat(georef, xy[:, 0], xy[:, 1])
+            sx, sy = lonlat_to_local(georef, lat, lon) if (np.abs(lon) <= 90).all() else (None, None)
+        if sx is not None and np.isfinite(sx).all() and np.isfinite(sy).all() \
+                and _touches(np.column_stack([sx, sy]), extent):
+            message += ("; with longitude and latitude swapped they would lie on it: the file gives them as "
+                        "[latitude, longitude], where GeoJSON (RFC 7946) wants [longitude, latitude]")
+    return message

@@ -254,6 +254,10 @@ def test_cli_bad_engraving_input_exits_2_and_writes_nothing(tmp_path):
     pyogrio.raw.write(str(badprj), np.array(shapely.to_wkb([shapely.LineString([(0, 0), (1, 1)])]), dtype=object), [],
                       [], driver="ESRI Shapefile", geometry_type="LineString", crs="EPSG:4326")
     (tmp_path / "rivers.prj").write_text("GEOGCS[")  # truncated: GDAL cannot parse it
+    swapped = tmp_path / "swapped.geojson"  # [lat, lon]: the commonest GeoJSON mistake
+    swapped.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {}, "geometry": {"type": "LineString",
+                                                           "coordinates": [[36.6, -84.3], [36.62, -84.2]]}}]}))
     points = tmp_path / "peaks.geojson"
     points.write_text(json.dumps({"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [-84.2, 36.6]}}]}))
@@ -262,6 +266,7 @@ def test_cli_bad_engraving_input_exits_2_and_writes_nothing(tmp_path):
         ((tif, out, "--engrave", fake), "roads.geojson: not a GeoJSON file"),
         ((tif, out, "--engrave", nocrs), "roads.shp: the Shapefile file has no CRS"),
         ((tif, out, "--engrave", badprj), "rivers.shp: its .prj names a CRS GDAL cannot read"),
+        ((tif, out, "--engrave", swapped), "swapped.geojson: none of its features lies on the terrain"),
         ((tif, out, "--engrave", points), "peaks.geojson: no lines or polygons to engrave"),
         ((tif, out, "--engrave", tmp_path / "roads.kml"), "roads.kml: unknown feature file extension"),
         ((tif, out, "--engrave", geo, "--engrave-depth", "9"), "engrave-depth: 9 mm is deeper than the V-bit's"),

@@ -401,3 +401,56 @@ def test_a_shapefile_whose_prj_gdal_cannot_parse_is_a_feature_file_error(tmp_pat
                 call()
         (field, message), = Overlay(path=str(shp)).validate()
         assert field == "path" and "its .prj names a CRS GDAL cannot read" in message
+
+
+#: the terrain of examples/data/jacksboro.tif (UTM 16N), which the road and the lake lie on
+JACKSBORO = GeoRef("EPSG:32616", (731900.6, 4037501.2))
+JACKSBORO_EXTENT = (0.0, 0.0, 28944.8, 30809.8)
+
+
+def _swapped(coords):
+    return [c[::-1] for c in coords]
+
+
+def test_features_off_the_terrain_are_named_with_both_extents_and_swapped_axes_suggested(tmp_path):
+    from terrain.geo.vectors import off_terrain
+
+    extent = JACKSBORO_EXTENT
+    ok = read_features(write_geojson(tmp_path / "ok.geojson", [({"type": "LineString", "coordinates": ROAD}, {})]), JACKSBORO)
+    assert _touches_on(ok, extent) and off_terrain(ok, extent, JACKSBORO) is None
+    swapped = read_features(write_geojson(tmp_path / "swapped.geojson", [
+        ({"type": "LineString", "coordinates": _swapped(ROAD)}, {})]), JACKSBORO)
+    message = off_terrain(swapped, extent, JACKSBORO)
+    assert message.startswith(f"{tmp_path / 'swapped.geojson'}: none of its features lies on the terrain")
+    assert "the terrain x 0..28945 m, y 0..30810 m (longitude -84.4123..-84.0792" in message
+    assert "longitude 36.5000..36.5100, latitude -84.3000..-84.2500" in message  # where the file's numbers put them
+    assert "with longitude and latitude swapped they would lie on it" in message
+    elsewhere = read_features(write_geojson(tmp_path / "far.geojson", [  # in Australia: no swap puts it on the terrain
+        ({"type": "LineString", "coordinates": [[-84.3, 30.0], [-84.2, 30.1]]}, {})]), JACKSBORO)
+    message = off_terrain(elsewhere, extent, JACKSBORO)
+    assert "none of its features lies on the terrain" in message and "swapped" not in message
+    # one feature of several on the terrain is enough
+    both = read_features(write_geojson(tmp_path / "both.geojson", [
+        ({"type": "LineString", "coordinates": [[-84.3, 30.0], [-84.2, 30.1]]}, {}),
+        ({"type": "Point", "coordinates": ROAD[0]}, {})]), JACKSBORO)
+    assert off_terrain(both, extent, JACKSBORO) is None
+
+
+def _touches_on(features, extent):
+    xy = features.lines[0].xy
+    return (xy[:, 0] >= extent[0]).all() and (xy[:, 0] <= extent[2]).all() and (xy[:, 1] >= extent[1]).all()
+
+
+def test_a_render_of_an_overlay_off_the_terrain_fails_without_retry(tmp_path):
+    from farm.renderers.builtin.drawings import drawings_for
+    from farm.renderers.builtin.settings import BuiltinRenderer
+    from farm.renderers.errors import RenderError
+    from terrain import Heightfield
+
+    path = write_geojson(tmp_path / "roads.geojson", [({"type": "LineString", "coordinates": _swapped(ROAD)}, {})])
+    hf = Heightfield(np.zeros((31, 30), np.float32), 1000.0, (0.0, 0.0), None, {"georef": JACKSBORO})
+    with pytest.raises(RenderError, match=r"roads\.geojson: none of its features lies on the terrain.*swapped") as info:
+        drawings_for(hf, BuiltinRenderer(overlays=(Overlay(str(path)),)))
+    assert info.value.retryable is False
+    path.write_text(path.read_text().replace("36.5, -84.3", "-84.3, 36.5"))  # one point back on the terrain
+    assert len(drawings_for(hf, BuiltinRenderer(overlays=(Overlay(str(path)),))).segments) == 2

@@ -16,6 +16,7 @@ import numpy as np
 
 from terrain.errors import TerrainError
 from terrain.geo.features import PointLabel, SegmentSet, point_labels, polygon_mask, segments, srgb_to_linear
+from terrain.geo.vectors import off_terrain
 from terrain.heightfield import Heightfield
 
 from ..errors import RenderError
@@ -69,6 +70,9 @@ def drawings_for(hf: Heightfield, settings: BuiltinRenderer) -> Drawings:
     for overlay in settings.overlays:
         try:
             features = overlay.read(georef if georef is not None else _own_frame(overlay))
+            off = off_terrain(features, hf.extent, georef) if georef is not None else None
+            if off:  # a wrong CRS or swapped lon/lat: drawing nothing is not what was asked
+                raise RenderError(f"cannot draw the overlay: {off}", path=overlay.path)
             sets.append(segments(features, overlay.style))
             labels += point_labels(features, overlay.style)
             fill = (polygon_mask(features, overlay.style, hf.shape, float(hf.spacing), hf.origin, supersample=2)
