@@ -8,6 +8,7 @@ while others are still rendering.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Sequence
 
 from projections import Camera
@@ -20,6 +21,15 @@ __all__ = ["plan", "camera_path", "frame_cameras"]
 
 def camera_path(spec: Spec) -> list:
     """One ``tgs.CameraKey`` per frame of the spec (interpolated between keyframes)."""
+    import tgs
+
+    cam = spec.camera
+    return list(tgs.interpolate_path(_path_keys(spec), spec.frames, method=cam.interpolation,
+                                     constant_speed=cam.constant_speed))
+
+
+def _path_keys(spec: Spec) -> list:
+    """The camera path's keyframes (``tgs.CameraKey``, terrain metres): the script's or the spec's own."""
     import tgs
 
     cam = spec.camera
@@ -38,7 +48,32 @@ def camera_path(spec: Spec) -> list:
             )
             for k, position in zip(cam.keyframes, positions)
         ]
-    return list(tgs.interpolate_path(keys, spec.frames, method=cam.interpolation, constant_speed=cam.constant_speed))
+    return keys
+
+
+def _shutter_views(spec: Spec, keys: list, frame: int, camera: Camera, views) -> tuple:
+    """The rig's views with motion blur (``render.shutter`` of a renderer with samples across it): each view's
+    camera carries its poses at the samples' times (``projections.rays.shutter_times``) on the keyframe
+    path, found by building the rig's views from the rig's camera at each time, so every eye and face moves as
+    the rig does. A view that does not move keeps its plain camera (it renders as without blur)."""
+    import tgs
+    from projections.rays import motion_camera, shutter_times
+
+    settings = spec.render.renderer
+    shutter, samples = float(getattr(settings, "shutter", 0.0) or 0.0), int(getattr(settings, "samples", 1))
+    if shutter <= 0.0 or samples < 2:
+        return views
+    cam = spec.camera
+    at = tgs.interpolate_subframes(keys, frame, shutter_times(samples, shutter), method=cam.interpolation,
+                                   constant_speed=cam.constant_speed)
+    rigs = [spec.view.rig.views(camera.replace(position=tuple(k.position), heading=k.heading, pitch=k.pitch,
+                                               bank=k.bank)) for k in at]
+    out = []
+    for i, view in enumerate(views):
+        poses = [(r[i].camera.position, r[i].camera.heading, r[i].camera.pitch, r[i].camera.bank) for r in rigs]
+        moving = motion_camera(view.camera, poses)
+        out.append(view if not moving.motion else replace(view, camera=moving))
+    return tuple(out)
 
 
 def _keyframe_positions(spec: Spec) -> list[tuple[float, float, float]]:
@@ -141,11 +176,14 @@ def plan(spec: Spec) -> TaskGraph:
     renderer_inputs = tuple(getattr(spec.render.renderer, "inputs", tuple)())
     cameras = frame_cameras(spec)
     clouds_at = _cloud_offsets(spec, cameras)
+    keys = _path_keys(spec) if getattr(spec.render.renderer, "shutter", 0.0) else None  # for motion blur
     for index, (frame, camera, key) in enumerate(cameras):
         terrain = terrain_task(index, frame) if spec.terrain.per_frame else shared
         if spec.terrain.per_frame:
             tasks.append(terrain)
         views = rig.views(camera)
+        if keys is not None:
+            views = _shutter_views(spec, keys, frame, camera, views)
         render_ids, render_outs = [], []
         for view in views:
             if assembly is None:

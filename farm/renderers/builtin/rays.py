@@ -243,17 +243,26 @@ def world_ray_field(camera, rows, cols) -> tuple[np.ndarray, np.ndarray, np.ndar
     return inside.reshape(shape), o.reshape(shape + (3,)), d.reshape(shape + (3,))
 
 
-def render_ray_camera(prep, camera, settings, sun=None, offsets=None) -> dict[str, np.ndarray]:
+def _pixel_angle(rays) -> float:
+    """Radians per pixel at the image's centre (sizes drawn lines' footprints, as the pinhole loop's)."""
+    w = rays.eye_shape[1]
+    if rays.lens == "pinhole":
+        return 2.0 * math.tan(math.radians(rays.fov) / 2.0) / w
+    return (math.radians(rays.aperture) if rays.lens == "fisheye" else 2.0 * math.pi) / w
+
+
+def render_ray_camera(prep, camera, settings, sun=None, offsets=None, clouds=None) -> dict[str, np.ndarray]:
     """``render_heightfield`` for a :class:`projections.rays.RayCamera`: its passes, plus ``inside``
     (the share of each pixel inside the image: a fisheye's circle; 1 elsewhere).
 
     A camera with ``motion`` (poses over the shutter, :func:`projections.rays.motion_camera`) traces
     sample q from pose q mod len(motion) — pose 0 is the camera's own, so depth and normals are the
-    frame's — and every pixel takes every sample (motion blur)."""
+    frame's — and every pixel takes every sample (motion blur). ``clouds``: the deck's position this frame,
+    as ``render_heightfield``'s."""
     from . import renderer as RD
     from .renderer import sample_offsets
 
-    P, sky, cmap, wmask = RD._params(settings, prep.hf, sun)
+    P, sky, cmap, wmask = RD._params(settings, prep.hf, sun, pixel_angle=_pixel_angle(camera.rays), clouds=clouds)
     acc = prep.accel
     offs = sample_offsets(settings.samples) if offsets is None else np.ascontiguousarray(offsets, np.float64).reshape(-1, 2)
     w, h = camera.width, camera.height

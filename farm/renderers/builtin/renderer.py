@@ -393,7 +393,7 @@ def render_heightfield(
     if getattr(camera, "rays", None) is not None:  # per-pixel rays (ODS, projections.rays): rays.py
         from .rays import render_ray_camera
 
-        return render_ray_camera(prep, camera, settings, sun, offsets)
+        return render_ray_camera(prep, camera, settings, sun, offsets, clouds)
     w, h = camera.width, camera.height
     tan_half = math.tan(math.radians(camera.fov) / 2.0)
     drawings = drawings_for(prep.hf, settings) if drawings is None else drawings

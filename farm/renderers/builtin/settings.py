@@ -46,6 +46,7 @@ class BuiltinRenderer:
     samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
     adaptive: bool = field(default=True, metadata={"doc": "trace the extra samples only where a pixel differs from its neighbours (edges, silhouettes, texture)"})
     contrast: float = field(default=0.02, metadata={"doc": "with adaptive sampling: the tone difference (about display units) that counts as an edge"})
+    shutter: float = field(default=0.0, metadata={"doc": "motion blur: the time the shutter is open, a fraction of the frame interval (0 to 1, centred on the frame); each of a pixel's samples sees the camera at its own time on the keyframe path, so it needs samples >= 2 (8 or more for a smooth streak); 0: no blur"})
     sun_heading: float = field(default=150.0, metadata={"doc": "direction the sunlight comes from, degrees clockwise from north"})
     sun_elevation: float = field(default=30.0, metadata={"doc": "sun's height above the horizon in degrees (a script's SunDir overrides both)"})
     sun_intensity: float = field(default=2.2, metadata={"doc": "brightness of a white surface facing the sun (linear units)"})
@@ -79,6 +80,17 @@ class BuiltinRenderer:
             problems.append(("contrast", f"expected a non-negative tone difference, got {self.contrast}"))
         if not 1 <= self.samples <= 256:
             problems.append(("samples", f"expected 1 to 256 samples per pixel, got {self.samples}"))
+        if not 0.0 <= self.shutter <= 1.0:
+            problems.append(("shutter", f"expected a fraction of the frame interval from 0 to 1, got {self.shutter}"))
+        elif self.shutter > 0.0 and self.samples < 2:  # each sample is one time across the shutter
+            problems.append(("shutter", f"motion blur spreads a pixel's samples over the shutter: it needs samples "
+                                        f">= 2 (8 or more for a smooth streak), got samples {self.samples}"))
+        elif self.shutter > 0.0 and self.earth_curvature:
+            problems.append(("shutter", "motion blur traces per-pixel rays, which do not curve the ground yet: "
+                                        "give shutter 0 or earth_curvature false"))
+        elif self.shutter > 0.0 and any(getattr(getattr(o, "style", None), "label", None) for o in self.overlays):
+            problems.append(("shutter", "motion blur traces per-pixel rays, which do not draw point labels yet: "
+                                        "give shutter 0 or overlays without style.label"))
         if not -90.0 <= self.sun_elevation <= 90.0:
             problems.append(("sun_elevation", f"expected -90 to 90 degrees, got {self.sun_elevation}"))
         for name in ("sun_intensity", "exposure"):
