@@ -168,7 +168,8 @@ def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resam
         options["spacing"] = spacing
     if height_range is not None:
         options["height_range"] = height_range
-    c = convert_file(src, dst, nodata_fill=fill_nodata, **options)
+    c = convert_file(src, dst, nodata_fill=fill_nodata, check=_not_lonlat(src) if spacing is None else None,
+                     **options)
     for lost in c.losses:
         click.echo(f"warning: {dst}: not kept: {lost}", err=True)
     ny, nx = c.shape
@@ -176,6 +177,23 @@ def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resam
     click.echo(f"{src} ({c.src_format}) → {dst} ({c.dst_format}): {nx} x {ny} points, {c.spacing:g} m apart, "
                f"heights {lo:.3f} .. {hi:.3f} m; largest change {c.largest_change:.4g} m "
                f"({format_for(dst).quantisation})")
+
+
+def _not_lonlat(path: str):
+    """For an .asc or XYZ file without a CRS: refuse a grid that looks like one in degrees (docs/terrain-geo.md:
+    a DEM in degrees is never treated as square metres)."""
+    if os.path.splitext(path)[1].lower() not in (".asc", ".xyz", ".csv", ".txt"):
+        return None
+
+    def check(hf) -> None:
+        from terrain.errors import TerrainFormatError
+        from terrain.geo.readers import lonlat_problem
+
+        problem = lonlat_problem(path, hf)
+        if problem:
+            raise TerrainFormatError(path, problem)
+
+    return check
 
 
 def _convert_dem(src: list[str], dst: str, spacing, fill_nodata, geo: dict) -> None:

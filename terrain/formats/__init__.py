@@ -213,12 +213,13 @@ class Conversion:
 
 
 def convert(src: str | os.PathLike, dst: str | os.PathLike, *, nodata_fill: float | None = None,
-            **options) -> Conversion:
+            check: Callable[[Heightfield], None] | None = None, **options) -> Conversion:
     """Convert the heightfield file ``src`` to ``dst`` (formats by extension), saying what was lost.
 
     A terrain with no-data points is refused for a format that cannot mark them
     (.ter) unless ``nodata_fill`` gives the height to write there. ``options``
-    go to the reader (``spacing=``, ``height_range=``).
+    go to the reader (``spacing=``, ``height_range=``); ``check`` sees the terrain read, before anything is
+    written, and may refuse it by raising.
     """
     from projections.files import overlapping_paths
 
@@ -227,6 +228,8 @@ def convert(src: str | os.PathLike, dst: str | os.PathLike, *, nodata_fill: floa
     if overlapping_paths([dst], [src]):
         raise TerrainFormatError(dst, f"is the input file {src}; write the conversion to another file")
     hf = read_heightfield(src, **options)
+    if check is not None:
+        check(hf)
     holes = hf.nodata is not None and bool(hf.nodata.any())
     lost = losses(hf, dst)
     write_options = {}

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import TerrainFormatError
 
-__all__ = ["Raster", "is_dem", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic",
+__all__ = ["Raster", "is_dem", "lonlat_problem", "read_raster", "read_header", "read_hgt", "write_hgt", "hgt_tile_origin", "mosaic",
            "GDAL_EXTENSIONS", "HGT_SIZES", "vertical_factor"]
 
 #: Extensions read through GDAL (rasterio).
@@ -145,6 +145,18 @@ def is_dem(path: str | os.PathLike) -> bool:
     if ext in GDAL_EXTENSIONS:
         return True
     return ext in (".asc", ".xyz", ".csv", ".txt") and os.path.isfile(prj_path(path))
+
+
+def lonlat_problem(path: str, hf) -> str | None:
+    """Why a plain heightfield read from ``path`` (an .asc without .prj, an XYZ file) looks like a grid in
+    longitudes and latitudes rather than metres — every x within ±180, every y within ±90 and cells under
+    0.1 apart, which no survey in metres near (0, 0) at that spacing is likely to be — or None."""
+    x0, y0, x1, y1 = hf.extent
+    if not (max(abs(x0), abs(x1)) <= 180.0 and max(abs(y0), abs(y1)) <= 90.0 and 0.0 < hf.spacing < 0.1):
+        return None
+    return (f"its x {x0:g}..{x1:g} and y {y0:g}..{y1:g}, {hf.spacing:g} apart, look like longitudes and latitudes "
+            "in degrees, not metres, and it records no CRS (no .prj beside it); give --source-crs EPSG:4326 "
+            "(source_crs:) to reproject it to metres, or --spacing if they really are metres")
 
 
 def read_raster(path: str | os.PathLike, *, source_crs: str | None = None, header: bool = False,

@@ -136,3 +136,26 @@ def test_a_dem_in_a_local_engineering_crs_is_refused_naming_the_file(tmp_path):
     r = run("convert", tif, out, "--source-crs", "EPSG:32617")  # the user names the real CRS: it converts
     assert r.exit_code == 0, r.output
     assert read_exr(out).metadata["georef"].crs == "EPSG:32617"
+
+
+def test_convert_refuses_a_degree_grid_without_a_crs_instead_of_calling_it_metres(tmp_path):
+    z = np.arange(20, dtype=float).reshape(4, 5)
+    asc = tmp_path / "deg.asc"  # 3″ cells at 36.5°N 84.4°W, and no .prj
+    asc.write_text("ncols 5\nnrows 4\nxllcorner -84.4\nyllcorner 36.5\ncellsize 0.000833333\nNODATA_value -9999\n"
+                   + "".join(" ".join(map(str, row)) + "\n" for row in z))
+    xyz = tmp_path / "deg.xyz"
+    xyz.write_text("".join(f"{-84.4 + i * 0.001} {36.5 + j * 0.001} {i + j}\n" for j in range(4) for i in range(5)))
+    out = tmp_path / "out.exr"
+    for path in (asc, xyz):
+        r = run("convert", path, out)
+        assert r.exit_code == 2, r.output
+        assert f"{path.name}: its x" in r.output and "look like longitudes and latitudes" in r.output
+        assert "give --source-crs EPSG:4326" in r.output and "Traceback" not in r.output and not out.exists()
+    r = run("convert", asc, out, "--source-crs", "EPSG:4326")
+    assert r.exit_code == 0 and "m apart in EPSG:32616" in r.output, r.output
+    spacing = float(re.search(r"([\d.]+) m apart", r.output).group(1))
+    assert spacing == pytest.approx(74.5, abs=0.6)  # 3″ east-west at 36.5°N, not 0.00083 m
+    metres = tmp_path / "site.asc"  # a grid in metres near (0, 0) converts as it is
+    metres.write_text(asc.read_text().replace("-84.4", "1000").replace("0.000833333", "2"))
+    r = run("convert", metres, tmp_path / "site.exr")
+    assert r.exit_code == 0 and "2 m apart" in r.output, r.output
