@@ -107,7 +107,8 @@ def _noise_dict(session: Session) -> dict | None:
     return {"noise_strength": n.noise_strength, "terrain_strength": n.terrain_strength, "seed": n.seed}
 
 
-def _rel(path: str, folder: str) -> str:
+def relative_to(path: str, folder: str) -> str:
+    """``path`` relative to ``folder`` when it lies inside it (a spec there names it so), else absolute."""
     root = os.path.realpath(folder)
     full = os.path.realpath(path)
     return os.path.relpath(full, root) if os.path.commonpath([root, full]) == root else full
@@ -139,13 +140,13 @@ def replay_commands(session: Session, folder: str, name: str, out: str | None = 
     cmds = []
     for i, st in enumerate(steps):
         last = i == len(steps) - 1
-        target = (out or f"{name}.ter") if last else os.path.basename(files[i]["terrain"])
+        target = (out or f"{name}.exr") if last else os.path.basename(files[i]["terrain"])
         words = ["farm", "terrain", "sketch", os.path.basename(files[i]["strokes"]), "--camera",
                  os.path.basename(files[i]["camera"]), "-o", target]
         if i > 0:
             words += ["--base", os.path.basename(files[i - 1]["terrain"])]
         elif base is not None:
-            words += ["--base", _rel(base, folder)]
+            words += ["--base", relative_to(base, folder)]
         else:
             b = session.base
             words += ["--size", str(b.size), "--cell", repr(float(b.cell)), "--altitude", repr(float(b.altitude))]
@@ -177,25 +178,60 @@ def camera_section(session: Session) -> dict:
     return sec
 
 
+_VIEW_FIELDS = {  # rig: {field: (default, lowest, highest, whole)}; fisheye's face_size follows its size
+    "mono": {"width": (480, 16, 16384, True), "height": (270, 16, 16384, True)},
+    "stereo": {"width": (480, 16, 16384, True), "height": (270, 16, 16384, True),
+               "eye_separation": (30.0, 0.0, 1e6, False), "zero_parallax": (2000.0, 1e-3, 1e9, False)},
+    "fisheye": {"size": (512, 16, 16384, True), "tilt": (0.0, -90.0, 90.0, False), "aperture": (180.0, 1.0, 360.0, False)},
+}
+
+
+def _view_numbers(rig: str, view: dict) -> dict:
+    """The page's numbers for ``rig`` (only those it gave), checked."""
+    from .session import _number
+
+    out = {}
+    for key, (_, lo, hi, whole) in _VIEW_FIELDS[rig].items():
+        if key in view:
+            v = _number(view[key], f"view.{key}", lo, hi)
+            out[key] = int(round(v)) if whole else v
+    return out
+
+
 def view_section(view: dict | None) -> dict:
     """A job spec's ``view:`` section: mono, stereo or fisheye at the sizes asked (small defaults)."""
     view = dict(view or {})
     rig = view.pop("rig", "mono")
-    if rig == "mono":
-        return {"mono": {"width": int(view.get("width", 480)), "height": int(view.get("height", 270))}}
-    if rig == "stereo":
-        return {"stereo": {"width": int(view.get("width", 480)), "height": int(view.get("height", 270)),
-                           "eye_separation": float(view.get("eye_separation", 30.0)),
-                           "zero_parallax": float(view.get("zero_parallax", 2000.0))}}
+    if rig not in _VIEW_FIELDS:
+        raise StudioInputError("view.rig", f"expected mono, stereo or fisheye, got {rig!r}")
+    fields = {key: spec[0] for key, spec in _VIEW_FIELDS[rig].items()}
+    fields.update(_view_numbers(rig, view))
     if rig == "fisheye":
-        size = int(view.get("size", 512))
-        return {"fisheye": {"size": size, "face_size": max(16, size // 2), "tilt": float(view.get("tilt", 0.0)),
-                            "aperture": float(view.get("aperture", 180.0))}}
-    raise StudioInputError("view.rig", f"expected mono, stereo or fisheye, got {rig!r}")
+        fields = {"size": fields["size"], "face_size": max(16, fields["size"] // 2), "tilt": fields["tilt"],
+                  "aperture": fields["aperture"]}
+    return {rig: fields}
+
+
+def _view_for(session: Session, view: dict | None) -> dict:
+    """The exported view: the opened spec's own when the page's rig is its kind (with the numbers the page
+    set over it), else the page's rig at the small defaults."""
+    settings = session.spec_settings
+    kind = settings.view_kind if settings is not None else None
+    view = dict(view or {})
+    if kind is None or view.get("rig", kind) != kind:
+        return view_section(view)
+    fields = dict(settings.sections["view"][kind] or {})
+    if kind in _VIEW_FIELDS:
+        fields.update(_view_numbers(kind, view))
+    return {kind: fields}
 
 
 def spec_yaml(session: Session, folder: str, name: str, view: dict | None = None) -> str:
-    """A job spec whose terrain is the sketch (this session's strokes over its base) and camera the flight."""
+    """A job spec whose terrain is the sketch (this session's strokes over its base) and camera the flight.
+
+    Opened from a spec, the export keeps that spec's ``render``, ``view`` (unless the page chose
+    another rig) and ``cluster`` sections, their file paths made to work from ``folder``.
+    """
     steps = session.steps
     files = _files(folder, name, len(steps))
     last = steps[-1]
@@ -212,7 +248,7 @@ def spec_yaml(session: Session, folder: str, name: str, view: dict | None = None
         if b.rows:
             src["rows"] = b.rows
     else:
-        src["base"] = _rel(_base_file(session, folder, name), folder)
+        src["base"] = relative_to(_base_file(session, folder, name), folder)
     noise = _noise_dict(session)
     if noise:
         src["noise"] = noise
@@ -224,9 +260,14 @@ def spec_yaml(session: Session, folder: str, name: str, view: dict | None = None
         "frames": f"{min(frames)}-{max(frames)}" if len(frames) > 1 else str(frames[0]),
         "terrain": {"sketch": src},
         "camera": cam,
-        "view": view_section(view),
+        "view": _view_for(session, view),
         "render": {"engine": "builtin", "format": "png", "samples": 2},
     }
+    if session.spec_settings is not None:
+        kept = session.spec_settings.for_folder(folder)
+        for key in ("render", "cluster"):
+            if key in kept:
+                doc[key] = kept[key]
     head = (f"# written by farm studio: the terrain is the sketch in {os.path.basename(files[-1]['strokes'])} "
             f"(drawn over {b.describe()}),\n# the camera the flight planned on the map.  farm run {name}.yaml\n")
     return head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
@@ -361,9 +402,10 @@ def import_spec(text: str, name: str, folder: str, spacing: float) -> tuple[tupl
     from jobs.spec import CameraSection
     from jobs.yamlsource import load_located
 
-    path = os.path.join(os.path.realpath(folder), os.path.basename(name) or "spec.yaml")
+    path = os.path.join(os.path.realpath(folder), os.path.basename(name) or "spec.yaml")  # relative paths: the folder's
+    shown = os.path.basename(name) or "the imported spec"  # an upload: no file on disk to name
     try:
-        located = load_located(text, path)
+        located = load_located(text, shown)
     except SpecValidationError as exc:
         raise StudioInputError(name, str(exc)) from None
     doc = located.data

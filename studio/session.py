@@ -211,6 +211,7 @@ class Session:
         self.camera = camera
         self.name = name
         self.inputs: tuple[str, ...] = ()  # the files the session was opened from: never saved over
+        self.spec_settings = None  # studio.start.SpecSettings: the render/view/cluster of the spec opened
         self.noise = noise or SketchNoise()
         self.noise_on = noise is not None
         self.plan = plan
@@ -480,4 +481,14 @@ class Session:
                 "path": {"frames": [int(k.frame) for k in path],
                          "xy": [[round(float(k.position[0]), 3), round(float(k.position[1]), 3)] for k in path]},
                 "name": self.name,
+                "view": self._view_json(),
             }
+
+    def _view_json(self) -> dict | None:
+        """The rig of the spec this session was opened from (the page's preview starts with it), or None."""
+        spec = self.spec_settings
+        kind = spec.view_kind if spec is not None else None
+        if kind is None:
+            return None
+        fields = spec.sections["view"][kind] or {}
+        return {"rig": kind, **{k: v for k, v in fields.items() if isinstance(v, (int, float)) and not isinstance(v, bool)}}

@@ -2,16 +2,21 @@
 
 A spec whose terrain is a ``sketch`` source reopens that sketch: its base, its
 camera and its strokes (replayed, so they can be undone), its noise. Any other
-source is built (with its erosion steps) and becomes the base as it is.
+source is built (with its erosion steps) and becomes the base as it is. The spec's
+``render``, ``view`` and ``cluster`` sections are kept (:class:`SpecSettings`), so a
+spec the studio exports renders as the one it was opened from did.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 import os
+from dataclasses import dataclass
 
 from .errors import StudioInputError
 from .session import BaseTerrain, Session, key_json
 
-__all__ = ["open_session", "SPEC_EXTENSIONS"]
+__all__ = ["open_session", "SPEC_EXTENSIONS", "SpecSettings"]
 
 SPEC_EXTENSIONS = (".yaml", ".yml")
 
@@ -37,6 +42,80 @@ def open_session(source: str | None = None, *, fbm: int | None = None, size: int
         s = Session.from_file(source, view=view)
     s.name = _plain(name)
     return s
+
+
+@dataclass(frozen=True)
+class SpecSettings:
+    """The ``render``, ``view`` and ``cluster`` sections of the spec a session was opened from.
+
+    ``sections`` holds them as the YAML gave them, except that their file paths (the fields a
+    spec resolves against its folder: a colour map, an orthophoto, overlays, TLS files) are
+    absolute; ``paths`` are where those lie, as key paths (``("render", "overlays", 0, "path")``).
+    """
+
+    sections: dict
+    paths: tuple[tuple, ...] = ()
+
+    @property
+    def view_kind(self) -> str | None:
+        view = self.sections.get("view")
+        return next(iter(view)) if isinstance(view, dict) and len(view) == 1 else None
+
+    def for_folder(self, folder: str) -> dict:
+        """The sections for a spec written in ``folder``: paths relative to it when inside it, else absolute."""
+        from .exports import relative_to
+
+        out = copy.deepcopy(self.sections)
+        for loc in self.paths:
+            holder = out
+            for key in loc[:-1]:
+                holder = holder[key]
+            value = holder[loc[-1]]
+            holder[loc[-1]] = ([relative_to(v, folder) for v in value] if isinstance(value, (list, tuple))
+                               else relative_to(value, folder))
+        return out
+
+
+def _path_fields(raw, parsed, loc: tuple):
+    """(key path, resolved value) of every path field in ``raw``, walked beside the dataclasses parsed from it."""
+    from jobs.schema import is_path_field, yaml_key
+
+    if dataclasses.is_dataclass(parsed) and isinstance(raw, dict):
+        for f in dataclasses.fields(parsed):
+            key = yaml_key(f)
+            if key not in raw or raw[key] is None:
+                continue
+            value = getattr(parsed, f.name)
+            if is_path_field(f) and isinstance(value, (str, list, tuple)):
+                yield loc + (key,), value
+            else:
+                yield from _path_fields(raw[key], value, loc + (key,))
+    elif isinstance(raw, list) and isinstance(parsed, (list, tuple)) and len(raw) == len(parsed):
+        for i, (r, p) in enumerate(zip(raw, parsed)):
+            yield from _path_fields(r, p, loc + (i,))
+
+
+def _spec_settings(path: str, spec) -> SpecSettings:
+    import yaml
+
+    with open(path, encoding="utf-8") as fh:
+        doc = yaml.safe_load(fh)  # the spec loaded already: this reads
+    sections = {k: copy.deepcopy(doc[k]) for k in ("render", "view", "cluster") if isinstance(doc.get(k), dict)}
+    parsed = {"render": getattr(spec.render, "renderer", None), "cluster": getattr(spec, "cluster", None)}
+    found = []
+    for name in ("render", "cluster"):
+        if name in sections:
+            found += _path_fields(sections[name], parsed[name], (name,))
+    view = sections.get("view")
+    if isinstance(view, dict) and len(view) == 1:
+        kind = next(iter(view))
+        found += _path_fields(view[kind], spec.view.rig, ("view", kind))
+    for loc, value in found:  # absolute, as the loaded spec resolved them
+        holder = sections
+        for key in loc[:-1]:
+            holder = holder[key]
+        holder[loc[-1]] = list(value) if isinstance(value, tuple) else value
+    return SpecSettings(sections, tuple(loc for loc, _ in found))
 
 
 def _plain(name: str) -> str:
@@ -72,6 +151,7 @@ def _from_spec(path: str) -> Session:
         s = Session(hf, BaseTerrain("built", path=None), cam)
     s.inputs = tuple(os.path.abspath(str(p)) for p in (path, getattr(src, "strokes", None), getattr(src, "base", None),
                                                               getattr(src, "path", None)) if isinstance(p, str))
+    s.spec_settings = _spec_settings(path, spec)
     keys = _spec_keys(spec, terrain_spacing(src))
     s.set_plan([key_json(k) for k in keys], spec.camera.interpolation, spec.camera.constant_speed)
     return s

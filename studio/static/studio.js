@@ -308,17 +308,22 @@ async function loadPreview() {
   if (!keys.length) return;
   const frame = $("scrub").value;
   const ok = await loadImage($("preview"), url("/api/preview.png", {frame, rig: $("rig").value,
-                                                               tilt: $("tilt").value || 0, rev: S.revision}));
+                                                               tilt: $("tilt").value || 0,
+                                                               eye_separation: $("eye-separation").value || 30,
+                                                               zero_parallax: $("zero-parallax").value || 2000,
+                                                               rev: S.revision}));
   if (!ok) message("the preview failed (see the terminal)", true);
 }
 $("scrub").addEventListener("input", () => { $("frame-label").textContent = `frame ${$("scrub").value}`; drawMap(); schedulePreview(); });
 $("rig").onchange = schedulePreview;
-$("tilt").onchange = schedulePreview;
+for (const id of ["tilt", "eye-separation", "zero-parallax"]) $(id).onchange = schedulePreview;
 
 // --- saving and importing ---------------------------------------------------------------------------
 function viewChoice() {
-  const rig = $("rig").value;
-  return rig === "fisheye" ? {rig, tilt: parseFloat($("tilt").value) || 0} : {rig};
+  const rig = $("rig").value, number = (id, d) => { const v = parseFloat($(id).value); return isFinite(v) ? v : d; };
+  if (rig === "fisheye") return {rig, tilt: number("tilt", 0)};
+  if (rig === "stereo") return {rig, eye_separation: number("eye-separation", 30), zero_parallax: number("zero-parallax", 2000)};
+  return {rig};
 }
 async function save(what, extra) {
   const doc = await api("/api/save", Object.assign({what, name: $("save-name").value}, extra || {}));
@@ -351,4 +356,13 @@ window.addEventListener("keydown", (e) => {
   if ((e.ctrlKey || e.metaKey) && (e.key === "y" || e.key === "Z")) { e.preventDefault(); $("redo").click(); }
 });
 
-api("/api/state").then(apply).then(schedulePreview);
+function startView(doc) {  // opened from a spec: the preview starts as its view
+  const v = doc && doc.view;
+  if (v && ["mono", "stereo", "fisheye"].includes(v.rig)) {
+    $("rig").value = v.rig;
+    const fields = {tilt: "tilt", eye_separation: "eye-separation", zero_parallax: "zero-parallax"};
+    for (const [k, id] of Object.entries(fields)) if (typeof v[k] === "number") $(id).value = v[k];
+  }
+  return doc;
+}
+api("/api/state").then(startView).then(apply).then(schedulePreview);
