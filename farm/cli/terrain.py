@@ -149,14 +149,14 @@ def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resam
     georef where the format can (.exr, .gtif, .asc). What OUT's format cannot
     keep (a georeferenced origin, no-data, precision) is listed on stderr as warnings.
     """
+    from terrain.formats import check_writable, format_for
     from terrain.formats import convert as convert_file
-    from terrain.formats import format_for
     from terrain.geo.readers import is_dem
 
     geo = {k: v for k, v in dict(crs=crs, source_crs=source_crs, resampling=resampling, fill_voids=fill_voids,
                                    max_fill_distance=max_fill_distance, bbox=bbox, bbox_crs=bbox_crs, size=size,
                                    units=units, exaggeration=exaggeration).items() if v is not None}
-    format_for(dst)  # an unknown extension is the first thing to hear about
+    check_writable(dst)  # an unknown or read-only extension is the first thing to hear about
     if geo or len(src) > 1 or is_dem(src[0]):
         _convert_dem(list(src), dst, spacing, fill_nodata, geo)
         return

@@ -9,6 +9,7 @@
 | .r16, .raw | raw little-endian uint16 + ``.json`` sidecar | (max − min)/131070 m |
 | .xyz, .csv, .txt | x y z text points (a regular grid reads as a heightfield) | exact |
 | .gtif, .geotiff | GeoTIFF through rasterio (optional extra) | exact |
+| .hgt | SRTM tile, read through terrain.geo (reprojected to UTM); not written | int16 m |
 
 Example
 -------
@@ -38,6 +39,7 @@ __all__ = [
     "HeightfieldInfo",
     "Conversion",
     "format_for",
+    "check_writable",
     "read_heightfield",
     "write_heightfield",
     "read_info",
@@ -64,6 +66,7 @@ class Format:
     keeps_origin: bool = True
     keeps_nodata: bool = True
     keeps_crs: bool = False
+    writes: bool = True
 
     @property
     def read(self) -> Callable[..., Heightfield]:
@@ -101,6 +104,8 @@ def _formats() -> Registry:
         Format("r16", (".r16", ".raw"), ".r16:read_r16", ".r16:write_r16", None, q16, ".r16:probe_r16"),
         Format("xyz", (".xyz", ".csv", ".txt"), ".xyz:read_xyz_grid", ".xyz:write_xyz"),
         Format("geotiff", (".gtif", ".geotiff"), ".geotiff:read_geotiff", ".geotiff:write_geotiff"),
+        Format("hgt", (".hgt",), ".hgt:read_hgt_dem", ".hgt:write_hgt_refused", None, "int16: 1 m", ".hgt:probe_hgt",
+               keeps_crs=True, writes=False),
     ]
     return Registry("heightfield extension", {ext: f for f in table for ext in f.extensions})
 
@@ -117,11 +122,15 @@ def format_for(path: str | os.PathLike) -> Format:
     try:
         return FORMATS[ext]
     except UnknownName as exc:  # said about the file, with every extension and a close match
-        if ext == ".hgt":  # an SRTM tile is in lon/lat: only the DEM reader places and reprojects it
-            raise TerrainFormatError(path, "an SRTM .hgt tile is a lon/lat DEM: read it with the dem source "
-                                           "(terrain: {dem: {path: ...}}) or farm terrain convert, which reproject it "
-                                           "to metres") from None
         raise TerrainFormatError(path, str(UnknownName(exc.kind, ext or "(none)", tuple(sorted(FORMATS))))) from None
+
+
+def check_writable(path: str | os.PathLike) -> Format:
+    """The :class:`Format` for ``path``, or the format's own error when it is read-only (``.hgt``)."""
+    fmt = format_for(path)
+    if not fmt.writes:
+        fmt.write(os.fspath(path), None)
+    return fmt
 
 
 def read_heightfield(path: str | os.PathLike, **options) -> Heightfield:
@@ -160,7 +169,7 @@ def write_heightfield(path: str | os.PathLike, hf: Heightfield, **options) -> No
     NaN or infinite heights are refused unless the no-data mask marks them.
     """
     path = os.fspath(path)
-    fmt = format_for(path)
+    fmt = check_writable(path)
     if not isinstance(hf, Heightfield):
         raise TypeError(f"write_heightfield needs a Heightfield, got {type(hf).__name__}")
     require_finite(path, hf)

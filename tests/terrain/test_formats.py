@@ -269,7 +269,7 @@ def test_xyz_points_and_grid(tmp_path):
 # --- everything to everything ---------------------------------------------
 
 
-@pytest.mark.parametrize("ext", sorted({f.extensions[0] for f in FORMATS.values()} - {".gtif"}))
+@pytest.mark.parametrize("ext", sorted({f.extensions[0] for f in FORMATS.values() if f.writes} - {".gtif"}))
 def test_round_trip_every_format(sunset, tmp_path, ext):
     p = tmp_path / f"s{ext}"
     write_heightfield(p, sunset)
@@ -472,10 +472,33 @@ def test_validation_probes_other_formats_cheaply_and_as_their_readers_do(tmp_pat
     assert said[2] != "ok" and said[3] != "ok" and said[0] != "ok", said
 
 
-def test_an_hgt_tile_as_a_plain_heightfield_points_to_the_dem_source():
-    # an SRTM tile is lon/lat: read as a plain grid it would be stretched, so the message names the way that reprojects it
-    from terrain.errors import TerrainFormatError
-    from terrain.formats import format_for
+def test_an_hgt_tile_as_a_plain_heightfield_is_reprojected_like_a_lonlat_geotiff(tmp_path):
+    # an SRTM tile is lon/lat: read as a plain grid it would be stretched, so it goes through terrain.geo's
+    # read_dem (UTM zone of its centre) as a lon/lat GeoTIFF does; writing one is refused naming the output
+    from scipy.interpolate import RegularGridInterpolator
 
-    with pytest.raises(TerrainFormatError, match=r"N36W085\.hgt: an SRTM \.hgt tile is a lon/lat DEM: read it with the dem source"):
-        format_for("N36W085.hgt")
+    from terrain.errors import TerrainFormatError
+    from terrain.formats import format_for, probe_heightfield
+    from terrain.geo import write_hgt
+
+    rows, cols = np.mgrid[0:1201, 0:1201]
+    tile = tmp_path / "N36W085.hgt"
+    write_hgt(tile, (1000 + cols - rows).astype(np.int16))  # linear in lon/lat: 1 m per 3″ east, −1 m per 3″ north
+    probe_heightfield(tile)
+    hf = read_heightfield(tile)
+    g = hf.metadata["georef"]
+    assert g.crs == "EPSG:32616" and hf.origin == (0.0, 0.0) and hf.spacing == pytest.approx(74.5, abs=1.0)
+    lon = np.array([-84.9, -84.5, -84.1])
+    lat = np.array([36.2, 36.5, 36.8])
+    x, y = g.to_local(lon, lat)
+    ny, nx = hf.shape
+    at = RegularGridInterpolator((np.arange(ny) * hf.spacing, np.arange(nx) * hf.spacing), hf.heights)
+    truth = 1000 + (lon + 85) * 1200 - (37 - lat) * 1200
+    np.testing.assert_allclose(at(np.column_stack([y, x])), truth, atol=0.5)
+    (tmp_path / "N36W085b.hgt").write_bytes(b"\0" * 10)
+    with pytest.raises(TerrainFormatError, match=r"N36W085b\.hgt: an SRTM \.hgt tile is"):
+        probe_heightfield(tmp_path / "N36W085b.hgt")
+    assert not format_for(tile).writes
+    with pytest.raises(TerrainFormatError, match=r"out\.hgt: cannot write \.hgt"):
+        write_heightfield(tmp_path / "out.hgt", hf)
+    assert not (tmp_path / "out.hgt").exists()
