@@ -197,6 +197,7 @@ RENDER_OPTIONS: list[typing.Callable[[Path], dict]] = [
     lambda tmp: {"overlays": [{"path": _features_gpkg(tmp), "style": {"label": "name", "width": 2.0}}]},
     lambda tmp: {"detail": {"amplitude": 3.0}},  # sub-cell detail (farm/renderers/builtin/detail.py)
     lambda tmp: {"clouds": {"coverage": 0.5, "height": 600.0, "scale": 300.0}},  # a cloud deck (clouds.py)
+    lambda tmp: {"shutter": 0.5, "samples": 3},  # motion blur: the camera moves over the keyframes (spec_text)
 ]
 
 
@@ -227,7 +228,8 @@ def cases() -> list[Case]:
     for i in range(n):
         (label, rig, config), (fmt, passes) = outputs[i % len(outputs)]
         source, eroder = terrains[i % len(terrains)]
-        out.append(Case(source, eroder, label, rig, tuple(sorted(config.items())), fmt, passes, i % len(RENDER_OPTIONS)))
+        out.append(Case(source, eroder, label, rig, tuple(sorted(config.items())), fmt, passes,
+                        (i + i // len(RENDER_OPTIONS)) % len(RENDER_OPTIONS)))
     return out
 
 
@@ -236,14 +238,15 @@ CASES = cases()
 
 def spec_text(case: Case, tmp: Path) -> str:
     per_frame = getattr(terrain.SOURCES[case.source], "per_frame", False)
+    render = RENDER_OPTIONS[case.render](tmp)
     doc = {
         "name": "m",
         "output": str(tmp / "out"),
         "frames": "0-1" if per_frame else "0",  # a per-frame source builds a terrain for each frame
         "terrain": {case.source: source_config(case.source, tmp)},
-        "camera": {"keyframes": KEYFRAMES if per_frame else KEYFRAMES[:1]},
+        "camera": {"keyframes": KEYFRAMES if per_frame or render.get("shutter") else KEYFRAMES[:1]},  # blur: a move
         "view": {case.rig: dict(case.rig_config)},
-        "render": {"engine": "builtin", "format": case.fmt, "samples": 1, **RENDER_OPTIONS[case.render](tmp)},
+        "render": {"engine": "builtin", "format": case.fmt, "samples": 1, **render},
         "execution": {"retries": 0},
     }
     if case.eroder:
@@ -282,7 +285,8 @@ def check_frame(path: str, fmt: str, passes: tuple[str, ...], expect, rig: str) 
 
         if rig == "fisheye":  # the dome's circle: out in the corners, in at the centre
             assert a[0, 0] == 0.0 and a[h // 2, w // 2] == 1.0 and 0.6 < a.mean() < 0.9, path
-        elif rig in PROJECTIONS and PROJECTIONS[rig].outside:  # a circle that may overfill the frame
+        elif PROJECTIONS[rig].outside if rig in PROJECTIONS else getattr(projections.RIGS[rig], "outside", False):
+            # a circle that may overfill the frame (a projection's, or a rig's own: the ODS dome master's)
             assert np.all((a >= 0.0) & (a <= 1.0)) and (a == 1.0).any(), path
         else:
             assert np.all(a == 1.0), f"{path}: a {rig} frame fills its frame"

@@ -46,7 +46,7 @@ class BuiltinRenderer:
     samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
     adaptive: bool = field(default=True, metadata={"doc": "trace the extra samples only where a pixel differs from its neighbours (edges, silhouettes, texture)"})
     contrast: float = field(default=0.02, metadata={"doc": "with adaptive sampling: the tone difference (about display units) that counts as an edge"})
-    shutter: float = field(default=0.0, metadata={"doc": "motion blur: the time the shutter is open, a fraction of the frame interval (0 to 1, centred on the frame); each of a pixel's samples sees the camera at its own time on the keyframe path, so it needs samples >= 2 (8 or more for a smooth streak); 0: no blur"})
+    shutter: float = field(default=0.0, metadata={"doc": "motion blur: the time the shutter is open, a fraction of the frame interval (0 to 1, centred on the frame); each of a pixel's samples sees the camera at its own time on the keyframe path, so it needs samples >= 3 (8 or more for a smooth streak); 0: no blur"})
     sun_heading: float = field(default=150.0, metadata={"doc": "direction the sunlight comes from, degrees clockwise from north"})
     sun_elevation: float = field(default=30.0, metadata={"doc": "sun's height above the horizon in degrees (a script's SunDir overrides both)"})
     sun_intensity: float = field(default=2.2, metadata={"doc": "brightness of a white surface facing the sun (linear units)"})
@@ -82,9 +82,10 @@ class BuiltinRenderer:
             problems.append(("samples", f"expected 1 to 256 samples per pixel, got {self.samples}"))
         if not 0.0 <= self.shutter <= 1.0:
             problems.append(("shutter", f"expected a fraction of the frame interval from 0 to 1, got {self.shutter}"))
-        elif self.shutter > 0.0 and self.samples < 2:  # each sample is one time across the shutter
-            problems.append(("shutter", f"motion blur spreads a pixel's samples over the shutter: it needs samples "
-                                        f">= 2 (8 or more for a smooth streak), got samples {self.samples}"))
+        elif self.shutter > 0.0 and self.samples < 3:  # sample 0 at the frame's time, the others over the shutter
+            problems.append(("shutter", f"motion blur spreads a pixel's samples over the shutter (the first at the "
+                                        f"frame's own time): it needs samples >= 3 (8 or more for a smooth streak), "
+                                        f"got samples {self.samples}"))
         elif self.shutter > 0.0 and self.earth_curvature:
             problems.append(("shutter", "motion blur traces per-pixel rays, which do not curve the ground yet: "
                                         "give shutter 0 or earth_curvature false"))

@@ -144,7 +144,8 @@ def test_a_pan_turns_every_cube_face_by_the_pan(tmp_path):
 @pytest.mark.parametrize("render,problem", [
     ({"shutter": 1.5}, "from 0 to 1"),
     ({"shutter": -0.1}, "from 0 to 1"),
-    ({"shutter": 0.5, "samples": 1}, "samples >= 2"),
+    ({"shutter": 0.5, "samples": 1}, "samples >= 3"),
+    ({"shutter": 0.5, "samples": 2}, "samples >= 3"),  # the one sample besides the centre's is at the frame's time
     ({"shutter": 0.5, "earth_curvature": True}, "earth_curvature"),
 ])
 def test_a_bad_shutter_is_a_spec_problem_at_render_shutter(tmp_path, render, problem):
