@@ -400,6 +400,20 @@ def _m_max(P, db):
     return max(P[db + D_ROCK], max(P[db + D_GRASS], P[db + D_SNOW]))
 
 
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _gap(P, db, h00, h10, h01, h11, k, m00, m10, m01, km, x0, y0, inv, cx, cy, ox, oy, oz, dx, dy, dz, pa, s):
+    """(ray height − S, Lipschitz bound of D, Σ aₖwₖ) at distance s over cell (cx, cy): ``_surface_at``
+    with the cell's corners at hand."""
+    wx = ox + s * dx
+    wy = oy + s * dy
+    u = min(max((wx - x0) * inv - cx, 0.0), 1.0)
+    v = min(max((wy - y0) * inv - cy, 0.0), 1.0)
+    B = h00 + (h10 - h00) * u + (h01 - h00) * v + k * u * v
+    m = m00 + (m10 - m00) * u + (m01 - m00) * v + km * u * v
+    D, _dx, _dy, lip, tot = _octaves(P, db, wx, wy, s * pa)
+    return oz + s * dz - (B + m * D), lip, tot
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
     """The first t in [t, tout] where the ray meets the displaced surface over cell (cx, cy); -1 if none.
@@ -437,28 +451,38 @@ def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
     dmin = lam / (4.0 * max(hl, 1e-9))
     s = t
     s_prev = t
+    f_prev = 0.0
     while True:
-        wx = ox + s * dx
-        wy = oy + s * dy
-        u = min(max((wx - x0) * inv - cx, 0.0), 1.0)
-        v = min(max((wy - y0) * inv - cy, 0.0), 1.0)
-        B = h00 + (h10 - h00) * u + (h01 - h00) * v + k * u * v
-        m = m00 + (m10 - m00) * u + (m01 - m00) * v + km * u * v
-        D, _dx, _dy, lip, tot = _octaves(P, db, wx, wy, s * pa)
-        f = oz + s * dz - (B + m * D)
+        f, lip, tot = _gap(P, db, h00, h10, h01, h11, k, m00, m10, m01, km, x0, y0, inv, cx, cy,
+                           ox, oy, oz, dx, dy, dz, pa, s)
         if f <= 0.0:
             if s == t:
                 return t
+            # the crossing lies in (s_prev, s]: regula falsi, Illinois variant (a few evaluations)
             lo = s_prev
             hi = s
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                Sm = _surface_at(H, NRM, P, db, x0, y0, inv, ox + mid * dx, oy + mid * dy, mid * pa)[0]
-                if oz + mid * dz - Sm > 0.0:
+            flo = f_prev
+            fhi = f
+            side = 0
+            for _ in range(60):
+                mid = hi - fhi * (hi - lo) / (fhi - flo) if fhi != flo else 0.5 * (lo + hi)
+                if not (lo < mid < hi):
+                    mid = 0.5 * (lo + hi)
+                fm = _gap(P, db, h00, h10, h01, h11, k, m00, m10, m01, km, x0, y0, inv, cx, cy,
+                          ox, oy, oz, dx, dy, dz, pa, mid)[0]
+                if fm > 0.0:
                     lo = mid
+                    flo = fm
+                    if side == -1:
+                        fhi *= 0.5
+                    side = -1
                 else:
                     hi = mid
-                if hi - lo <= 1e-12 * (1.0 + hi):
+                    fhi = fm
+                    if side == 1:
+                        flo *= 0.5
+                    side = 1
+                if hi - lo <= 1e-9 * (1.0 + hi) or -fhi < 1e-7:
                     break
             return hi
         if s >= tout:
@@ -466,6 +490,7 @@ def _refine(H, NRM, P, db, x0, y0, sp, cx, cy, ox, oy, oz, dx, dy, dz, t, tout):
         # |∇(m·D)| ≤ max m · |∇D| + max |D| · |∇m| over the cell
         L = abs(dz) + hl * (gb + mmax * lip + tot * gm) + 1e-12
         s_prev = s
+        f_prev = f
         s = min(s + max(f / L, dmin), tout)
 
 
