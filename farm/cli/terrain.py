@@ -227,7 +227,7 @@ def _convert_dem(src: list[str], dst: str, spacing, fill_nodata, geo: dict) -> N
     d = hf.metadata["dem"]
     click.echo(f"{', '.join(src)} → {dst}: {nx} x {ny} points, {hf.spacing:g} m apart in {georef.crs} (SW point "
                f"{georef.offset[0]:.3f}, {georef.offset[1]:.3f}), heights {lo:.3f} .. {hi:.3f} m; "
-               f"{d['voids']} voids, {d.get('filled', 0)} points filled")
+               f"{d['voids']} voids in the output: {d['filled']} points filled, {d['unfilled']} left without a height")
 
 
 def _coerce(tp, text: str, name: str):

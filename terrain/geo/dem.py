@@ -355,13 +355,16 @@ def load_dem(src) -> Heightfield:
     if scale != 1.0:
         out *= np.float32(scale)
     holes = np.isnan(out) if _any_nan(out) else None
+    n_filled = int(np.count_nonzero(filled)) if filled is not None else 0
+    n_unfilled = int(np.count_nonzero(holes)) if holes is not None else 0
+    # voids are counted in the output grid (what the terrain holds), not in the cells read (crop + margin, tiles)
     meta: dict = {"source": "dem", "georef": grid.georef,
-                  "dem": {"paths": list(src.paths), "crs": grid.crs, "voids": voids, "units": unit or "m",
+                  "dem": {"paths": list(src.paths), "crs": grid.crs, "voids": n_filled + n_unfilled,
+                          "filled": n_filled, "unfilled": n_unfilled, "voids_read": voids, "units": unit or "m",
                           "exaggeration": float(src.exaggeration),
                           "read": list(window) if window is not None else [0, header.shape[0], 0, header.shape[1]]}}
-    if filled is not None and filled.any():
+    if n_filled:
         meta["filled"] = np.ascontiguousarray(filled[::-1])
-        meta["dem"]["filled"] = int(np.count_nonzero(filled))
     return Heightfield(out[::-1], grid.spacing, (0.0, 0.0), None if holes is None else holes[::-1], meta)
 
 

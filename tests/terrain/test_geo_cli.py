@@ -65,10 +65,33 @@ def test_convert_keeps_filled_voids_in_the_exr(tmp_path):
     src = write_tif(tmp_path / "holed.tif", z, t, nodata=-32768)
     out = tmp_path / "holed.exr"
     r = run("convert", src, out)
-    assert r.exit_code == 0 and "100 voids" in r.output, r.output
-    assert read_exr(out).metadata["filled"].sum() > 100
+    assert r.exit_code == 0, r.output
+    filled = int(read_exr(out).metadata["filled"].sum())
+    assert filled > 100  # 100 cells of 74 × 93 m make about 124 points of 74.6 m
+    assert f"{filled} voids in the output: {filled} points filled, 0 left without a height" in r.output
     r = run("convert", src, tmp_path / "kept.exr", "--no-fill-voids")
-    assert r.exit_code == 0 and read_exr(tmp_path / "kept.exr").nodata.sum() > 100
+    holes = int(read_exr(tmp_path / "kept.exr").nodata.sum())
+    assert r.exit_code == 0 and holes > 100
+    assert f"{holes} voids in the output: 0 points filled, {holes} left without a height" in r.output
+
+
+def test_convert_counts_the_voids_of_the_output_not_of_the_cells_read(tmp_path):
+    z, t = jacksboro()
+    z = z.copy()
+    z[200:205, 200:210] = -32768  # 50 voids near 36.566°N 84.247°W, just outside the crop but within its margin
+    src = write_tif(tmp_path / "holed.tif", z, t, nodata=-32768)
+    r = run("convert", src, tmp_path / "crop.exr", "--bbox=-84.40,36.60,-84.26,36.72")
+    assert r.exit_code == 0, r.output
+    assert "0 voids in the output: 0 points filled, 0 left without a height" in r.output
+    # a void wider than the fill may reach: some points filled, the rest left without a height (and said)
+    z[150:250, 150:250] = -32768
+    src = write_tif(tmp_path / "big.tif", z, t, nodata=-32768)
+    r = run("convert", src, tmp_path / "big.exr", "--max-fill-distance", "10")
+    assert r.exit_code == 0, r.output
+    hf = read_exr(tmp_path / "big.exr")
+    filled, holes = int(hf.metadata["filled"].sum()), int(hf.nodata.sum())
+    assert filled > 0 and holes > 0
+    assert f"{filled + holes} voids in the output: {filled} points filled, {holes} left without a height" in r.output
 
 
 def _bad_inputs(tmp_path, tif):
