@@ -2,9 +2,9 @@
 through the page's API, export, rebuild the terrain with the doc's `farm terrain sketch` line (to the bit)
 and `farm run` the exported spec.
 
-Reductions, here only: the doc's placeholders are filled in (SEED 7, DIR a temporary folder, NAME valley,
-OUT valley-replayed); `farm studio` gets ``--no-browser --size 97 --view 320x180`` (no browser in a test; a
-smaller grid and view), and the exported spec a 64×36 mono view over four frames.
+Reductions, here only: the doc's placeholders are filled in as its prose does (SEED 7, DIR valley in a
+temporary folder, NAME valley, OUT valley-replayed); `farm studio` gets ``--no-browser --size 97 --view 320x180``
+(no browser in a test; a smaller grid and view), and the exported spec a 64×36 mono view over four frames.
 """
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def test_the_walkthrough_runs(tmp_path):
 
     folder = tmp_path / "valley"
     start = _shown("farm studio --fbm")
-    start = start.replace("SEED", "7").replace("DIR", shlex.quote(str(folder)))
+    assert "here\nSEED is 7 and DIR is `valley`" in DOC and "fBm seed 7" in DOC  # the values the sample output shows
+    start = start.replace("SEED", "7").replace("DIR", "valley")  # run in tmp_path: the folder is tmp_path/valley
     proc = subprocess.Popen(shlex.split(start) + ["--no-browser", "--size", "97", "--view", "320x180"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
     try:
@@ -87,10 +88,12 @@ def test_the_walkthrough_runs(tmp_path):
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=60)
     assert proc.returncode == 0
-    # 5. the doc's replay line, its optional --base given (an fBm base), no noise
+    # 5. the doc's replay line, its optional --base given (an fBm base), no noise: the page's own but for OUT
     replay = _shown("farm terrain sketch NAME")
     replay = re.sub(r"\[--noise[^\]]*\]", "", replay).replace("[", "").replace("]", "")
-    replay = replay.replace("NAME", "valley").replace("OUT", "valley-replayed")
+    replay = " ".join(replay.replace("NAME", "valley").split())
+    assert replay.replace("OUT", "valley") in saved["commands"]
+    replay = replay.replace("OUT", "valley-replayed")
     out = subprocess.run(replay, shell=True, cwd=folder, capture_output=True, text=True, env=_env(), timeout=300)
     assert out.returncode == 0, out.stderr
     np.testing.assert_array_equal(read_heightfield(str(folder / "valley-replayed.exr")).heights,
