@@ -403,6 +403,29 @@ def _check_views(b: Builder, view: ViewSection, fovs: tuple[float, ...], frames:
                          f"render tasks, more than the limit of {MAX_RENDER_TASKS} per job; split the job")
 
 
+def _check_rays(b: Builder, view: ViewSection, render: RenderSection) -> None:
+    """A rig whose views trace per-pixel rays (the ODS rigs' direct route) needs a renderer that traces them
+    (a true ``RAYS`` class attribute, as the builtin renderer's); a pinhole-only one (Terragen) needs the slit
+    route, or it would fail at render time."""
+    from projections import Camera, ProjectionError
+
+    if getattr(render.renderer, "RAYS", False):
+        return
+    try:
+        views = view.rig.views(Camera())
+    except (ProjectionError, ValueError, ArithmeticError):  # the view's own problem, reported by _check_views
+        return
+    if not any(getattr(v.camera, "rays", None) is not None for v in views):
+        return
+    pinhole = f"the {render.engine} renderer renders pinhole views only, and this view's images have per-pixel rays"
+    if "method" in getattr(type(view.rig), "__dataclass_fields__", {}):
+        b.fail(f"view.{view.kind}.method", f"{pinhole} (method: direct): give method: slit (narrow pinhole tiles "
+                                           "joined by the assembly), or engine: builtin")
+    else:
+        b.fail(f"view.{view.kind}", f"{pinhole}, and the {view.kind} view has no slit route in jobs: use engine: "
+                                    "builtin (or, for an ODS panorama, view: {ods: {method: slit}})")
+
+
 def _frame_images(parts: dict):
     """What the job makes of each frame, for the ``deliver:`` checks (None when view or render is bad)."""
     from projections import ProjectionError
@@ -577,6 +600,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
         _check_geo(b, cam, parts["terrain"])
     if "view" in parts:
         _check_views(b, parts["view"], fovs, parts.get("frames"))
+        if "render" in parts:
+            _check_rays(b, parts["view"], parts["render"])
     if cam is not None and span is not None and "frames" in parts:
         _check_span(b, cam, parts["frames"], span, parts.get("terrain"))
     if b.problems:

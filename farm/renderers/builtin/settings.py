@@ -42,6 +42,8 @@ class BuiltinRenderer:
 
     #: The passes a job may ask of this renderer (``render.passes``; alpha is the frame's own matte).
     PASSES: ClassVar[frozenset[str]] = frozenset({"rgb", "alpha", "coverage", "depth", "normal"})
+    #: It traces per-pixel rays (``projections.rays.RayCamera``: ODS images, motion blur), not only pinholes.
+    RAYS: ClassVar[bool] = True
 
     samples: int = field(default=1, metadata={"doc": "samples per pixel (antialiasing); 1 traces the pixel centre only"})
     adaptive: bool = field(default=True, metadata={"doc": "trace the extra samples only where a pixel differs from its neighbours (edges, silhouettes, texture)"})
