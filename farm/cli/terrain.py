@@ -109,7 +109,7 @@ def _exr_georef_lines(path: str) -> list[str]:
 
 
 #: The formats that keep a terrain's georef (CRS and place) and its filled-voids mask.
-_KEEP_GEOREF = (".exr", ".gtif", ".geotiff", ".asc")
+_KEEP_GEOREF = (".exr", ".gtif", ".geotiff", ".tif", ".tiff", ".asc")
 _KEEP_FILLED = (".exr",)
 
 
@@ -146,7 +146,7 @@ def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resam
 
     A DEM (a GeoTIFF with a CRS, SRTM .hgt, .asc with .prj, or several tiles
     given as IN...) is reprojected to metres (terrain.geo) and OUT keeps its
-    georef where the format can (.exr, .gtif, .asc). What OUT's format cannot
+    georef where the format can (.exr, .tif, .gtif, .asc). What OUT's format cannot
     keep (a georeferenced origin, no-data, precision) is listed on stderr as warnings.
     """
     from terrain.formats import check_writable, format_for
@@ -176,7 +176,7 @@ def convert(src, dst, spacing, height_range, fill_nodata, crs, source_crs, resam
     lo, hi = c.height_range
     click.echo(f"{src} ({c.src_format}) → {dst} ({c.dst_format}): {nx} x {ny} points, {c.spacing:g} m apart, "
                f"heights {lo:.3f} .. {hi:.3f} m; largest change {c.largest_change:.4g} m "
-               f"({format_for(dst).quantisation})")
+               f"({format_for(dst).quantisation if any(x.startswith('precision') for x in c.losses) else 'exact'})")
 
 
 def _not_lonlat(path: str):
@@ -212,7 +212,7 @@ def _convert_dem(src: list[str], dst: str, spacing, fill_nodata, geo: dict) -> N
     georef, ext = hf.metadata["georef"], os.path.splitext(dst)[1].lower()
     if ext not in _KEEP_GEOREF:
         click.echo(f"warning: {dst}: not kept: the georef ({georef.crs}, SW point {georef.offset[0]:.3f}, "
-                   f"{georef.offset[1]:.3f}); .exr, .gtif and .asc keep it", err=True)
+                   f"{georef.offset[1]:.3f}); .exr, .tif, .gtif and .asc keep it", err=True)
     if "filled" in hf.metadata and ext not in _KEEP_FILLED:
         click.echo(f"warning: {dst}: not kept: the mask of filled voids; .exr keeps it", err=True)
     options = {}

@@ -4,7 +4,7 @@
 |---|---|---|
 | .ter | Terragen terrain | HeightScale/65536 · SCALz / 2 m (int16) |
 | .exr | float32 EXR, one channel | exact |
-| .png, .tif, .tiff | 16-bit greyscale, range in the description | (max − min)/131070 m |
+| .png, .tif, .tiff | 16-bit greyscale, range in the description (a .tif of a georeferenced terrain: float32 GeoTIFF) | (max − min)/131070 m |
 | .asc | ESRI ASCII grid | exact (9 significant digits) |
 | .r16, .raw | raw little-endian uint16 + ``.json`` sidecar | (max − min)/131070 m |
 | .xyz, .csv, .txt | x y z text points (a regular grid reads as a heightfield) | exact |
@@ -99,7 +99,7 @@ def _formats() -> Registry:
                "int16: HeightScale/65536 · SCALz / 2 m", ".ter:probe_ter", keeps_origin=False, keeps_nodata=False),
         Format("exr", (".exr",), ".image:read_exr", ".image:write_exr", prober=".image:probe_image"),
         Format("png", (".png",), ".image:read_png16", ".image:write_png16", None, q16, ".image:probe_image"),
-        Format("tiff", (".tif", ".tiff"), ".image:read_png16", ".image:write_png16", None, q16, ".image:probe_image"),
+        Format("tiff", (".tif", ".tiff"), ".image:read_png16", ".image:write_tiff", None, q16, ".image:probe_image"),
         Format("asc", (".asc",), ".asc:read_asc", ".asc:write_asc", prober=".asc:probe_asc"),
         Format("r16", (".r16", ".raw"), ".r16:read_r16", ".r16:write_r16", None, q16, ".r16:probe_r16"),
         Format("xyz", (".xyz", ".csv", ".txt"), ".xyz:read_xyz_grid", ".xyz:write_xyz"),
@@ -201,7 +201,8 @@ def losses(hf: Heightfield, path: str | os.PathLike) -> tuple[str, ...]:
         out.append(f"no-data: {int(hf.nodata.sum()):,} points without a height, which {fmt.name} cannot mark")
     if hf.metadata.get("ter_curve_mode") and fmt.name != "ter":
         out.append(f"the .ter curve mode (CRVM {hf.metadata['ter_curve_mode']}: draped over a planet)")
-    if fmt.quantisation != "exact":
+    georeferenced_tiff = fmt.name == "tiff" and hf.metadata.get("georef") is not None  # float32 GeoTIFF: exact
+    if fmt.quantisation != "exact" and not georeferenced_tiff:
         out.append(f"precision: heights are rounded ({fmt.quantisation})")
     return tuple(out)
 

@@ -229,6 +229,17 @@ def _is_geotiff(path: str) -> bool:
         return False
 
 
+def write_tiff(path: str | os.PathLike, hf: Heightfield) -> None:
+    """A ``.tif``: a float32 GeoTIFF with the CRS and place when ``hf`` has a georef (a DEM terrain: nothing
+    lost), else a plain 16-bit greyscale TIFF as :func:`write_png16` writes it."""
+    if hf.metadata.get("georef") is not None:
+        from .geotiff import write_geotiff
+
+        write_geotiff(path, hf)
+        return
+    write_png16(path, hf)
+
+
 def write_png16(path: str | os.PathLike, hf: Heightfield) -> None:
     """Write ``hf`` as a 16-bit greyscale PNG or TIFF (by extension) with its range in the description."""
     path = os.fspath(path)

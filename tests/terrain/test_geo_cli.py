@@ -182,3 +182,31 @@ def test_convert_refuses_a_degree_grid_without_a_crs_instead_of_calling_it_metre
     metres.write_text(asc.read_text().replace("-84.4", "1000").replace("0.000833333", "2"))
     r = run("convert", metres, tmp_path / "site.exr")
     assert r.exit_code == 0 and "2 m apart" in r.output, r.output
+
+
+def test_a_tif_of_a_georeferenced_terrain_is_a_float32_geotiff_with_its_crs(tif, tmp_path):
+    import rasterio
+
+    from terrain import Heightfield, read_heightfield, write_heightfield
+
+    out = tmp_path / "j.tif"
+    r = run("convert", tif, out)
+    assert r.exit_code == 0 and "warning" not in r.output, r.output
+    exr = tmp_path / "j.exr"
+    assert run("convert", tif, exr).exit_code == 0
+    want = read_exr(exr)
+    with rasterio.open(out) as ds:
+        assert ds.dtypes == ("float32",) and ds.crs.to_epsg() == 32616
+        g = want.metadata["georef"]  # the south-west grid point's centre at the georef's offset
+        assert ds.transform.c + ds.transform.a / 2 == pytest.approx(g.offset[0], abs=1e-6)
+        assert ds.transform.f + ds.transform.e * (ds.height - 0.5) == pytest.approx(g.offset[1], abs=1e-6)
+    back = read_heightfield(out)
+    assert back.metadata["georef"] == want.metadata["georef"] and back.spacing == want.spacing
+    np.testing.assert_array_equal(back.heights, want.heights)  # float32 exact, not 16-bit
+    r = run("convert", exr, tmp_path / "again.tif")  # the plain path keeps it too and says nothing is lost
+    assert r.exit_code == 0 and "warning" not in r.output and "(exact)" in r.output, r.output
+    # a terrain without a georef stays a plain 16-bit TIFF
+    plain = tmp_path / "plain.tif"
+    write_heightfield(plain, Heightfield(np.arange(12, dtype=np.float32).reshape(3, 4), 5.0))
+    with rasterio.open(plain) as ds:
+        assert ds.dtypes == ("uint16",) and ds.crs is None
