@@ -20,14 +20,14 @@ The displaced surface is S(x, y) = B(x, y) + m(x, y) · Σₖ aₖ wₖ nₖ(x, 
   radians per pixel) grows from λₖ/8 to λₖ/3 (no octave finer than three pixels
   is drawn, so distant views do not alias; beyond the distance where the first
   octave is gone the plain caster walks the bilinear patch). A camera without a
-  footprint (the per-pixel ray images) keeps every octave.
+  pixel angle (0) keeps every octave.
 
 The maximum mip-map stays exact: every node's bound grows by the most the
 displacement can add at the distance the ray enters it (``reach``), a cell is
 refined only where the ray comes within its own reach (its corners' m) of the
 patch, and there by steps no longer than the surface's Lipschitz bound allows
 — but at least a quarter of the finest octave drawn, so a dip narrower than
-that can be stepped over — then bisected onto S.
+that can be stepped over — and the crossing is then found on S by regula falsi.
 
 Shadow rays see the undisplaced (bilinear) surface, from the point on or above
 it under the hit: the detail casts no shadows of its own; it shades through its
