@@ -490,3 +490,9 @@ def warm_up() -> None:
     hf = Heightfield(np.array([[0.0, 1.0], [2.0, 3.0]], np.float32), spacing=1.0)
     cam = Camera((0.5, -2.0, 4.0), pitch=-45.0, fov=60.0, width=4, height=3)
     render_heightfield(hf, cam, BuiltinRenderer(samples=2, water_level=1.0))
+    # the per-pixel ray loop (rays.py: ODS images, motion blur), so an ODS job's workers do not compile it each
+    from projections.rays import RayCamera, RayImage
+
+    rays = RayImage("fisheye", 4, 4, eye="L", ipd=0.1)
+    render_heightfield(hf, RayCamera(position=cam.position, pitch=-45.0, width=4, height=4, rays=rays),
+                       BuiltinRenderer(samples=2, water_level=1.0))

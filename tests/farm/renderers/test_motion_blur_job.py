@@ -154,3 +154,16 @@ def test_a_bad_shutter_is_a_spec_problem_at_render_shutter(tmp_path, render, pro
     with pytest.raises(SpecValidationError) as e:
         parse_spec(yaml.safe_dump(text), str(tmp_path / "bad.yaml"), RENDERERS)
     assert any(p.path == "render.shutter" and problem in p.message for p in e.value.problems), e.value.problems
+
+
+def test_warm_up_compiles_the_ray_loop_too():
+    # in a fresh process: after warm_up the per-pixel ray loop (ODS, motion blur) has its compiled signature,
+    # so the farm's workers load it from numba's cache instead of each compiling it on its first ODS task
+    import subprocess
+    import sys
+
+    code = ("from farm.renderers.builtin.renderer import warm_up; warm_up(); "
+            "from farm.renderers.builtin import rays; print(len(rays.render_rays.signatures))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout.split()[-1]) >= 1
