@@ -168,8 +168,14 @@ def test_detail_fades_with_distance(hf):
         plain = render_heightfield(prep, cam, BuiltinRenderer())["rgb"]
         detailed = render_heightfield(prep, cam, BuiltinRenderer(detail=DETAIL))["rgb"]
         diff[name] = float(np.abs(detailed - plain).mean() / plain.mean())
-    assert diff["far"] < 0.02, diff  # at 2000 m the detail is below a pixel: almost nothing changes
+    assert diff["far"] < 0.02, diff  # at 2000 m and 96 px the detail is below three pixels: faded out
     assert diff["near"] > 3 * diff["far"], diff
+    # at 512 px the first octave is drawn at 2000 m: pixels change, the frame's mean brightness hardly
+    sharp = far.replace(width=512, height=512)
+    plain = render_heightfield(prep, sharp, BuiltinRenderer())["rgb"]
+    detailed = render_heightfield(prep, sharp, BuiltinRenderer(detail=DETAIL))["rgb"]
+    assert np.abs(detailed - plain).mean() > 1e-3 * plain.mean()
+    assert abs(detailed.mean() - plain.mean()) < 0.005 * plain.mean()
 
 
 def test_bad_detail_settings_are_named():
