@@ -315,6 +315,41 @@ async function loadPreview() {
   if (!ok) message("the preview failed (see the terminal)", true);
 }
 $("scrub").addEventListener("input", () => { $("frame-label").textContent = `frame ${$("scrub").value}`; drawMap(); schedulePreview(); });
+// The preview's handles aim the keyframe at the scrubbed frame: drag up/down tilts it (pitch), Shift-drag
+// left/right rolls it (bank), the wheel zooms (fov); a quarter degree per pixel, 5 degrees of fov a notch.
+let aim = null;
+function keyAtScrub() { const f = parseInt($("scrub").value, 10); return keys.findIndex((k) => k.frame === f); }
+function clamp(v, lo, hi) { return Math.min(hi, Math.max(lo, v)); }
+$("preview").addEventListener("pointerdown", (e) => {
+  const n = keyAtScrub();
+  if (n < 0) { message("scrub to a keyframe's frame to aim it here"); return; }
+  e.preventDefault();
+  aim = {n, x: e.clientX, y: e.clientY, pitch: keys[n].pitch, bank: keys[n].bank, roll: e.shiftKey, moved: false};
+  $("preview").setPointerCapture(e.pointerId);
+});
+$("preview").addEventListener("pointermove", (e) => {
+  if (!aim) return;
+  const k = keys[aim.n];
+  if (aim.roll) k.bank = round2(aim.bank + 0.25 * (e.clientX - aim.x));
+  else k.pitch = round2(clamp(aim.pitch - 0.25 * (e.clientY - aim.y), -90, 90));
+  aim.moved = true;
+  $("frame-label").textContent = `frame ${k.frame}: pitch ${k.pitch}°, bank ${k.bank}°`;
+});
+$("preview").addEventListener("pointerup", async () => {
+  const a = aim; aim = null;
+  if (a && a.moved) await sendKeys();
+});
+let zoomTimer = null;
+$("preview").addEventListener("wheel", (e) => {
+  const n = keyAtScrub();
+  if (n < 0) return;
+  e.preventDefault();
+  const k = keys[n];
+  k.fov = round2(clamp(k.fov + 5 * Math.sign(e.deltaY), 1, 170));
+  $("frame-label").textContent = `frame ${k.frame}: fov ${k.fov}°`;
+  clearTimeout(zoomTimer);
+  zoomTimer = setTimeout(sendKeys, 150);
+}, {passive: false});
 $("rig").onchange = schedulePreview;
 for (const id of ["tilt", "eye-separation", "zero-parallax"]) $(id).onchange = schedulePreview;
 

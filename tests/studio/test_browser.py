@@ -302,3 +302,39 @@ def test_shift_drag_orbits_the_wheel_dollies_and_the_next_stroke_starts_a_view(p
     assert moved.heading == session.camera.heading and moved.position != start.position
     draw(page, LIB.STROKES["bump"].points)
     assert [i for i, _ in session.strokes()] == [0] and session.steps[0].camera == moved
+
+
+def test_the_previews_handles_aim_the_keyframe_at_the_scrubbed_frame(page, studio):
+    """Drag up: pitch up a quarter degree a pixel; Shift-drag right: bank; the wheel: the field of view."""
+    studio.session.set_plan([{"frame": 0, "position": [300.0, 300.0, 400.0], "heading": 10.0, "pitch": -10.0},
+                             {"frame": 24, "position": [900.0, 900.0, 400.0], "heading": 40.0}])
+    page.reload()
+    page.wait_for_selector('body[data-updates="1"]', timeout=60_000)
+    page.wait_for_function("document.getElementById('preview').naturalWidth > 0", timeout=60_000)
+    box = page.locator("#preview").bounding_box()
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+    def drag(dx: float, dy: float, shift: bool = False) -> None:
+        before = _updates(page)
+        if shift:
+            page.keyboard.down("Shift")
+        page.mouse.move(cx, cy)
+        page.mouse.down()
+        for i in range(1, 11):
+            page.mouse.move(cx + dx * i / 10, cy + dy * i / 10)
+        page.mouse.up()
+        if shift:
+            page.keyboard.up("Shift")
+        _wait_update(page, before)
+
+    drag(0, -40)  # 40 px up: 10° more pitch
+    first = studio.session.plan.keys[0]
+    assert (first.pitch, first.bank, first.fov) == (0.0, 0.0, 60.0)
+    drag(24, 0, shift=True)
+    assert studio.session.plan.keys[0].bank == 6.0 and studio.session.plan.keys[0].pitch == 0.0
+    before = _updates(page)
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -100)  # one notch in: 5° narrower
+    _wait_update(page, before)
+    assert studio.session.plan.keys[0].fov == 55.0
+    assert studio.session.plan.keys[1].pitch == 0.0 and studio.session.plan.keys[1].fov == 60.0  # only the scrubbed key
