@@ -338,3 +338,16 @@ def test_the_previews_handles_aim_the_keyframe_at_the_scrubbed_frame(page, studi
     _wait_update(page, before)
     assert studio.session.plan.keys[0].fov == 55.0
     assert studio.session.plan.keys[1].pitch == 0.0 and studio.session.plan.keys[1].fov == 60.0  # only the scrubbed key
+
+
+def test_the_stereo_fields_go_into_the_exported_view(page, studio):
+    import yaml
+
+    page.select_option("#rig", "stereo")
+    page.fill("#eye-separation", "12.5")
+    page.fill("#zero-parallax", "800")
+    page.fill("#save-name", "pair")
+    page.click("#save-spec")
+    page.wait_for_function("(document.body.dataset.saved || '').includes('pair.yaml')", timeout=60_000)
+    view = yaml.safe_load((Path(studio.folder) / "pair.yaml").read_text())["view"]
+    assert view == {"stereo": {"width": 480, "height": 270, "eye_separation": 12.5, "zero_parallax": 800.0}}
