@@ -368,11 +368,41 @@ def _check_span(b: Builder, cam: CameraSection, frames: tuple[int, ...], span: t
 def _check_geo(b: Builder, cam: CameraSection, terrain_section: TerrainSection) -> None:
     """Keyframes in lon/lat need a terrain that knows where it lies on the Earth (a ``georef()``)."""
     if callable(getattr(terrain_section.source, "georef", None)):
+        _check_geo_near(b, cam, terrain_section.source)
         return  # its own validate has read the files' headers (a bad DEM is a problem at terrain.dem)
     first = cam.geo_keyframes()[0]
     where = "camera.geo" if cam.geo and cam.keyframes[first].geo is None else f"camera.keyframes[{first}].geo"
     b.fail(where, f"geo keyframes give [longitude, latitude, altitude], which needs a geo-referenced terrain "
                   f"(terrain: {{dem: {{path: ...}}}}); the {terrain_section.kind} terrain lies nowhere on the Earth")
+
+
+def _check_geo_near(b: Builder, cam: CameraSection, source) -> None:
+    """A geo keyframe farther outside the terrain than the terrain's own size (a typo in a longitude, swapped
+    lon/lat) is a problem at its position: the flight would see nothing of it."""
+    import math
+
+    from terrain.errors import TerrainError
+
+    try:
+        grid = source.grid()  # the files' headers only
+    except (TerrainError, OSError, AttributeError):
+        return  # the terrain's own validate names what is wrong with its files
+    from terrain.geo import lonlat_to_local
+
+    w, h = (grid.nx - 1) * grid.spacing, (grid.ny - 1) * grid.spacing
+    reach = max(w, h)
+    for i in cam.geo_keyframes():
+        lon, lat = cam.keyframes[i].position[:2]
+        try:
+            x, y = (float(v) for v in lonlat_to_local(grid.georef, lon, lat))
+        except (TerrainError, TypeError, ValueError):
+            continue  # the keyframe's own validate names a bad position
+        off = max(-x, x - w, -y, y - h, 0.0) if math.isfinite(x) and math.isfinite(y) else float("inf")
+        if off > reach:
+            b.fail(f"camera.keyframes[{i}].position",
+                   f"[{lon:g}, {lat:g}] lies {off / 1000:.0f} km outside the terrain, which is {w / 1000:.1f} × "
+                   f"{h / 1000:.1f} km; expected a place within its size of it (are longitude and latitude swapped, or "
+                   f"a sign lost?)")
 
 
 def _check_views(b: Builder, view: ViewSection, fovs: tuple[float, ...], frames: tuple[int, ...] | None) -> None:

@@ -126,3 +126,17 @@ def test_a_mosaic_of_tiles_in_the_spec(tmp_path):
 
     terrain_task = next(task for task in plan(spec).tasks if task.kind == "terrain")
     assert terrain_task.inputs == spec.terrain.source.paths
+
+
+def test_a_geo_keyframe_far_off_the_terrain_is_a_problem_at_its_position(tmp_path):
+    z, t = jacksboro()
+    write_tif(tmp_path / "jacksboro.tif", z, t)
+    r = _validate(tmp_path, SPEC.replace("[-84.28, 36.54, 2100]", "[36.54, -84.28, 2100]"))  # lat/lon swapped
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert "camera.keyframes[1].position: [36.54, -84.28] lies" in r.output and "km outside the terrain" in r.output
+    assert "s.yaml:10)" in r.output, r.output  # the keyframe's line
+    # 0.87° east of the bbox's east edge (-84.15): 0.87 × 111.32 km × cos 36.54° = 77.8 km, four terrain sizes
+    r = _validate(tmp_path, SPEC.replace("[-84.28, 36.54, 2100]", "[-83.28, 36.54, 2100]"))
+    assert r.exit_code == 2 and "camera.keyframes[1].position: [-83.28, 36.54] lies 78 km outside" in r.output, r.output
+    r = _validate(tmp_path, SPEC.replace("[-84.28, 36.54, 2100]", "[-84.10, 36.54, 2100]"))  # just east of it: a view
+    assert r.exit_code == 0, r.output
