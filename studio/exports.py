@@ -214,11 +214,12 @@ def view_section(view: dict | None) -> dict:
 
 def _view_for(session: Session, view: dict | None) -> dict:
     """The exported view: the opened spec's own when the page's rig is its kind (with the numbers the page
-    set over it), else the page's rig at the small defaults."""
+    set over it) or when the page cannot preview its kind (cube, equirect, ods: kept as it is), else the
+    page's rig at the small defaults."""
     settings = session.spec_settings
     kind = settings.view_kind if settings is not None else None
     view = dict(view or {})
-    if kind is None or view.get("rig", kind) != kind:
+    if kind is None or (kind in _VIEW_FIELDS and view.get("rig", kind) != kind):
         return view_section(view)
     fields = dict(settings.sections["view"][kind] or {})
     if kind in _VIEW_FIELDS:

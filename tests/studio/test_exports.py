@@ -103,3 +103,10 @@ def test_a_bad_imported_spec_names_the_uploaded_file(tmp_path):
         exports.import_spec("camera: {keyframes: 3}\n", "", str(tmp_path), 30.0)
     assert "the imported spec" in str(err.value) and str(tmp_path) not in str(err.value)
     assert not list(Path(tmp_path).iterdir())
+
+
+def test_a_view_the_page_cannot_preview_is_kept(tmp_path):
+    (tmp_path / "pano.yaml").write_text(SOURCE.split("view:")[0] + "view: {equirect: {width: 128, face_size: 32}}\n")
+    s = open_session(str(tmp_path / "pano.yaml"))
+    exports.save(s, str(tmp_path), "spec", "p", view={"rig": "mono"})  # the page's preview is mono
+    assert yaml.safe_load((tmp_path / "p.yaml").read_text())["view"] == {"equirect": {"width": 128, "face_size": 32}}
