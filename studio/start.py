@@ -96,10 +96,10 @@ def _path_fields(raw, parsed, loc: tuple):
 
 
 def _spec_settings(path: str, spec) -> SpecSettings:
-    import yaml
+    from jobs.yamlsource import decode_spec_bytes, load_located
 
-    with open(path, encoding="utf-8") as fh:
-        doc = yaml.safe_load(fh)  # the spec loaded already: this reads
+    with open(path, "rb") as fh:  # the spec loaded already: it reads as the loader read it
+        doc = load_located(decode_spec_bytes(fh.read(), path), path).data
     sections = {k: copy.deepcopy(doc[k]) for k in ("render", "view", "cluster") if isinstance(doc.get(k), dict)}
     parsed = {"render": getattr(spec.render, "renderer", None), "cluster": getattr(spec, "cluster", None)}
     found = []
