@@ -42,8 +42,7 @@ import numpy as np
 from .camera import Camera
 from .errors import ProjectionParameterError
 
-__all__ = ["RayImage", "RayCamera", "LENSES", "EYES", "falloff_scale", "ray_camera", "motion_camera", "shutter_times",
-           "shutter_poses"]
+__all__ = ["RayImage", "RayCamera", "LENSES", "EYES", "falloff_scale", "ray_camera", "motion_camera", "shutter_times"]
 
 LENSES: tuple[str, ...] = ("pinhole", "fisheye", "equirect")
 EYES: tuple[str, ...] = ("mono", "L", "R", "top_bottom", "side_by_side")
@@ -283,7 +282,7 @@ def shutter_times(samples: int, shutter: float) -> tuple[float, ...]:
 
 def motion_camera(camera: Camera, poses) -> RayCamera:
     """``camera`` (a pinhole or a ray camera) with motion blur across ``poses``: one (position, heading, pitch,
-    bank) per sample time (:func:`shutter_times`, :func:`shutter_poses`), the first at the frame's own time and
+    bank) per sample time (:func:`shutter_times`, ``tgs.shutter_poses``), the first at the frame's own time and
     replaced by the camera's own pose. A camera that does not move (every pose within 1e-9 m and 1e-9 degrees
     of the first) comes back still, so it renders exactly as without blur."""
     cam = ray_camera(camera)
@@ -297,15 +296,3 @@ def motion_camera(camera: Camera, poses) -> RayCamera:
     if len(poses) < 2 or all(same(p, poses[0]) for p in poses[1:]):
         return cam.replace(motion=())
     return cam.replace(motion=(first, *poses[1:]))
-
-
-def shutter_poses(keys, frame: int, shutter: float, samples: int, method: str = "spline",
-                  constant_speed: bool = False) -> tuple:
-    """The rig's poses at :func:`shutter_times` around ``frame``, on the camera path through ``keys``
-    (``tgs.CameraKey``) as ``tgs.interpolate_path`` draws it — the path the frames themselves are on
-    (``tgs.interpolate_subframes`` evaluates it at the fractional times)."""
-    import tgs
-
-    path = tgs.interpolate_subframes(keys, frame, shutter_times(samples, shutter), method=method,
-                                     constant_speed=constant_speed)
-    return tuple((tuple(float(v) for v in k.position), float(k.heading), float(k.pitch), float(k.bank)) for k in path)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from .errors import ScriptWarning, TgsError, TgsOptionError, TgsParseError, TgsWarning, TgsWriteError
 from .interp import Image, InterpOptions, InterpResult, plan_interp, tgs_interp, write_interp
 from .keyframes import (CameraKey, interpolate_path, interpolate_subframes, key_to_state, keys_from_states,
-                        load_camera_path, tween_frames)
+                        load_camera_path, shutter_poses, tween_frames)
 from .script import Blank, Command, Comment, Script, format_number, parse_script, read_script
 from .state import FrameState, run_script, script_from_states, state_warnings
 from .views import CUBE_ORDER, cube_faces, face_angles, is_cube_view_script, rig_basis, stereo_widen, view_angles
@@ -20,7 +20,7 @@ from .views import CUBE_ORDER, cube_faces, face_angles, is_cube_view_script, rig
 __all__ = [
     "TgsError", "TgsParseError", "TgsWriteError", "TgsOptionError", "TgsWarning", "ScriptWarning",
     "CameraKey", "interpolate_path", "interpolate_subframes", "load_camera_path", "keys_from_states", "key_to_state",
-    "tween_frames",
+    "shutter_poses", "tween_frames",
     "Script", "Command", "Comment", "Blank", "parse_script", "read_script", "format_number",
     "FrameState", "run_script", "script_from_states", "state_warnings",
     "InterpOptions", "InterpResult", "Image", "plan_interp", "write_interp", "tgs_interp",

@@ -41,7 +41,7 @@ from .script import read_script
 from .state import FrameState, state_warnings
 from .views import is_cube_view_script
 
-__all__ = ["CameraKey", "interpolate_path", "interpolate_subframes", "load_camera_path", "keys_from_states", "key_to_state",
+__all__ = ["CameraKey", "interpolate_path", "interpolate_subframes", "shutter_poses", "load_camera_path", "keys_from_states", "key_to_state",
            "tween_frames"]
 
 Vec3 = tuple[float, float, float]
@@ -189,6 +189,25 @@ def interpolate_subframes(keys: Sequence[CameraKey], frame: int, offsets: Sequen
     if not np.all(np.isfinite(times)):
         raise TgsError(None, None, f"sub-frame offsets must be finite numbers, got {list(offsets)}")
     return _evaluate(keys, [frame] * len(times), times, method, constant_speed)
+
+
+def shutter_poses(keys: Sequence[CameraKey], frame: int, shutter: float, samples: int, method: str = "spline",
+                  constant_speed: bool = False) -> tuple:
+    """The camera's poses (position, heading, pitch, bank) at the motion-blur samples' times around ``frame``
+    (``projections.rays.shutter_times``), on the path :func:`interpolate_path` draws; for
+    ``projections.rays.motion_camera``.
+
+    Examples
+    --------
+    >>> a, b = CameraKey(0, (0.0, 0.0, 0.0)), CameraKey(10, (100.0, 0.0, 0.0))
+    >>> [p[0][0] for p in shutter_poses([a, b], 5, 0.5, 3, "linear")]
+    [50.0, 48.75, 51.25]
+    """
+    from projections.rays import shutter_times
+
+    path = interpolate_subframes(keys, frame, shutter_times(samples, shutter), method=method,
+                                 constant_speed=constant_speed)
+    return tuple((tuple(float(v) for v in k.position), float(k.heading), float(k.pitch), float(k.bank)) for k in path)
 
 
 def _evaluate(keys: Sequence[CameraKey], frames: list[int], times: np.ndarray, method: str,

@@ -14,8 +14,9 @@ import pytest
 import tgs
 from farm.renderers import BuiltinRenderer, render_heightfield
 from projections.camera import Camera
-from projections.rays import RayImage, motion_camera, ray_camera, shutter_poses, shutter_times
+from projections.rays import RayImage, motion_camera, ray_camera, shutter_times
 from terrain.heightfield import Heightfield
+from tgs import shutter_poses
 
 SUN = BuiltinRenderer(sun_heading=180.0, sun_elevation=10.0, shadows=False, haze_distance=None, samples=64,
                       surroundings="sky")
