@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import importlib
 
+from .kernel_cache import drop_stale_caches
 from .settings import BuiltinRenderer
+
+drop_stale_caches()  # before any kernel loads its cache: numba's own check misses changes in the modules it calls
 
 # name → the submodule that defines it
 _EXPORTS = {
