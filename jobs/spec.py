@@ -376,6 +376,26 @@ def _check_geo(b: Builder, cam: CameraSection, terrain_section: TerrainSection) 
                   f"(terrain: {{dem: {{path: ...}}}}); the {terrain_section.kind} terrain lies nowhere on the Earth")
 
 
+def _check_overlays(b: Builder, render: RenderSection, terrain_section: TerrainSection) -> None:
+    """An overlay none of whose features lies on a DEM terrain (a wrong CRS, swapped lon/lat) is a problem at its
+    path: it would draw nothing (the file's header bounds against the terrain's grid; both cheap)."""
+    overlays = getattr(render.renderer, "overlays", ()) or ()
+    if not overlays or not callable(getattr(terrain_section.source, "grid", None)):
+        return
+    from terrain.errors import TerrainError
+    from terrain.geo.vectors import file_off_terrain
+
+    try:
+        grid = terrain_section.source.grid()
+    except (TerrainError, OSError):
+        return  # the terrain's own validate names what is wrong with its files
+    extent = (0.0, 0.0, (grid.nx - 1) * grid.spacing, (grid.ny - 1) * grid.spacing)
+    for i, overlay in enumerate(overlays):
+        problem = file_off_terrain(overlay.path, grid.georef, extent, layer=overlay.layer)
+        if problem:
+            b.fail(f"render.overlays[{i}].path", problem)
+
+
 def _check_geo_near(b: Builder, cam: CameraSection, source) -> None:
     """A geo keyframe farther outside the terrain than the terrain's own size (a typo in a longitude, swapped
     lon/lat) is a problem at its position: the flight would see nothing of it."""
@@ -628,6 +648,8 @@ def parse_spec(text: str, path: str, renderers: Mapping[str, type]) -> Spec:
     fovs, span = parts.pop("camera_fovs", ()), parts.pop("camera_span", None)  # checks' inputs, not Spec fields
     if cam is not None and not cam.tgs and cam.geo_keyframes() and "terrain" in parts:
         _check_geo(b, cam, parts["terrain"])
+    if "render" in parts and "terrain" in parts:
+        _check_overlays(b, parts["render"], parts["terrain"])
     if "view" in parts:
         _check_views(b, parts["view"], fovs, parts.get("frames"))
         if "render" in parts:

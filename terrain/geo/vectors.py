@@ -35,7 +35,7 @@ import numpy as np
 from ..errors import FeatureFileError
 
 __all__ = ["Line", "Polygon", "Point", "Features", "read_features", "check_feature_file", "FEATURE_FORMATS",
-           "off_terrain"]
+           "off_terrain", "file_off_terrain"]
 
 #: extension → (GDAL/OGR driver, the format's name in messages, the CRS its standard fixes or None)
 FEATURE_FORMATS: dict[str, tuple[str, str, str | None]] = {
@@ -406,3 +406,35 @@ def off_terrain(features: Features, extent: tuple[float, float, float, float], g
             message += ("; with longitude and latitude swapped they would lie on it: the file gives them as "
                         "[latitude, longitude], where GeoJSON (RFC 7946) wants [longitude, latitude]")
     return message
+
+
+def file_off_terrain(path: str | os.PathLike, georef: _GeoRefLike, extent: tuple[float, float, float, float], *,
+                     layer: str | None = None) -> str | None:
+    """:func:`off_terrain` from the file's header alone — each layer's bounding box (GDAL's total bounds),
+    its outline reprojected to the terrain — for a spec's validation; None when a box touches the terrain or
+    the file cannot say (its own problems are :func:`check_feature_file`'s to name)."""
+    import pyogrio
+    from pyogrio.errors import CRSError, DataLayerError, DataSourceError
+    from pyproj.exceptions import ProjError
+
+    path = os.fspath(path)
+    k = np.linspace(0.0, 1.0, 17)
+    outlines = []
+    try:
+        driver, kind, implied = _format(path)
+        for name in _layers(path, driver, kind, layer):
+            info = pyogrio.read_info(path, layer=name, force_total_bounds=True)
+            box = info.get("total_bounds")
+            if not info.get("features", 1) or box is None or not np.isfinite(box).all():
+                continue
+            w, s, e, n = (float(v) for v in box)
+            x = np.concatenate([w + (e - w) * k, e + 0 * k, e - (e - w) * k, w + 0 * k])
+            y = np.concatenate([s + 0 * k, s + (n - s) * k, n + 0 * k, n - (n - s) * k])
+            tx, ty = _transformer(path, info.get("crs"), implied, kind, georef).transform(x, y)
+            ring = np.column_stack([np.asarray(tx) - georef.offset[0], np.asarray(ty) - georef.offset[1]])
+            if not np.isfinite(ring).all():
+                return None  # the reader names coordinates that do not project
+            outlines.append(Line(ring))
+    except (FeatureFileError, CRSError, DataLayerError, DataSourceError, ProjError):
+        return None
+    return off_terrain(Features(lines=tuple(outlines), source=path), extent, georef) if outlines else None

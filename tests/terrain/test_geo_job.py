@@ -140,3 +140,21 @@ def test_a_geo_keyframe_far_off_the_terrain_is_a_problem_at_its_position(tmp_pat
     assert r.exit_code == 2 and "camera.keyframes[1].position: [-83.28, 36.54] lies 78 km outside" in r.output, r.output
     r = _validate(tmp_path, SPEC.replace("[-84.28, 36.54, 2100]", "[-84.10, 36.54, 2100]"))  # just east of it: a view
     assert r.exit_code == 0, r.output
+
+
+def test_an_overlay_off_the_terrain_is_a_problem_at_its_path(tmp_path):
+    import json
+
+    z, t = jacksboro()
+    write_tif(tmp_path / "jacksboro.tif", z, t)
+    road = [[-84.30, 36.52], [-84.25, 36.55]]
+    for name, coords in (("road.geojson", road), ("swapped.geojson", [c[::-1] for c in road])):
+        (tmp_path / name).write_text(json.dumps({"type": "FeatureCollection", "features": [
+            {"type": "Feature", "properties": {}, "geometry": {"type": "LineString", "coordinates": coords}}]}))
+    text = SPEC.replace("  format: exr\n", "  format: exr\n  overlays:\n    - {path: road.geojson}\n")
+    r = _validate(tmp_path, text)
+    assert r.exit_code == 0, r.output
+    r = _validate(tmp_path, text.replace("road.geojson", "swapped.geojson"))
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    assert "render.overlays[0].path:" in r.output and "swapped.geojson: none of its features lies on the terrain" in r.output
+    assert "with longitude and latitude swapped they would lie on it" in r.output and "s.yaml:17)" in r.output, r.output
