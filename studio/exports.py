@@ -363,8 +363,9 @@ def _save_terrain(session: Session, folder: str, name: str, fmt: str) -> str:
     from terrain.formats import FORMATS, write_heightfield
 
     ext = fmt if fmt.startswith(".") else "." + fmt
-    if ext not in FORMATS:
-        raise StudioInputError("format", f"expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    writable = [e for e in FORMATS if FORMATS[e].writes]  # .hgt tiles are read, never written
+    if ext not in writable:
+        raise StudioInputError("format", f"expected one of {', '.join(writable)}, got {fmt!r}")
     path = safe_path(folder, name, ext)
     _check_not_input(session, [path])
     write_heightfield(path, session.heightfield())

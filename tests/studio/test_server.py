@@ -167,6 +167,8 @@ def test_saves_write_what_they_say(server):
         assert read_heightfield(json.loads(answer)["written"][0]).shape == (65, 65)
     status, answer = call(server, "/api/save", {"what": "terrain", "name": "t", "format": ".bmp"})
     assert status == 400 and json.loads(answer)["error"].startswith("format: expected one of .ter")
+    status, answer = call(server, "/api/save", {"what": "terrain", "name": "t", "format": ".hgt"})
+    assert status == 400 and ".hgt" not in json.loads(answer)["error"].split("got")[0]  # read-only: not offered
     status, answer = call(server, "/api/save", {"what": "everything", "name": "t"})
     assert status == 400 and json.loads(answer)["error"].startswith("what: ")
     for name in os.listdir(server.folder):
