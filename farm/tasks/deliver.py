@@ -21,6 +21,7 @@ verification report.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from typing import Sequence
 
@@ -55,10 +56,22 @@ def _threads(movie) -> int:
     return int(share) if share and share.isdigit() else 0
 
 
-def _delivery_errors():
+@contextlib.contextmanager
+def _as_farm_errors(name: str, out: str):
+    """The delivery library's errors as the farm's: bad inputs and settings are input errors (never retried);
+    an encode or a verification that failed is a deliverable that was not made (``out``: what it would be)."""
     from delivery.errors import DeliveryInputError, DeliverySpecError, EncodeError, VerificationError
 
-    return DeliveryInputError, DeliverySpecError, EncodeError, VerificationError
+    try:
+        yield
+    except VerificationError as exc:
+        raise DeliverableError(out, "failed verification, not delivered: " + "; ".join(exc.problems)) from None
+    except DeliveryInputError as exc:
+        raise TaskInputError(exc.path, exc.message) from None
+    except DeliverySpecError as exc:
+        raise TaskInputError(f"<deliverable {name}>.{exc.field}", exc.message) from None
+    except EncodeError as exc:
+        raise DeliverableError(exc.path, exc.message) from None
 
 
 def run_encode(task, root: str) -> dict:
@@ -70,15 +83,8 @@ def run_encode(task, root: str) -> dict:
     sources = _sources(task, root, task.inputs)
     out = output_path(root, task.outputs[0])
     os.makedirs(os.path.dirname(out), exist_ok=True)
-    DeliveryInputError, DeliverySpecError, EncodeError, _ = _delivery_errors()
-    try:
+    with _as_farm_errors(movie.name, out):
         result = encode_chunk(sources, out, movie, frames[0] if frames else 0, threads=_threads(movie))
-    except DeliveryInputError as exc:
-        raise TaskInputError(exc.path, exc.message) from None
-    except DeliverySpecError as exc:
-        raise TaskInputError(f"<deliverable {movie.name}>.{exc.field}", exc.message) from None
-    except EncodeError as exc:
-        raise DeliverableError(exc.path, exc.message) from None
     return {"deliverable": movie.name, "frames": result.frames, "first": task.params.get("first", 0)}
 
 
@@ -103,17 +109,8 @@ def _movie(task, root: str, movie) -> dict:
     sources = _sources(task, root, frame_inputs)
     out = output_path(root, task.outputs[0])
     os.makedirs(os.path.dirname(out), exist_ok=True)
-    DeliveryInputError, DeliverySpecError, EncodeError, VerificationError = _delivery_errors()
-    try:
+    with _as_farm_errors(movie.name, out):
         result = join_chunks(chunk_paths, out, movie, audio, verify=sources)
-    except VerificationError as exc:
-        raise DeliverableError(out, "failed verification, not delivered: " + "; ".join(exc.problems)) from None
-    except DeliveryInputError as exc:
-        raise TaskInputError(exc.path, exc.message) from None
-    except DeliverySpecError as exc:
-        raise TaskInputError(f"<deliverable {movie.name}>.{exc.field}", exc.message) from None
-    except EncodeError as exc:
-        raise DeliverableError(exc.path, exc.message) from None
     meta = {"deliverable": movie.name, "kind": "movie", "codec": movie.codec, "frames": result.frames,
             "seconds": float(result.duration)}
     if result.warnings:
@@ -129,16 +126,8 @@ def _sequence(task, root: str, seq) -> dict:
     sources = _sources(task, root, task.inputs)
     frames = tuple(task.params.get("frames") or ())
     folder_parent = os.path.dirname(os.path.dirname(output_path(root, task.outputs[0])))
-    DeliveryInputError, DeliverySpecError, _, VerificationError = _delivery_errors()
-    try:
+    with _as_farm_errors(seq.name, os.path.join(folder_parent, seq.name)):
         result = write_sequence(sources, folder_parent, seq, frames)
-    except VerificationError as exc:
-        raise DeliverableError(os.path.join(folder_parent, seq.name),
-                               "failed verification, not delivered: " + "; ".join(exc.problems)) from None
-    except DeliveryInputError as exc:
-        raise TaskInputError(exc.path, exc.message) from None
-    except DeliverySpecError as exc:
-        raise TaskInputError(f"<deliverable {seq.name}>.{exc.field}", exc.message) from None
     written = {os.path.realpath(p) for p in result.files}
     planned = {output_path(root, o) for o in task.outputs}
     if written != planned:
