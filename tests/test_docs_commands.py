@@ -726,7 +726,7 @@ def test_the_sketch_command_runs(shown, tmp_path):
 
 # --- names and files the docs cite ----------------------------------------------------------------
 
-_PACKAGES = ("farm", "jobs", "projections", "terrain", "tgs")
+_PACKAGES = ("farm", "jobs", "projections", "terrain", "tgs", "delivery", "studio")
 
 
 def _resolves(dotted: str) -> bool:
@@ -1004,7 +1004,7 @@ def _imports(package: str) -> dict[str, set[str]]:
 
 def test_architecture_md_rooms_import_as_it_says():
     """"Nothing below `farm` imports `farm`"; `projections.imageio` is the only module that opens images."""
-    below = {m: names for p in ("jobs", "projections", "terrain", "tgs") for m, names in _imports(p).items()}
+    below = {m: names for p in ("jobs", "projections", "terrain", "tgs", "delivery") for m, names in _imports(p).items()}
     offenders = sorted(m for m, names in below.items() if any(n == "farm" or n.startswith("farm.") for n in names))
     assert not offenders, f"import farm from below it: {offenders}"
     table = re.findall(r"^\| `(\w+)` \|[^|]*\|([^|]*)\|$", (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8"), re.M)
@@ -1013,7 +1013,7 @@ def test_architecture_md_rooms_import_as_it_says():
     wrong = sorted(f"{m} imports {n}" for m, names in below.items() for n in names
                    if n.split(".")[0] in _PACKAGES and n.split(".")[0] not in allowed[m.split("/")[0]])
     assert not wrong, wrong
-    everything = {**below, **_imports("farm")}
+    everything = {**below, **_imports("farm"), **_imports("studio")}
     images = sorted(m for m, names in everything.items() if {"OpenImageIO", "OpenEXR", "PIL"} & {n.split(".")[0] for n in names})
     assert images == ["projections/imageio.py"], images
 
