@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from .accel import spread_row, trace
-from .accel import cloud_crossing, cloud_shadow, detail_normal, detail_reach, detail_shadow_z, trace_primary
+from .accel import _detail_base, cloud_crossing, cloud_shadow, detail_normal, detail_reach, detail_shadow_z, trace_primary
 from .materials import _albedo, _bilinear1, _bilinear3, _height, _noise, _smooth, albedo_grid  # noqa: F401
 from .params import (  # noqa: F401
     SUN_X, SUN_Y, SUN_Z, SUN_R, SUN_G, SUN_B, SHADOWS, WATER_LEVEL, HAS_WATER, HAZE_DENSITY,
@@ -157,7 +157,9 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
         ny_ /= ln
         nz_ /= ln
         # sub-cell detail (detail.py): the displaced surface's normal; dsh in [-1, 1] darkens crevices
-        nx_, ny_, nz_, dsh = detail_normal(H, NRM, P, x0, y0, sp, px, py, fp, nx_, ny_, nz_)
+        dsh = 0.0
+        if _detail_base(P) >= 0:  # calls only with a detail/cloud block: each call costs the plain path
+            nx_, ny_, nz_, dsh = detail_normal(H, NRM, P, x0, y0, sp, px, py, fp, nx_, ny_, nz_)
         if P[HAS_CMAP] > 0.5:
             ar, ag, ab = _albedo(P, CMAP, gx, gy, pz, nz_)
         elif P[RAMP_N] > 1.5 and P[CONT_BANDS] < 0.5:
@@ -190,7 +192,7 @@ def _ground(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, 
                             px + nx_ * off, py + ny_ * off, detail_shadow_z(H, P, gx, gy, pz) + nz_ * off,
                             sx, sy, sz)[0]:
                 lit = 0.0
-    if lit > 0.0:  # the cloud deck's shadow (clouds.py; exactly 1 without clouds)
+    if lit > 0.0 and _detail_base(P) >= 0:  # the cloud deck's shadow (clouds.py; exactly 1 without clouds)
         lit *= cloud_shadow(P, px, py, pz)
     if nz_ == 0.0:  # a side wall sees half the sky
         sky_w = 0.5
@@ -216,7 +218,7 @@ def _plain(H, ALB, SB, mip, offs, wid, top, x0, y0, sp, P, px, py, pz, gx, gy):
     if lit > 0.0 and P[SHADOWS] > 0.5:
         if trace_shadow(H, mip, offs, wid, top, SB, x0, y0, 1.0 / sp, px, py, pz + 0.02 * sp, P[SUN_X], P[SUN_Y], sz)[0]:
             lit = 0.0
-    if lit > 0.0:
+    if lit > 0.0 and _detail_base(P) >= 0:
         lit *= cloud_shadow(P, px, py, pz)
     return (ar * v * (P[SUN_R] * lit + P[AMB_R]), ag * v * (P[SUN_G] * lit + P[AMB_G]),
             ab * v * (P[SUN_B] * lit + P[AMB_B]))
@@ -247,6 +249,8 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
     through the cloud deck where the ray crosses it first (clouds.py; nothing changes without clouds)."""
     r, g, b, al, t, nx_, ny_, nz_ = _shade_surface(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P,
                                                    SKY, SKYT, ox, oy, oz, dx, dy, dz)
+    if _detail_base(P) < 0:
+        return r, g, b, al, t, nx_, ny_, nz_
     s, cr, cg, cb, T = cloud_crossing(P, ox, oy, oz, dx, dy, dz, t)
     if s > 0.0:
         cr, cg, cb = _aerial(P, SKY, SKYT, cr, cg, cb, oz, dx, dy, dz, s)
@@ -256,11 +260,14 @@ def _shade(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, S
     return r, g, b, al, t, nx_, ny_, nz_
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _shade_surface(H, NRM, CMAP, ALB, WM, VIS, SB, mip, offs, wid, top, x0, y0, sp, P, SKY, SKYT, ox, oy, oz, dx, dy, dz):
     """(r, g, b, alpha, distance, nx, ny, nz) for one ray, without the clouds."""
     inv = 1.0 / sp
-    t, gx, gy, _ = trace_primary(H, NRM, mip, offs, wid, top, x0, y0, sp, P, ox, oy, oz, dx, dy, dz, 1e30)
+    if detail_reach(P) > 0.0:
+        t, gx, gy, _ = trace_primary(H, NRM, mip, offs, wid, top, x0, y0, sp, P, ox, oy, oz, dx, dy, dz, 1e30)
+    else:  # the plain caster inlined here, as before detail existed: through trace_primary it cost 20% a ray
+        t, gx, gy, _ = trace(H, mip, offs, wid, top, x0, y0, inv, ox, oy, oz, dx, dy, dz, 1e30, False)
     wl = P[WATER_LEVEL]
     if P[HAS_WATER] > 0.5 and dz < 0.0 and oz > wl:
         tw = (wl - oz) / dz
