@@ -172,6 +172,7 @@ def test_schedule_remembers_where_a_task_failed():
     assert s.retry_elsewhere("a") == {"tcp://w1"} and s.retry_elsewhere("b") == frozenset()
 
 
+@pytest.mark.slow  # kills a worker and waits for dask to hand the task back
 def test_a_retry_pinned_to_a_worker_that_dies_is_placed_again(tmp_path):
     """X fails on one worker, so its retry may go only to the other, busy with L; that worker is killed.
     The strictly placed retry does not wait for a worker that is gone: it comes back unstarted

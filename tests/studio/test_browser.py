@@ -225,6 +225,7 @@ def test_keyframes_clicked_on_the_map_are_exported_where_they_were_clicked(page,
     assert [k.frame for k in import_tgs(path.read_bytes().decode(), "flight.tgs", spacing)] == [0, 24, 48, 72]
 
 
+@pytest.mark.slow  # the page's further interactions; the issue's browser checks stay in the default suite
 def test_a_keyframe_drags_its_fields_edit_and_an_imported_tgs_replaces_the_flight(page, studio, tmp_path):
     box = page.locator("#map").bounding_box()
     for u, v in ((60.0, 300.0), (300.0, 100.0)):
@@ -281,6 +282,7 @@ def test_a_keyframe_drags_its_fields_edit_and_an_imported_tgs_replaces_the_fligh
     assert keys[1].heading == 90.0
 
 
+@pytest.mark.slow  # the page's further interactions; the issue's browser checks stay in the default suite
 def test_shift_drag_orbits_the_wheel_dollies_and_the_next_stroke_starts_a_view(page, studio):
     session = studio.session
     start = session.camera
@@ -304,6 +306,7 @@ def test_shift_drag_orbits_the_wheel_dollies_and_the_next_stroke_starts_a_view(p
     assert [i for i, _ in session.strokes()] == [0] and session.steps[0].camera == moved
 
 
+@pytest.mark.slow  # the page's further interactions; the issue's browser checks stay in the default suite
 def test_the_previews_handles_aim_the_keyframe_at_the_scrubbed_frame(page, studio):
     """Drag up: pitch up a quarter degree a pixel; Shift-drag right: bank; the wheel: the field of view."""
     studio.session.set_plan([{"frame": 0, "position": [300.0, 300.0, 400.0], "heading": 10.0, "pitch": -10.0},
@@ -340,6 +343,7 @@ def test_the_previews_handles_aim_the_keyframe_at_the_scrubbed_frame(page, studi
     assert studio.session.plan.keys[1].pitch == 0.0 and studio.session.plan.keys[1].fov == 60.0  # only the scrubbed key
 
 
+@pytest.mark.slow  # the page's further interactions; the issue's browser checks stay in the default suite
 def test_the_stereo_fields_go_into_the_exported_view(page, studio):
     import yaml
 

@@ -77,6 +77,7 @@ def streak_columns(rgb: np.ndarray) -> np.ndarray:
     return cols
 
 
+@pytest.mark.slow  # four farm runs (about a minute); the matrix runs blurred jobs end to end by default
 def test_farm_run_blurs_a_pan_into_the_shutters_streak_and_leaves_the_rest_bit_for_bit(tmp_path):
     plain = run(tmp_path, "plain")  # no shutter key
     off = run(tmp_path, "off", 0.0)

@@ -196,6 +196,7 @@ def test_farm_run_renders_the_ods_rig(tmp_path, name):
         assert np.abs(eyes[0] - eyes[1]).max() > 0  # two eyes, not one image twice
 
 
+@pytest.mark.slow  # two farm runs; test_assembled_tiles_match_the_direct_render checks the route in-process
 def test_farm_run_slit_route_matches_the_direct_route(tmp_path):
     out = {}
     for method in ("direct", "slit"):
