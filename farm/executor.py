@@ -379,7 +379,7 @@ def _run(graph, root, sd, ns, journal, lock, stop, say, t0, *, cluster, schedule
 def _prepare_renderers(sched: Schedule, say: Callable[[str], None]) -> None:
     """Let each renderer class the remaining tasks use get ready once (e.g. fill numba's cache),
     so local workers load compiled code instead of each compiling it side by side. When that takes
-    a while (the first run on a machine compiles for about half a minute), the user is told."""
+    a while (the first run on a machine compiles for a minute or more), the user is told."""
     kinds = {type(t.params["renderer"]) for tid, t in sched.tasks.items()
              if t.kind == "render" and tid not in sched.done and "renderer" in t.params}
     for cls in kinds:
@@ -387,7 +387,7 @@ def _prepare_renderers(sched: Schedule, say: Callable[[str], None]) -> None:
         if not callable(prepare):
             continue
         start = time.monotonic()
-        timer = threading.Timer(1.0, say, ("compiling the renderer (first run only; about half a minute)…",))
+        timer = threading.Timer(1.0, say, ("compiling the renderer (first run only; a minute or more)…",))
         timer.daemon = True
         timer.start()
         try:
